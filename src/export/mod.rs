@@ -1,0 +1,1 @@
+//! Export of maps and images for people and other tools: PLY point clouds, area reports, pictures.

@@ -1,0 +1,1 @@
+//! Next-best-view and inspection-sweep planning over the surface map.

@@ -1,0 +1,1 @@
+//! The self-contained HTML inspection report for maintenance planners.
