@@ -1,1 +1,416 @@
-//! ISO 25178-2 areal roughness parameters of a height map (paper 2, section 3).
+//! ISO 25178-2 areal roughness parameters of a height map (paper 2, section 3, where Sa … Sku of
+//! turbine-blade regions measured by confocal microscopy are compared with BRDF parameters).
+//!
+//! The height map `z(x, y)` is first levelled by removing its least-squares plane
+//! `z ≈ a + b·x + c·y` (the F-operator of ISO 25178-2 in its simplest form), then the height
+//! parameters are computed on the residual heights `η`:
+//! `Sa = mean|η|`, `Sq = √mean(η²)`, `Sp = max η`, `Sv = |min η|`, `Sz = Sp + Sv`,
+//! `Ssk = mean(η³)/Sq³`, `Sku = mean(η⁴)/Sq⁴`. Heights are in micrometres; the sampling distance
+//! (micrometres) sets the x/y coordinates of the plane fit. Points that are NaN (not measured) are
+//! left out of the plane fit and the statistics. Sums run in f64.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+
+/// A height map: `rows × cols` heights in micrometres, row-major; NaN marks points not measured.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HeightMap {
+    /// Number of rows (y direction).
+    pub rows: usize,
+    /// Number of columns (x direction).
+    pub cols: usize,
+    /// Heights in micrometres, row-major, `rows * cols` values.
+    pub heights_um: Vec<f64>,
+}
+
+/// The ISO 25178-2 height parameters; JSON keys are the ISO symbols.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Roughness {
+    /// Arithmetic mean height, µm.
+    #[serde(rename = "Sa")]
+    pub sa: f64,
+    /// Root-mean-square height, µm.
+    #[serde(rename = "Sq")]
+    pub sq: f64,
+    /// Maximum peak height, µm.
+    #[serde(rename = "Sp")]
+    pub sp: f64,
+    /// Maximum pit depth (positive), µm.
+    #[serde(rename = "Sv")]
+    pub sv: f64,
+    /// Maximum height `Sp + Sv`, µm.
+    #[serde(rename = "Sz")]
+    pub sz: f64,
+    /// Skewness (dimensionless).
+    #[serde(rename = "Ssk")]
+    pub ssk: f64,
+    /// Kurtosis (dimensionless).
+    #[serde(rename = "Sku")]
+    pub sku: f64,
+}
+
+/// The least-squares plane `z = offset + slope_x·x + slope_y·y` (x, y in µm).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Plane {
+    /// Height at x = y = 0 (the first sample), µm.
+    pub offset_um: f64,
+    /// dz/dx, dimensionless.
+    pub slope_x: f64,
+    /// dz/dy, dimensionless.
+    pub slope_y: f64,
+}
+
+impl HeightMap {
+    /// A height map from row-major heights; checks the size.
+    pub fn new(rows: usize, cols: usize, heights_um: Vec<f64>) -> Result<Self> {
+        if rows * cols != heights_um.len() {
+            return Err(Error::InvalidInput(format!(
+                "height map of {rows}x{cols} needs {} values, got {}",
+                rows * cols,
+                heights_um.len()
+            )));
+        }
+        Ok(HeightMap {
+            rows,
+            cols,
+            heights_um,
+        })
+    }
+
+    /// Read a height map from a 2-D float32/float64 `.npy` file or a CSV file (one row of the map
+    /// per line, values separated by commas, semicolons or white space). `unit_to_um` converts the
+    /// stored values to micrometres (1 for µm, 1000 for mm).
+    pub fn read(path: &Path, unit_to_um: f64) -> Result<Self> {
+        let is_csv = path
+            .extension()
+            .map(|e| e.eq_ignore_ascii_case("csv") || e.eq_ignore_ascii_case("txt"))
+            .unwrap_or(false);
+        let map = if is_csv {
+            read_csv(path)?
+        } else {
+            let a = crate::npy::read(path)?;
+            if a.shape.len() != 2 {
+                return Err(Error::invalid_file(
+                    path,
+                    format!(
+                        "height map must be a 2-D array (rows x cols), got shape {:?}",
+                        a.shape
+                    ),
+                ));
+            }
+            HeightMap {
+                rows: a.shape[0],
+                cols: a.shape[1],
+                heights_um: a.data.iter().map(|&v| v as f64).collect(),
+            }
+        };
+        if map.rows < 2 || map.cols < 2 {
+            return Err(Error::invalid_file(
+                path,
+                format!(
+                    "height map of {}x{} is too small: need at least 2x2 points for plane levelling",
+                    map.rows, map.cols
+                ),
+            ));
+        }
+        if map.heights_um.iter().any(|v| v.is_infinite()) {
+            return Err(Error::invalid_file(
+                path,
+                "height map has infinite values (use NaN for points not measured)",
+            ));
+        }
+        let heights_um = map.heights_um.iter().map(|v| v * unit_to_um).collect();
+        Ok(HeightMap { heights_um, ..map })
+    }
+}
+
+fn read_csv(path: &Path) -> Result<HeightMap> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let mut rows = 0usize;
+    let mut cols = 0usize;
+    let mut heights = Vec::new();
+    for (lineno, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let mut n = 0usize;
+        for field in line
+            .split(|c: char| c == ',' || c == ';' || c.is_whitespace())
+            .filter(|s| !s.is_empty())
+        {
+            let v: f64 = if field.eq_ignore_ascii_case("nan") {
+                f64::NAN
+            } else {
+                field.parse().map_err(|_| {
+                    Error::invalid_file(
+                        path,
+                        format!("line {}: '{field}' is not a number", lineno + 1),
+                    )
+                })?
+            };
+            heights.push(v);
+            n += 1;
+        }
+        if rows == 0 {
+            cols = n;
+        } else if n != cols {
+            return Err(Error::invalid_file(
+                path,
+                format!(
+                    "line {}: {n} values but the first row has {cols}",
+                    lineno + 1
+                ),
+            ));
+        }
+        rows += 1;
+    }
+    Ok(HeightMap {
+        rows,
+        cols,
+        heights_um: heights,
+    })
+}
+
+/// The least-squares plane through the measured (non-NaN) points; `None` when the points do not
+/// determine a plane (fewer than 3, or all on one line).
+pub fn fit_plane(map: &HeightMap, spacing_um: f64) -> Option<Plane> {
+    // Centre coordinates for conditioning; solve the 3×3 normal equations.
+    let cx = (map.cols as f64 - 1.0) / 2.0 * spacing_um;
+    let cy = (map.rows as f64 - 1.0) / 2.0 * spacing_um;
+    let mut s = [[0.0f64; 3]; 3];
+    let mut r = [0.0f64; 3];
+    for row in 0..map.rows {
+        for col in 0..map.cols {
+            let z = map.heights_um[row * map.cols + col];
+            if z.is_nan() {
+                continue;
+            }
+            let b = [
+                1.0,
+                col as f64 * spacing_um - cx,
+                row as f64 * spacing_um - cy,
+            ];
+            for i in 0..3 {
+                for j in 0..3 {
+                    s[i][j] += b[i] * b[j];
+                }
+                r[i] += b[i] * z;
+            }
+        }
+    }
+    let sol = solve3(s, r)?;
+    Some(Plane {
+        offset_um: sol[0] - sol[1] * cx - sol[2] * cy,
+        slope_x: sol[1],
+        slope_y: sol[2],
+    })
+}
+
+/// Solve a symmetric 3×3 system by Gaussian elimination with partial pivoting; `None` if singular.
+fn solve3(mut a: [[f64; 3]; 3], mut b: [f64; 3]) -> Option<[f64; 3]> {
+    let scale = a.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+    if scale == 0.0 {
+        return None;
+    }
+    for k in 0..3 {
+        let p = (k..3).max_by(|&i, &j| a[i][k].abs().total_cmp(&a[j][k].abs()))?;
+        if a[p][k].abs() <= 1e-12 * scale {
+            return None;
+        }
+        a.swap(k, p);
+        b.swap(k, p);
+        for i in k + 1..3 {
+            let f = a[i][k] / a[k][k];
+            for j in k..3 {
+                a[i][j] -= f * a[k][j];
+            }
+            b[i] -= f * b[k];
+        }
+    }
+    let mut x = [0.0; 3];
+    for k in (0..3).rev() {
+        let mut v = b[k];
+        for j in k + 1..3 {
+            v -= a[k][j] * x[j];
+        }
+        x[k] = v / a[k][k];
+    }
+    Some(x)
+}
+
+/// Level the map (least-squares plane removed) and compute the ISO 25178-2 height parameters.
+pub fn roughness(map: &HeightMap, spacing_um: f64) -> Result<Roughness> {
+    if !(spacing_um.is_finite() && spacing_um > 0.0) {
+        return Err(Error::InvalidInput(format!(
+            "sampling distance {spacing_um} µm must be a positive number"
+        )));
+    }
+    let plane = fit_plane(map, spacing_um).ok_or_else(|| {
+        Error::InvalidInput(
+            "height map has too few measured (non-NaN) points to fit a levelling plane".into(),
+        )
+    })?;
+    let mut residuals = Vec::with_capacity(map.heights_um.len());
+    for row in 0..map.rows {
+        for col in 0..map.cols {
+            let z = map.heights_um[row * map.cols + col];
+            if z.is_nan() {
+                continue;
+            }
+            let x = col as f64 * spacing_um;
+            let y = row as f64 * spacing_um;
+            residuals.push(z - (plane.offset_um + plane.slope_x * x + plane.slope_y * y));
+        }
+    }
+    Ok(height_parameters(&residuals))
+}
+
+/// The height parameters of already levelled heights (µm); `residuals` must not be empty.
+pub fn height_parameters(residuals: &[f64]) -> Roughness {
+    let n = residuals.len() as f64;
+    let (mut s1, mut s2, mut s3, mut s4) = (0.0, 0.0, 0.0, 0.0);
+    let (mut max, mut min) = (f64::NEG_INFINITY, f64::INFINITY);
+    for &e in residuals {
+        s1 += e.abs();
+        let e2 = e * e;
+        s2 += e2;
+        s3 += e2 * e;
+        s4 += e2 * e2;
+        max = max.max(e);
+        min = min.min(e);
+    }
+    let sq = (s2 / n).sqrt();
+    let (ssk, sku) = if sq > 0.0 {
+        (s3 / n / sq.powi(3), s4 / n / sq.powi(4))
+    } else {
+        (0.0, 0.0)
+    };
+    Roughness {
+        sa: s1 / n,
+        sq,
+        sp: max,
+        sv: -min,
+        sz: max - min,
+        ssk,
+        sku,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// A centred cosine across whole periods: its least-squares plane is z = 0 exactly.
+    fn cosine(rows: usize, cols: usize, period: usize, amp: f64) -> Vec<f64> {
+        let mut z = Vec::with_capacity(rows * cols);
+        for _ in 0..rows {
+            for c in 0..cols {
+                let x = c as f64 - (cols as f64 - 1.0) / 2.0;
+                z.push(amp * (2.0 * std::f64::consts::PI * x / period as f64).cos());
+            }
+        }
+        z
+    }
+
+    #[test]
+    fn sine_surface_matches_hand_computed_values() {
+        let amp = 2.5;
+        let map = HeightMap::new(16, 400, cosine(16, 400, 100, amp)).unwrap();
+        let r = roughness(&map, 1.5).unwrap();
+        // Sa = 2A/π, Sq = A/√2, Ssk = 0, Sku = 3/2 (discrete sampling of 100 points a period).
+        assert!(
+            (r.sa - 2.0 * amp / std::f64::consts::PI).abs() < 1e-3 * amp,
+            "{r:?}"
+        );
+        assert!((r.sq - amp / 2f64.sqrt()).abs() < 1e-9, "{r:?}");
+        assert!(r.ssk.abs() < 1e-9, "{r:?}");
+        assert!((r.sku - 1.5).abs() < 1e-9, "{r:?}");
+        assert!((r.sp - amp).abs() < 2e-3 * amp && (r.sv - amp).abs() < 2e-3 * amp);
+        assert!((r.sz - r.sp - r.sv).abs() < 1e-12);
+    }
+
+    #[test]
+    fn tilted_plane_is_levelled_away() {
+        let amp = 1.0;
+        let (rows, cols, dx) = (20, 300, 0.8);
+        let flat = HeightMap::new(rows, cols, cosine(rows, cols, 50, amp)).unwrap();
+        let mut tilted = flat.clone();
+        for row in 0..rows {
+            for col in 0..cols {
+                tilted.heights_um[row * cols + col] +=
+                    40.0 + 0.3 * col as f64 * dx - 0.7 * row as f64 * dx;
+            }
+        }
+        let p = fit_plane(&tilted, dx).unwrap();
+        assert!((p.slope_x - 0.3).abs() < 1e-9 && (p.slope_y + 0.7).abs() < 1e-9);
+        assert!((p.offset_um - 40.0).abs() < 1e-9);
+        let a = roughness(&flat, dx).unwrap();
+        let b = roughness(&tilted, dx).unwrap();
+        for (x, y) in [
+            (a.sa, b.sa),
+            (a.sq, b.sq),
+            (a.sp, b.sp),
+            (a.sv, b.sv),
+            (a.ssk, b.ssk),
+            (a.sku, b.sku),
+        ] {
+            assert!((x - y).abs() < 1e-8, "{a:?} vs {b:?}");
+        }
+    }
+
+    #[test]
+    fn pure_plane_has_zero_roughness() {
+        let (rows, cols) = (5, 7);
+        let z = (0..rows * cols)
+            .map(|i| 3.0 + 0.1 * (i % cols) as f64 + 0.2 * (i / cols) as f64)
+            .collect();
+        let r = roughness(&HeightMap::new(rows, cols, z).unwrap(), 1.0).unwrap();
+        assert!(r.sa < 1e-9 && r.sq < 1e-9 && r.sz < 1e-9);
+    }
+
+    #[test]
+    fn nan_points_are_left_out() {
+        let mut z = cosine(10, 200, 40, 1.0);
+        let full = roughness(&HeightMap::new(10, 200, z.clone()).unwrap(), 1.0).unwrap();
+        z[5] = f64::NAN;
+        let holed = roughness(&HeightMap::new(10, 200, z).unwrap(), 1.0).unwrap();
+        assert!((full.sq - holed.sq).abs() < 1e-2);
+        assert!(holed.sq.is_finite());
+    }
+
+    #[test]
+    fn rejects_degenerate_input() {
+        let all_nan = HeightMap::new(2, 2, vec![f64::NAN; 4]).unwrap();
+        assert!(roughness(&all_nan, 1.0).is_err());
+        let ok = HeightMap::new(2, 2, vec![0.0, 1.0, 2.0, 4.0]).unwrap();
+        assert!(roughness(&ok, 0.0).is_err());
+    }
+
+    proptest! {
+        /// Levelling makes the parameters invariant to any added plane, and Sz = Sp + Sv ≥ Sq ≥ Sa.
+        #[test]
+        fn invariant_under_added_plane(seed in 0u64..1000, a in -50.0f64..50.0,
+                                       b in -2.0f64..2.0, c in -2.0f64..2.0) {
+            let (rows, cols) = (9, 11);
+            let mut state = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            let z: Vec<f64> = (0..rows * cols).map(|_| {
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                ((state >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+            }).collect();
+            let base = HeightMap::new(rows, cols, z.clone()).unwrap();
+            let shifted = HeightMap::new(rows, cols, z.iter().enumerate().map(|(i, v)| {
+                v + a + b * (i % cols) as f64 * 2.0 + c * (i / cols) as f64 * 2.0
+            }).collect()).unwrap();
+            let r1 = roughness(&base, 2.0).unwrap();
+            let r2 = roughness(&shifted, 2.0).unwrap();
+            prop_assert!((r1.sq - r2.sq).abs() < 1e-8);
+            prop_assert!((r1.sku - r2.sku).abs() < 1e-6);
+            prop_assert!(r1.sz >= r1.sq && r1.sq >= r1.sa);
+        }
+    }
+}
