@@ -210,36 +210,20 @@ pub fn fit_plane(map: &HeightMap, spacing_um: f64) -> Option<Plane> {
     })
 }
 
-/// Solve a symmetric 3×3 system by Gaussian elimination with partial pivoting; `None` if singular.
-fn solve3(mut a: [[f64; 3]; 3], mut b: [f64; 3]) -> Option<[f64; 3]> {
-    let scale = a.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+/// Solve the 3×3 normal equations; `None` if they are (nearly) singular.
+fn solve3(a: [[f64; 3]; 3], b: [f64; 3]) -> Option<[f64; 3]> {
+    let m = nalgebra::Matrix3::from_fn(|i, j| a[i][j]);
+    let scale = m.amax();
     if scale == 0.0 {
         return None;
     }
-    for k in 0..3 {
-        let p = (k..3).max_by(|&i, &j| a[i][k].abs().total_cmp(&a[j][k].abs()))?;
-        if a[p][k].abs() <= 1e-12 * scale {
-            return None;
-        }
-        a.swap(k, p);
-        b.swap(k, p);
-        for i in k + 1..3 {
-            let f = a[i][k] / a[k][k];
-            for j in k..3 {
-                a[i][j] -= f * a[k][j];
-            }
-            b[i] -= f * b[k];
-        }
+    let chol = nalgebra::Cholesky::new(m)?;
+    let d = chol.l_dirty().diagonal();
+    if d.min() <= 1e-7 * scale.sqrt() {
+        return None;
     }
-    let mut x = [0.0; 3];
-    for k in (0..3).rev() {
-        let mut v = b[k];
-        for j in k + 1..3 {
-            v -= a[k][j] * x[j];
-        }
-        x[k] = v / a[k][k];
-    }
-    Some(x)
+    let x = chol.solve(&nalgebra::Vector3::from(b));
+    Some([x[0], x[1], x[2]])
 }
 
 /// Level the map (least-squares plane removed) and compute the ISO 25178-2 height parameters.
