@@ -1,1 +1,32 @@
-//! Next-best-view and inspection-sweep planning over the surface map.
+//! Next-best-view and inspection-sweep planning over the surface map (issue 6; paper 1's future
+//! work: choose the observations that make the surface-type belief confident with as few views as
+//! possible).
+//!
+//! The pipeline: [`candidates`] proposes camera poses that look at uncertain surfels from the
+//! classifier's working range ([`model::WorkingRange`]) and keeps those the arm reaches
+//! ([`reach`]) without the camera hitting the structure and that see something
+//! ([`visibility`]: ray casts for occlusion and shadow); [`greedy`] picks N of them by expected
+//! information gain ([`belief`]) through an observation model measured from data ([`model`]),
+//! with diminishing returns and a joint-travel cost; [`sweep`] plans a fixed boustrophedon sweep
+//! of a structure from scratch. Positions in metres in the robot base (URDF root) frame; camera
+//! poses are the ROS optical frame (x right, y down, z forward) in that frame.
+
+pub mod belief;
+pub mod candidates;
+pub mod greedy;
+pub mod model;
+pub mod reach;
+pub mod rng;
+pub mod surfels;
+pub mod sweep;
+pub mod view;
+pub mod visibility;
+
+pub use belief::{Confusion, PlannedOutcomes};
+pub use candidates::{Candidate, CandidateOptions, CandidateStats};
+pub use greedy::{GreedyOptions, Selection};
+pub use model::{ObservationModel, WorkingRange};
+pub use reach::{JointValues, Reachability, Reached};
+pub use surfels::{PlanSurfel, PlanningSurfels};
+pub use view::Sensor;
+pub use visibility::{MeshOccluder, Occluder, VisibilityRules};

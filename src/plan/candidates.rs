@@ -1,0 +1,260 @@
+//! Candidate views: camera poses that look at under-observed or uncertain surfels from inside the
+//! classifier's working range, kept only if they are feasible — the arm reaches them within its
+//! joint limits (IK), the camera body does not collide with the structure, and they see at least
+//! one surfel (ray-cast visibility, [`super::visibility`]).
+//!
+//! Targets are drawn with probability proportional to their class entropy (an unobserved surfel
+//! has the largest, log2 K bits); for each target a distance is drawn inside the working range and
+//! a viewing direction inside the incidence cone around its normal (uniform over the cone's solid
+//! angle), and the camera looks at the target with its image "down" along gravity (−z of the
+//! base), rolled by a random quarter turn so that IK has more than one wrist to try.
+
+use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
+use rayon::prelude::*;
+
+use super::reach::{Reachability, Reached};
+use super::rng::SplitMix64;
+use super::surfels::PlanSurfel;
+use super::view::{look_at, Sensor, SurfelInView};
+use super::visibility::{camera_is_clear, visible_surfels, Occluder, VisibilityRules};
+
+/// A feasible view and what it sees.
+#[derive(Debug, Clone)]
+pub struct Candidate {
+    /// The joints and their FK.
+    pub reached: Reached,
+    /// The surfels seen from the FK pose.
+    pub seen: Vec<SurfelInView>,
+}
+
+/// Why candidate poses were dropped (counts), for the planner's report.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct CandidateStats {
+    /// Poses proposed.
+    pub proposed: usize,
+    /// Camera body would hit the structure.
+    pub collision: usize,
+    /// No IK solution within the joint limits.
+    pub unreachable: usize,
+    /// Reachable but sees no surfel.
+    pub sees_nothing: usize,
+    /// Kept.
+    pub kept: usize,
+}
+
+/// How candidates are drawn.
+#[derive(Debug, Clone, Copy)]
+pub struct CandidateOptions {
+    /// Number of poses to propose.
+    pub proposals: usize,
+    /// Fraction of the incidence cone used for the viewing direction (leaves the target room for
+    /// its neighbours), 0–1.
+    pub cone_fraction: f64,
+    /// Seed of the sampler.
+    pub seed: u64,
+}
+
+impl Default for CandidateOptions {
+    fn default() -> Self {
+        CandidateOptions {
+            proposals: 500,
+            cone_fraction: 0.8,
+            seed: 1,
+        }
+    }
+}
+
+/// Draw `options.proposals` camera poses looking at uncertain surfels (see the module doc).
+pub fn propose_poses(
+    surfels: &[PlanSurfel],
+    rules: &VisibilityRules,
+    options: &CandidateOptions,
+) -> Vec<Isometry3<f64>> {
+    let weights: Vec<f64> = surfels.iter().map(|s| s.entropy_bits()).collect();
+    let total: f64 = weights.iter().sum();
+    if surfels.is_empty() || total <= 0.0 {
+        return Vec::new();
+    }
+    let mut cumulative = Vec::with_capacity(weights.len());
+    let mut acc = 0.0;
+    for w in &weights {
+        acc += w;
+        cumulative.push(acc);
+    }
+    let mut rng = SplitMix64::new(options.seed);
+    let range = &rules.range;
+    let cos_max = (range.max_incidence_deg * options.cone_fraction)
+        .to_radians()
+        .cos();
+    let down = -Vector3::z();
+    let mut poses = Vec::with_capacity(options.proposals);
+    let mut attempts = 0;
+    while poses.len() < options.proposals && attempts < options.proposals * 10 {
+        attempts += 1;
+        let x = rng.uniform() * total;
+        let i = cumulative
+            .partition_point(|&c| c <= x)
+            .min(surfels.len() - 1);
+        let s = &surfels[i];
+        // Direction uniform over the spherical cap around the normal.
+        let cos_t = rng.range(cos_max, 1.0);
+        let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
+        let phi = rng.range(0.0, std::f64::consts::TAU);
+        let n = s.normal;
+        let a = if n.x.abs() < 0.9 {
+            Vector3::x()
+        } else {
+            Vector3::y()
+        };
+        let u = n.cross(&a).normalize();
+        let v = n.cross(&u);
+        let dir = n * cos_t + (u * phi.cos() + v * phi.sin()) * sin_t;
+        let margin = 0.05 * (range.max_distance_m - range.min_distance_m);
+        let d = rng.range(range.min_distance_m + margin, range.max_distance_m - margin);
+        let eye = s.position + dir * d;
+        let roll = rng.below(4) as f64 * std::f64::consts::FRAC_PI_2;
+        let hint = if dir.z.abs() > 0.95 {
+            Vector3::x()
+        } else {
+            down
+        };
+        if let Some(p) = look_at(&eye, &s.position, &hint, roll) {
+            poses.push(p);
+        }
+    }
+    poses
+}
+
+/// Keep the feasible poses: clear of the structure, reachable, seeing at least one surfel.
+/// Parallel over poses (rayon); the order of the input is kept.
+pub fn feasible_candidates(
+    poses: &[Isometry3<f64>],
+    surfels: &[PlanSurfel],
+    sensor: &Sensor,
+    occ: &dyn Occluder,
+    rules: &VisibilityRules,
+    robot: &dyn Reachability,
+) -> (Vec<Candidate>, CandidateStats) {
+    #[derive(Clone, Copy)]
+    enum Outcome {
+        Collision,
+        Unreachable,
+        Blind,
+    }
+    let results: Vec<Result<Candidate, Outcome>> = poses
+        .par_iter()
+        .map(|pose| {
+            if !camera_is_clear(pose, occ, rules) {
+                return Err(Outcome::Collision);
+            }
+            let reached = robot.reach(pose, None).ok_or(Outcome::Unreachable)?;
+            if !camera_is_clear(&reached.camera_to_base, occ, rules) {
+                return Err(Outcome::Collision);
+            }
+            let seen = visible_surfels(&reached.camera_to_base, surfels, sensor, occ, rules);
+            if seen.is_empty() {
+                return Err(Outcome::Blind);
+            }
+            Ok(Candidate { reached, seen })
+        })
+        .collect();
+    let mut stats = CandidateStats {
+        proposed: poses.len(),
+        ..Default::default()
+    };
+    let mut kept = Vec::new();
+    for r in results {
+        match r {
+            Ok(c) => kept.push(c),
+            Err(Outcome::Collision) => stats.collision += 1,
+            Err(Outcome::Unreachable) => stats.unreachable += 1,
+            Err(Outcome::Blind) => stats.sees_nothing += 1,
+        }
+    }
+    stats.kept = kept.len();
+    (kept, stats)
+}
+
+/// Angle between two rotations, degrees (for reachability checks).
+pub fn rotation_angle_deg(a: &UnitQuaternion<f64>, b: &UnitQuaternion<f64>) -> f64 {
+    a.angle_to(b).to_degrees()
+}
+
+/// Distance between two points, metres.
+pub fn position_error_m(a: &Point3<f64>, b: &Point3<f64>) -> f64 {
+    (a - b).norm()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::frame::CameraIntrinsics;
+    use crate::plan::reach::FreeCamera;
+    use crate::plan::view::surfel_in_view;
+    use crate::plan::visibility::NoOcclusion;
+    use crate::reflectance::LightSource;
+
+    fn plate(n: usize, step: f64) -> Vec<PlanSurfel> {
+        let mut v = Vec::new();
+        for i in 0..n {
+            for j in 0..n {
+                v.push(PlanSurfel::unobserved(
+                    Point3::new(i as f64 * step, j as f64 * step, 0.0),
+                    Vector3::z(),
+                    4,
+                ));
+            }
+        }
+        v
+    }
+
+    #[test]
+    fn proposed_poses_look_at_their_target_from_the_working_range() {
+        let surfels = plate(10, 0.05);
+        let rules = VisibilityRules::default();
+        let sensor = Sensor {
+            camera: CameraIntrinsics::centred(640, 480, 525.0),
+            light: LightSource::at(0.0, -0.05, 0.0),
+            border_px: 4.0,
+        };
+        let poses = propose_poses(
+            &surfels,
+            &rules,
+            &CandidateOptions {
+                proposals: 200,
+                ..Default::default()
+            },
+        );
+        assert_eq!(poses.len(), 200);
+        for p in &poses {
+            // The optical axis hits the plate inside the working range and cone.
+            let z = p.rotation * Vector3::z();
+            let eye = p.translation.vector;
+            let t = -eye.z / z.z;
+            let hit = Point3::from(eye + z * t);
+            let s = PlanSurfel::unobserved(hit, Vector3::z(), 4);
+            let v = surfel_in_view(p, &sensor, &rules.range, 0, &s).expect("target in view");
+            assert!(v.distance_m >= 0.5 && v.distance_m <= 1.0);
+            assert!(v.incidence_deg <= 45.0 * 0.8 + 1e-6);
+        }
+        let (cands, stats) =
+            feasible_candidates(&poses, &surfels, &sensor, &NoOcclusion, &rules, &FreeCamera);
+        assert_eq!(stats.kept, 200);
+        assert!(cands.iter().all(|c| !c.seen.is_empty()));
+    }
+
+    #[test]
+    fn certain_surfels_attract_no_candidates() {
+        let mut surfels = plate(4, 0.05);
+        for s in &mut surfels {
+            s.belief = vec![1.0, 0.0, 0.0, 0.0];
+            s.observed = true;
+        }
+        let p = propose_poses(
+            &surfels,
+            &VisibilityRules::default(),
+            &CandidateOptions::default(),
+        );
+        assert!(p.is_empty());
+    }
+}

@@ -1,0 +1,299 @@
+//! Greedy next-best-view selection: pick N views one after another, each time the candidate with
+//! the best expected information gain per unit of joint travel from the previous view,
+//!
+//! `score = gain / (1 + travel / travel_scale)`,
+//!
+//! where `gain` is the expected class-entropy reduction (bits, [`super::belief`]) summed over the
+//! surfels the candidate sees, through the confusion the observation model measured for each
+//! surfel's distance and incidence, and `travel` is the largest joint change (radians). After a
+//! pick, the surfels it sees carry its expected evidence, so a second view of the same surfels
+//! gains less (diminishing returns; a surfel that is certain gains nothing). The picks are the
+//! visiting order.
+
+use rayon::prelude::*;
+
+use super::belief::PlannedOutcomes;
+use super::candidates::Candidate;
+use super::model::ObservationModel;
+use super::reach::JointValues;
+use super::surfels::PlanSurfel;
+
+/// Options of the greedy selection.
+#[derive(Debug, Clone)]
+pub struct GreedyOptions {
+    /// Number of views to choose.
+    pub views: usize,
+    /// Joint travel (radians) that halves a view's score; `f64::INFINITY` ignores travel.
+    pub travel_scale_rad: f64,
+    /// Joints of the arm before the first view (travel to the first view counts from here).
+    pub start: Option<JointValues>,
+    /// Stop early when the best remaining gain is below this, bits.
+    pub min_gain_bits: f64,
+}
+
+impl Default for GreedyOptions {
+    fn default() -> Self {
+        GreedyOptions {
+            views: 10,
+            travel_scale_rad: 1.0,
+            start: None,
+            min_gain_bits: 1e-6,
+        }
+    }
+}
+
+/// One chosen view.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Selection {
+    /// Index into the candidate list.
+    pub candidate: usize,
+    /// Expected information gain at the time it was chosen, bits.
+    pub expected_gain_bits: f64,
+    /// Surfels it sees.
+    pub visible_surfels: usize,
+    /// Joint travel from the previous view (or the start), radians; 0 for the first view
+    /// without a start.
+    pub travel_rad: f64,
+}
+
+/// Expected information gain of one candidate given the planned evidence of every surfel.
+pub fn candidate_gain(
+    candidate: &Candidate,
+    surfels: &[PlanSurfel],
+    evidence: &[PlannedOutcomes],
+    model: &ObservationModel,
+) -> f64 {
+    candidate
+        .seen
+        .iter()
+        .map(|v| {
+            let c = model.confusion(v.distance_m, v.incidence_deg);
+            evidence[v.surfel].gain_of(&surfels[v.surfel].belief, c)
+        })
+        .sum()
+}
+
+/// Choose up to `options.views` views from `candidates` (see the module doc).
+pub fn select_greedy(
+    candidates: &[Candidate],
+    surfels: &[PlanSurfel],
+    model: &ObservationModel,
+    options: &GreedyOptions,
+) -> Vec<Selection> {
+    let mut evidence = vec![PlannedOutcomes::none(); surfels.len()];
+    let mut gains: Vec<f64> = candidates
+        .par_iter()
+        .map(|c| candidate_gain(c, surfels, &evidence, model))
+        .collect();
+    let mut used = vec![false; candidates.len()];
+    let mut changed = vec![false; surfels.len()];
+    let mut previous = options.start.clone();
+    let mut out = Vec::new();
+    for _ in 0..options.views {
+        let travel = |i: usize| {
+            previous
+                .as_ref()
+                .map_or(0.0, |p| p.travel_to(&candidates[i].reached.joints))
+        };
+        let best = (0..candidates.len())
+            .filter(|&i| !used[i] && gains[i] > options.min_gain_bits)
+            .map(|i| {
+                let t = travel(i);
+                (i, gains[i] / (1.0 + t / options.travel_scale_rad), t)
+            })
+            .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)));
+        let Some((i, _, t)) = best else { break };
+        used[i] = true;
+        out.push(Selection {
+            candidate: i,
+            expected_gain_bits: gains[i],
+            visible_surfels: candidates[i].seen.len(),
+            travel_rad: t,
+        });
+        changed.iter_mut().for_each(|c| *c = false);
+        for v in &candidates[i].seen {
+            let c = model.confusion(v.distance_m, v.incidence_deg);
+            evidence[v.surfel].add(&surfels[v.surfel].belief, c);
+            changed[v.surfel] = true;
+        }
+        previous = Some(candidates[i].reached.joints.clone());
+        // Only candidates that share a surfel with the pick change their gain.
+        let evidence_ref = &evidence;
+        let changed_ref = &changed;
+        gains
+            .par_iter_mut()
+            .enumerate()
+            .filter(|(j, _)| !used[*j])
+            .for_each(|(j, g)| {
+                if candidates[j].seen.iter().any(|v| changed_ref[v.surfel]) {
+                    *g = candidate_gain(&candidates[j], surfels, evidence_ref, model);
+                }
+            });
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::plan::belief::Confusion;
+    use crate::plan::reach::Reached;
+    use crate::plan::view::SurfelInView;
+    use nalgebra::{Isometry3, Point3, Vector3};
+
+    fn surfels(n: usize) -> Vec<PlanSurfel> {
+        (0..n)
+            .map(|i| PlanSurfel::unobserved(Point3::new(i as f64, 0.0, 0.0), Vector3::z(), 4))
+            .collect()
+    }
+
+    fn cand(ids: &[usize], joint: f64) -> Candidate {
+        Candidate {
+            reached: Reached {
+                joints: JointValues(vec![joint]),
+                camera_to_base: Isometry3::identity(),
+            },
+            seen: ids
+                .iter()
+                .map(|&i| SurfelInView {
+                    surfel: i,
+                    distance_m: 0.7,
+                    incidence_deg: 10.0,
+                    light_incidence_deg: 10.0,
+                })
+                .collect(),
+        }
+    }
+
+    fn model(acc: f64) -> ObservationModel {
+        ObservationModel::uniform(
+            ["a", "b", "c", "d"].map(String::from).to_vec(),
+            Confusion::symmetric(4, acc),
+        )
+    }
+
+    #[test]
+    fn picks_the_view_that_sees_the_most_new_surfels() {
+        let s = surfels(10);
+        let cands = vec![
+            cand(&[0, 1, 2], 0.0),
+            cand(&[0, 1, 2, 3, 4, 5], 0.0),
+            cand(&[6, 7], 0.0),
+        ];
+        let opts = GreedyOptions {
+            views: 3,
+            ..Default::default()
+        };
+        let sel = select_greedy(&cands, &s, &model(1.0), &opts);
+        // With a perfect classifier the second pick must be the view of new surfels (6, 7); the
+        // subset view [0, 1, 2] gains nothing any more and is never picked.
+        let order: Vec<usize> = sel.iter().map(|x| x.candidate).collect();
+        assert_eq!(order, vec![1, 2]);
+        assert!((sel[0].expected_gain_bits - 12.0).abs() < 1e-9);
+        assert!((sel[1].expected_gain_bits - 4.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn repeated_views_have_diminishing_returns() {
+        let s = surfels(4);
+        let cands: Vec<Candidate> = (0..4).map(|_| cand(&[0, 1, 2, 3], 0.0)).collect();
+        let sel = select_greedy(
+            &cands,
+            &s,
+            &model(0.7),
+            &GreedyOptions {
+                views: 4,
+                ..Default::default()
+            },
+        );
+        assert_eq!(sel.len(), 4);
+        for w in sel.windows(2) {
+            assert!(w[1].expected_gain_bits < w[0].expected_gain_bits);
+        }
+    }
+
+    #[test]
+    fn a_view_gains_nothing_from_a_surfel_hidden_behind_another_surface() {
+        use crate::frame::CameraIntrinsics;
+        use crate::plan::candidates::feasible_candidates;
+        use crate::plan::reach::FreeCamera;
+        use crate::plan::view::{look_at, Sensor};
+        use crate::plan::visibility::{MeshOccluder, VisibilityRules};
+        use crate::reflectance::LightSource;
+        // Surfel 0 on the floor under a small plate at z = 0.3 (the plate's own surfel is 1);
+        // the camera looks straight down at surfel 0 from 0.8 m.
+        let p = |x: f64, y: f64, z: f64| Point3::new(x, y, z);
+        let tris = vec![
+            [p(-1.0, -1.0, 0.0), p(1.0, -1.0, 0.0), p(1.0, 1.0, 0.0)],
+            [p(-1.0, -1.0, 0.0), p(1.0, 1.0, 0.0), p(-1.0, 1.0, 0.0)],
+            [
+                p(-0.05, -0.05, 0.3),
+                p(0.05, -0.05, 0.3),
+                p(0.05, 0.05, 0.3),
+            ],
+            [
+                p(-0.05, -0.05, 0.3),
+                p(0.05, 0.05, 0.3),
+                p(-0.05, 0.05, 0.3),
+            ],
+        ];
+        let occ = MeshOccluder::from_triangles(&tris).unwrap();
+        let hidden = PlanSurfel::unobserved(p(0.0, 0.0, 0.0), Vector3::z(), 4);
+        let plate = PlanSurfel::unobserved(p(0.0, 0.0, 0.3), Vector3::z(), 4);
+        let sensor = Sensor {
+            camera: CameraIntrinsics::centred(640, 480, 525.0),
+            light: LightSource::at(0.0, -0.05, 0.0),
+            border_px: 4.0,
+        };
+        let rules = VisibilityRules {
+            range: crate::plan::WorkingRange {
+                min_distance_m: 0.4,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let pose = look_at(&p(0.0, 0.0, 0.8), &p(0.0, 0.0, 0.0), &Vector3::y(), 0.0).unwrap();
+        let m = model(0.9);
+        let gain_with = |surfels: &[PlanSurfel]| {
+            let (c, _) = feasible_candidates(&[pose], surfels, &sensor, &occ, &rules, &FreeCamera);
+            let ev = vec![PlannedOutcomes::none(); surfels.len()];
+            c.first()
+                .map_or(0.0, |c| candidate_gain(c, surfels, &ev, &m))
+        };
+        let only_hidden = gain_with(std::slice::from_ref(&hidden));
+        assert_eq!(only_hidden, 0.0);
+        let only_plate = gain_with(std::slice::from_ref(&plate));
+        assert!(
+            only_plate > 0.5,
+            "the plate is visible and uncertain: {only_plate}"
+        );
+        let both = gain_with(&[hidden.clone(), plate.clone()]);
+        assert!((both - only_plate).abs() < 1e-12);
+        // Without the plate the hidden surfel would have been worth as much as the plate.
+        let floor = MeshOccluder::from_triangles(&tris[..2]).unwrap();
+        let (c, _) = feasible_candidates(
+            &[pose],
+            std::slice::from_ref(&hidden),
+            &sensor,
+            &floor,
+            &rules,
+            &FreeCamera,
+        );
+        let ev = vec![PlannedOutcomes::none(); 1];
+        assert!(candidate_gain(&c[0], &[hidden], &ev, &m) > 0.5);
+    }
+
+    #[test]
+    fn travel_cost_prefers_the_nearer_of_two_equal_views() {
+        let s = surfels(4);
+        let cands = vec![cand(&[0, 1], 3.0), cand(&[2, 3], 0.2)];
+        let opts = GreedyOptions {
+            views: 1,
+            start: Some(JointValues(vec![0.0])),
+            ..Default::default()
+        };
+        let sel = select_greedy(&cands, &s, &model(0.9), &opts);
+        assert_eq!(sel[0].candidate, 1);
+        assert!((sel[0].travel_rad - 0.2).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,92 @@
+//! Reachability of a camera pose: the planner asks an inverse-kinematics solver for joint values
+//! that put the camera link at a target pose within the joint limits, and uses the solver's
+//! forward kinematics of the answer as the view's real pose (so a reported pose is always FK of
+//! the reported joints, in the URDF root frame).
+
+use nalgebra::Isometry3;
+
+/// Joint values of the arm's chain, in the order of [`Reachability::joint_names`] (radians or
+/// metres).
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointValues(pub Vec<f64>);
+
+impl JointValues {
+    /// Joint travel from `self` to `other`: the largest absolute change of any joint (the arm's
+    /// joints move simultaneously, so the slowest one sets the time), radians.
+    pub fn travel_to(&self, other: &JointValues) -> f64 {
+        self.0
+            .iter()
+            .zip(&other.0)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max)
+    }
+}
+
+/// A solved view: the joints and their forward kinematics.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Reached {
+    /// Joint values that reach the pose.
+    pub joints: JointValues,
+    /// FK of `joints`: the camera optical frame in the base frame.
+    pub camera_to_base: Isometry3<f64>,
+}
+
+/// Something that knows which camera poses the arm can reach.
+pub trait Reachability: Sync {
+    /// Names of the chain's joints, in the order of [`JointValues`].
+    fn joint_names(&self) -> Vec<String>;
+    /// Joint values that put the camera at `camera_to_base` (position within 1 mm, orientation
+    /// within 0.1°, joint limits respected), starting from `seed` if given; `None` if unreachable.
+    fn reach(&self, camera_to_base: &Isometry3<f64>, seed: Option<&JointValues>)
+        -> Option<Reached>;
+    /// Forward kinematics of `joints`.
+    fn forward(&self, joints: &JointValues) -> Isometry3<f64>;
+}
+
+/// A free-flying camera: every pose is reachable, the "joints" are the pose itself
+/// (x, y, z in metres and a rotation vector in radians). For planning without an arm and for tests.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct FreeCamera;
+
+impl Reachability for FreeCamera {
+    fn joint_names(&self) -> Vec<String> {
+        ["x", "y", "z", "rx", "ry", "rz"].map(String::from).to_vec()
+    }
+    fn reach(&self, camera_to_base: &Isometry3<f64>, _: Option<&JointValues>) -> Option<Reached> {
+        let t = camera_to_base.translation.vector;
+        let r = camera_to_base.rotation.scaled_axis();
+        let joints = JointValues(vec![t.x, t.y, t.z, r.x, r.y, r.z]);
+        Some(Reached {
+            camera_to_base: self.forward(&joints),
+            joints,
+        })
+    }
+    fn forward(&self, j: &JointValues) -> Isometry3<f64> {
+        Isometry3::new(
+            nalgebra::Vector3::new(j.0[0], j.0[1], j.0[2]),
+            nalgebra::Vector3::new(j.0[3], j.0[4], j.0[5]),
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn travel_is_the_largest_joint_change() {
+        let a = JointValues(vec![0.0, 1.0, -1.0]);
+        let b = JointValues(vec![0.5, 1.0, 0.5]);
+        assert_eq!(a.travel_to(&b), 1.5);
+    }
+
+    #[test]
+    fn free_camera_round_trips() {
+        let pose = Isometry3::new(
+            nalgebra::Vector3::new(0.1, 0.2, 0.3),
+            nalgebra::Vector3::new(0.3, -0.2, 1.0),
+        );
+        let r = FreeCamera.reach(&pose, None).unwrap();
+        assert!((r.camera_to_base.to_homogeneous() - pose.to_homogeneous()).norm() < 1e-12);
+    }
+}

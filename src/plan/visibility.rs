@@ -1,0 +1,315 @@
+//! Which surfels a camera pose really sees: the view geometry of [`super::view`] plus occlusion
+//! and shadow tests by ray casts against the structure (parry3d triangle meshes with their BVH),
+//! and the collision test of the camera body (a sphere around the optical centre).
+//!
+//! A surfel counts as visible if the ray from the camera centre towards it meets no surface more
+//! than `surface_tolerance_m` before it (the surfel itself lies on the surface, give or take the
+//! map's cell size), and the ray from the light to it likewise (no shadow: eq. 10 needs the
+//! light). Geometry comes from any [`Occluder`]: the prior structure's mesh, or a mesh of small
+//! squares built from the map's own surfels.
+
+use nalgebra::{Isometry3, Point3, Vector3};
+use parry3d::math::Vector as PVec;
+use parry3d::query::{PointQuery, Ray, RayCast};
+use parry3d::shape::TriMesh;
+use rayon::prelude::*;
+
+use super::model::WorkingRange;
+use super::surfels::PlanSurfel;
+use super::view::{surfel_in_view, Sensor, SurfelInView};
+use crate::error::{Error, Result};
+
+/// Geometry that can block rays and collide with the camera body.
+pub trait Occluder: Sync {
+    /// Distance along the unit direction `dir` from `origin` to the first surface, if one is
+    /// closer than `max_m`.
+    fn first_hit(&self, origin: &Point3<f64>, dir: &Vector3<f64>, max_m: f64) -> Option<f64>;
+    /// Distance from `p` to the nearest surface, metres.
+    fn clearance(&self, p: &Point3<f64>) -> f64;
+}
+
+/// No geometry at all: nothing is occluded (for planning without a prior structure).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoOcclusion;
+
+impl Occluder for NoOcclusion {
+    fn first_hit(&self, _: &Point3<f64>, _: &Vector3<f64>, _: f64) -> Option<f64> {
+        None
+    }
+    fn clearance(&self, _: &Point3<f64>) -> f64 {
+        f64::INFINITY
+    }
+}
+
+/// A triangle mesh in the robot base frame.
+pub struct MeshOccluder {
+    mesh: TriMesh,
+}
+
+fn pv(p: &Point3<f64>) -> PVec {
+    PVec::new(p.x as f32, p.y as f32, p.z as f32)
+}
+
+impl MeshOccluder {
+    /// A mesh from triangles (vertices in the base frame, metres).
+    pub fn from_triangles(triangles: &[[Point3<f64>; 3]]) -> Result<Self> {
+        let mut vertices = Vec::with_capacity(triangles.len() * 3);
+        let mut indices = Vec::with_capacity(triangles.len());
+        for t in triangles {
+            let i = vertices.len() as u32;
+            vertices.extend(t.iter().map(pv));
+            indices.push([i, i + 1, i + 2]);
+        }
+        let mesh = TriMesh::new(vertices, indices)
+            .map_err(|e| Error::InvalidInput(format!("cannot build the occlusion mesh: {e}")))?;
+        Ok(MeshOccluder { mesh })
+    }
+
+    /// A mesh of one square of side `side_m` per surfel, centred on it and perpendicular to its
+    /// normal (occlusion by the map itself when there is no prior structure).
+    pub fn from_surfels(surfels: &[PlanSurfel], side_m: f64) -> Result<Self> {
+        let h = 0.5 * side_m;
+        let mut tris = Vec::with_capacity(surfels.len() * 2);
+        for s in surfels {
+            let n = s.normal;
+            let a = if n.x.abs() < 0.9 {
+                Vector3::x()
+            } else {
+                Vector3::y()
+            };
+            let u = n.cross(&a).normalize() * h;
+            let v = n.cross(&u);
+            let c = s.position;
+            let q = [c - u - v, c + u - v, c + u + v, c - u + v];
+            tris.push([q[0], q[1], q[2]]);
+            tris.push([q[0], q[2], q[3]]);
+        }
+        MeshOccluder::from_triangles(&tris)
+    }
+
+    /// The parry3d mesh.
+    pub fn mesh(&self) -> &TriMesh {
+        &self.mesh
+    }
+}
+
+impl Occluder for MeshOccluder {
+    fn first_hit(&self, origin: &Point3<f64>, dir: &Vector3<f64>, max_m: f64) -> Option<f64> {
+        let ray = Ray::new(
+            pv(origin),
+            PVec::new(dir.x as f32, dir.y as f32, dir.z as f32),
+        );
+        self.mesh
+            .cast_local_ray(&ray, max_m as f32, true)
+            .map(|t| t as f64)
+    }
+    fn clearance(&self, p: &Point3<f64>) -> f64 {
+        self.mesh.distance_to_local_point(pv(p), true) as f64
+    }
+}
+
+/// What a visibility test checks.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VisibilityRules {
+    /// The classifier's working range.
+    pub range: WorkingRange,
+    /// A surface closer than this to the surfel along the ray does not occlude it, metres.
+    pub surface_tolerance_m: f64,
+    /// Also require the light to reach the surfel.
+    pub check_shadow: bool,
+    /// Radius of the camera body (a sphere at the optical centre), metres.
+    pub camera_radius_m: f64,
+}
+
+impl Default for VisibilityRules {
+    fn default() -> Self {
+        VisibilityRules {
+            range: WorkingRange::default(),
+            surface_tolerance_m: 0.02,
+            check_shadow: true,
+            camera_radius_m: 0.06,
+        }
+    }
+}
+
+/// True if the segment `from → to` reaches `to` (within the tolerance) without hitting a surface.
+fn clear_line(occ: &dyn Occluder, from: &Point3<f64>, to: &Point3<f64>, tol: f64) -> bool {
+    let d = to - from;
+    let len = d.norm();
+    if len <= tol {
+        return true;
+    }
+    occ.first_hit(from, &(d / len), len - tol).is_none()
+}
+
+/// True if the camera body at `camera_to_base` is clear of the structure.
+pub fn camera_is_clear(
+    camera_to_base: &Isometry3<f64>,
+    occ: &dyn Occluder,
+    rules: &VisibilityRules,
+) -> bool {
+    occ.clearance(&Point3::from(camera_to_base.translation.vector)) >= rules.camera_radius_m
+}
+
+/// The surfels seen from `camera_to_base`: in the image, in the working range, facing the camera,
+/// lit, and neither occluded nor in shadow. Parallel over surfels (rayon).
+pub fn visible_surfels(
+    camera_to_base: &Isometry3<f64>,
+    surfels: &[PlanSurfel],
+    sensor: &Sensor,
+    occ: &dyn Occluder,
+    rules: &VisibilityRules,
+) -> Vec<SurfelInView> {
+    let eye = Point3::from(camera_to_base.translation.vector);
+    let light = camera_to_base.transform_point(&Point3::from(sensor.light.position_m));
+    let tol = rules.surface_tolerance_m;
+    surfels
+        .par_iter()
+        .enumerate()
+        .filter_map(|(i, s)| {
+            let v = surfel_in_view(camera_to_base, sensor, &rules.range, i, s)?;
+            if !clear_line(occ, &eye, &s.position, tol) {
+                return None;
+            }
+            if rules.check_shadow && !clear_line(occ, &light, &s.position, tol) {
+                return None;
+            }
+            Some(v)
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::frame::CameraIntrinsics;
+    use crate::plan::view::look_at;
+    use crate::reflectance::LightSource;
+
+    fn square(z: f64, half: f64) -> Vec<[Point3<f64>; 3]> {
+        let p = |x: f64, y: f64| Point3::new(x, y, z);
+        vec![
+            [p(-half, -half), p(half, -half), p(half, half)],
+            [p(-half, -half), p(half, half), p(-half, half)],
+        ]
+    }
+
+    fn sensor() -> Sensor {
+        Sensor {
+            camera: CameraIntrinsics::centred(640, 480, 525.0),
+            light: LightSource::at(0.0, -0.08, 0.0),
+            border_px: 4.0,
+        }
+    }
+
+    #[test]
+    fn ray_hits_a_plane_at_its_distance() {
+        let occ = MeshOccluder::from_triangles(&square(0.0, 1.0)).unwrap();
+        let t = occ
+            .first_hit(&Point3::new(0.1, 0.2, 0.7), &-Vector3::z(), 5.0)
+            .unwrap();
+        assert!((t - 0.7).abs() < 1e-5);
+        assert!(occ
+            .first_hit(&Point3::new(0.1, 0.2, 0.7), &Vector3::z(), 5.0)
+            .is_none());
+        assert!((occ.clearance(&Point3::new(0.0, 0.0, 0.3)) - 0.3).abs() < 1e-5);
+    }
+
+    #[test]
+    fn surfel_behind_a_plate_is_not_visible() {
+        // Floor at z = 0 with two surfels; a small plate at z = 0.3 hides the one at the origin.
+        let mut tris = square(0.0, 1.0);
+        tris.extend(square(0.3, 0.05));
+        let occ = MeshOccluder::from_triangles(&tris).unwrap();
+        let surfels = vec![
+            PlanSurfel::unobserved(Point3::origin(), Vector3::z(), 4),
+            PlanSurfel::unobserved(Point3::new(0.25, 0.0, 0.0), Vector3::z(), 4),
+        ];
+        let pose = look_at(
+            &Point3::new(0.0, 0.0, 0.8),
+            &Point3::origin(),
+            &Vector3::y(),
+            0.0,
+        )
+        .unwrap();
+        let rules = VisibilityRules {
+            check_shadow: false,
+            ..Default::default()
+        };
+        let seen = visible_surfels(&pose, &surfels, &sensor(), &occ, &rules);
+        let ids: Vec<usize> = seen.iter().map(|v| v.surfel).collect();
+        assert_eq!(ids, vec![1]);
+        // Without the plate both are visible.
+        let occ = MeshOccluder::from_triangles(&square(0.0, 1.0)).unwrap();
+        let seen = visible_surfels(&pose, &surfels, &sensor(), &occ, &rules);
+        assert_eq!(seen.len(), 2);
+    }
+
+    #[test]
+    fn shadowed_surfel_is_not_visible() {
+        // A plate between the light (8 cm above the camera, toward −y) and the surfel but not
+        // between the camera and the surfel.
+        let pose = look_at(
+            &Point3::new(0.0, 0.0, 0.8),
+            &Point3::origin(),
+            &Vector3::y(),
+            0.0,
+        )
+        .unwrap();
+        let light = pose.transform_point(&Point3::new(0.0, -0.08, 0.0));
+        // point 0.4 of the way from the light to the origin, then beside the camera ray
+        let mid = light + (Point3::origin() - light) * 0.5;
+        let p = |x: f64, y: f64| Point3::new(mid.x + x, mid.y + y, mid.z);
+        let tris = vec![
+            [p(-0.01, -0.01), p(0.01, -0.01), p(0.01, 0.01)],
+            [p(-0.01, -0.01), p(0.01, 0.01), p(-0.01, 0.01)],
+        ];
+        let occ = MeshOccluder::from_triangles(&tris).unwrap();
+        let surfels = vec![PlanSurfel::unobserved(Point3::origin(), Vector3::z(), 4)];
+        let mut rules = VisibilityRules::default();
+        assert!(visible_surfels(&pose, &surfels, &sensor(), &occ, &rules).is_empty());
+        rules.check_shadow = false;
+        assert_eq!(
+            visible_surfels(&pose, &surfels, &sensor(), &occ, &rules).len(),
+            1
+        );
+    }
+
+    #[test]
+    fn camera_inside_the_structure_collides() {
+        let occ = MeshOccluder::from_triangles(&square(0.0, 1.0)).unwrap();
+        let rules = VisibilityRules::default();
+        let near = look_at(
+            &Point3::new(0.0, 0.0, 0.03),
+            &Point3::origin(),
+            &Vector3::y(),
+            0.0,
+        )
+        .unwrap();
+        let far = look_at(
+            &Point3::new(0.0, 0.0, 0.5),
+            &Point3::origin(),
+            &Vector3::y(),
+            0.0,
+        )
+        .unwrap();
+        assert!(!camera_is_clear(&near, &occ, &rules));
+        assert!(camera_is_clear(&far, &occ, &rules));
+    }
+
+    #[test]
+    fn surfel_mesh_occludes_like_the_surfels() {
+        let s = vec![PlanSurfel::unobserved(
+            Point3::new(0.0, 0.0, 0.3),
+            Vector3::z(),
+            4,
+        )];
+        let occ = MeshOccluder::from_surfels(&s, 0.02).unwrap();
+        assert!(occ
+            .first_hit(&Point3::new(0.005, 0.005, 1.0), &-Vector3::z(), 2.0)
+            .is_some());
+        assert!(occ
+            .first_hit(&Point3::new(0.05, 0.0, 1.0), &-Vector3::z(), 2.0)
+            .is_none());
+    }
+}
