@@ -14,7 +14,10 @@
 pub mod belief;
 pub mod candidates;
 pub mod greedy;
+pub mod measure;
 pub mod model;
+pub mod output;
+pub mod plot;
 pub mod reach;
 pub mod rng;
 pub mod surfels;
