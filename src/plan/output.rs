@@ -37,7 +37,9 @@ impl PoseJson {
     pub fn to_isometry(&self) -> Option<Isometry3<f64>> {
         let [x, y, z, w] = self.quaternion_xyzw;
         let q = Quaternion::new(w, x, y, z);
-        if !(q.norm() > 1e-9) || !self.position.iter().all(|v| v.is_finite()) {
+        if q.norm().partial_cmp(&1e-9) != Some(std::cmp::Ordering::Greater)
+            || !self.position.iter().all(|v| v.is_finite())
+        {
             return None;
         }
         Some(Isometry3::from_parts(
