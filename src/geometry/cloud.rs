@@ -12,7 +12,7 @@ use crate::frame::{CameraIntrinsics, DepthImage, Frame};
 pub const INVALID_POINT: Point3<f32> = Point3::new(f32::NAN, f32::NAN, f32::NAN);
 
 /// One point per pixel, row-major (index `v × width + u`), NaN where there is no depth.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct OrganizedCloud {
     /// Width in pixels.
     pub width: usize,

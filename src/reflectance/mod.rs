@@ -1,7 +1,13 @@
 //! Reflectance from one RGB-D frame with a near-field light (paper 1, section II.B–D): the light
-//! source, its calibration from a specular highlight on a plane (eqs. 5–9), the light-independent
-//! diffuse reflectance K_d (eqs. 10–12), and the RGB and CIE a*b* baselines (eqs. 13–16).
+//! source and its record ([`light`]), its calibration from a specular highlight on a plane
+//! (eqs. 5–9, [`calibrate`]), the light-independent diffuse reflectance K_d (eqs. 10–12, [`kd`]),
+//! and the CIE a*b* baseline (eqs. 13–16, [`lab`]).
 
-mod light;
+pub mod calibrate;
+pub mod kd;
+pub mod lab;
+pub mod light;
 
-pub use light::LightSource;
+pub use calibrate::{calibrate_light, CalibrationParams};
+pub use kd::{kd_image, KdParams};
+pub use light::{LightCalibration, LightSource};

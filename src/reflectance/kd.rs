@@ -1,0 +1,165 @@
+//! Diffuse reflectance per pixel and colour channel (paper 1, section II.C, eqs. 10–12):
+//! `K_d = I r² / cos θ_i`, with `I` the linear intensity in [0, 1] (8-bit value / 255),
+//! `L = S − P` the vector from the surface point `P` to the light `S` (camera optical frame,
+//! metres), `r = ‖L‖` (eq. 12) and `cos θ_i = L·N / (‖L‖‖N‖)` (eq. 11) with the PCA normal `N`.
+//! K_d is in intensity · m². It is NaN where the pixel has no depth or normal, where any channel
+//! is saturated (the diffuse model does not hold there), or where `cos θ_i` is below
+//! `min_cos_incidence` (grazing light: a small normal error becomes a large K_d error).
+
+use nalgebra::{Point3, Vector3};
+use rayon::prelude::*;
+
+use super::LightSource;
+use crate::features::FeatureImage;
+use crate::frame::RgbImage;
+use crate::geometry::cloud::is_valid_point;
+use crate::geometry::{NormalImage, OrganizedCloud};
+
+/// Settings of the K_d computation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KdParams {
+    /// An 8-bit value at or above this in any channel marks the pixel saturated.
+    pub saturation_level: u8,
+    /// Smallest `cos θ_i` trusted (0.2 ≈ 78° incidence).
+    pub min_cos_incidence: f64,
+}
+
+impl Default for KdParams {
+    fn default() -> Self {
+        KdParams {
+            saturation_level: 255,
+            min_cos_incidence: 0.2,
+        }
+    }
+}
+
+/// The light geometry of one surface point: distance to the light and incidence cosine.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Incidence {
+    /// `r = ‖S − P‖`, metres (eq. 12).
+    pub distance_m: f64,
+    /// `cos θ_i` (eq. 11); negative when the light is behind the surface.
+    pub cos_incidence: f64,
+}
+
+impl Incidence {
+    /// Incidence at `point` with unit `normal` for the light at `light_m`.
+    #[inline]
+    pub fn at(point: &Point3<f64>, normal: &Vector3<f64>, light_m: &Vector3<f64>) -> Self {
+        let l = light_m - point.coords;
+        let r = l.norm();
+        Incidence {
+            distance_m: r,
+            cos_incidence: l.dot(normal) / (r * normal.norm()),
+        }
+    }
+
+    /// The factor `r² / cos θ_i` that turns intensity into K_d (eq. 10).
+    #[inline]
+    pub fn kd_factor(&self) -> f64 {
+        self.distance_m * self.distance_m / self.cos_incidence
+    }
+}
+
+/// K_d of one pixel from its 8-bit colour, point and unit normal; `None` where undefined.
+#[inline]
+pub fn kd_pixel(
+    rgb: [u8; 3],
+    point: &Point3<f32>,
+    normal: &Vector3<f32>,
+    light: &LightSource,
+    params: &KdParams,
+) -> Option<[f32; 3]> {
+    if !is_valid_point(point) || !normal.x.is_finite() {
+        return None;
+    }
+    if rgb.iter().any(|&c| c >= params.saturation_level) {
+        return None;
+    }
+    let p = Point3::new(point.x as f64, point.y as f64, point.z as f64);
+    let n = Vector3::new(normal.x as f64, normal.y as f64, normal.z as f64);
+    let inc = Incidence::at(&p, &n, &light.position_m);
+    if inc.cos_incidence.is_nan() || inc.cos_incidence < params.min_cos_incidence {
+        return None;
+    }
+    let k = inc.kd_factor() / 255.0;
+    Some(rgb.map(|c| (c as f64 * k) as f32))
+}
+
+/// The K_d image (3 channels) of a frame's colour, points and normals.
+pub fn kd_image(
+    rgb: &RgbImage,
+    cloud: &OrganizedCloud,
+    normals: &NormalImage,
+    light: &LightSource,
+    params: &KdParams,
+) -> FeatureImage {
+    let mut out = FeatureImage::nan(cloud.width, cloud.height, 3);
+    kd_image_into(rgb, cloud, normals, light, params, &mut out);
+    out
+}
+
+/// [`kd_image`] into an existing image (resized as needed), for per-frame loops.
+pub fn kd_image_into(
+    rgb: &RgbImage,
+    cloud: &OrganizedCloud,
+    normals: &NormalImage,
+    light: &LightSource,
+    params: &KdParams,
+    out: &mut FeatureImage,
+) {
+    let n = cloud.width * cloud.height;
+    out.width = cloud.width;
+    out.height = cloud.height;
+    out.channels = 3;
+    out.data.clear();
+    out.data.resize(3 * n, f32::NAN);
+    if rgb.data.len() != 3 * n || normals.normals.len() != n || cloud.points.len() != n {
+        return;
+    }
+    out.data
+        .par_chunks_mut(3)
+        .zip(rgb.data.par_chunks(3))
+        .zip(cloud.points.par_iter().zip(normals.normals.par_iter()))
+        .for_each(|((o, c), (p, nrm))| {
+            if let Some(k) = kd_pixel([c[0], c[1], c[2]], p, nrm, light, params) {
+                o.copy_from_slice(&k);
+            }
+        });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hand_worked_pixel() {
+        // point 1 m ahead, normal facing the camera, light 0.1 m to the right of the camera
+        let light = LightSource::at(0.1, 0.0, 0.0);
+        let p = Point3::new(0.0f32, 0.0, 1.0);
+        let n = Vector3::new(0.0f32, 0.0, -1.0);
+        let k = kd_pixel([51, 102, 204], &p, &n, &light, &KdParams::default()).unwrap();
+        // r² = 1.01, cos θ_i = 1/√1.01
+        let factor = 1.01 * 1.01f64.sqrt();
+        for (c, v) in [51.0, 102.0, 204.0].iter().zip(k) {
+            assert!((v as f64 - c / 255.0 * factor).abs() < 1e-6);
+        }
+    }
+
+    #[test]
+    fn undefined_pixels_are_none() {
+        let light = LightSource::at(0.0, 0.0, 0.0);
+        let prm = KdParams::default();
+        let p = Point3::new(0.0f32, 0.0, 1.0);
+        let n = Vector3::new(0.0f32, 0.0, -1.0);
+        assert!(kd_pixel([255, 10, 10], &p, &n, &light, &prm).is_none());
+        let nan = Point3::new(f32::NAN, f32::NAN, f32::NAN);
+        assert!(kd_pixel([10, 10, 10], &nan, &n, &light, &prm).is_none());
+        assert!(kd_pixel([10, 10, 10], &p, &Vector3::repeat(f32::NAN), &light, &prm).is_none());
+        // grazing: normal at 80° to the light direction
+        let g = Vector3::new(80f32.to_radians().sin(), 0.0, -80f32.to_radians().cos());
+        assert!(kd_pixel([10, 10, 10], &p, &g, &light, &prm).is_none());
+        // back-facing
+        assert!(kd_pixel([10, 10, 10], &p, &-n, &light, &prm).is_none());
+    }
+}
