@@ -82,7 +82,7 @@ impl Material {
                 scale_m: 0.008,
             },
             "rusted" => Material {
-                albedo: [0.28, 0.13, 0.06],
+                albedo: [0.30, 0.14, 0.07],
                 specular: 0.0,
                 roughness_rad: 0.3,
                 pattern: Pattern::Rust,
