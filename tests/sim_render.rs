@@ -349,9 +349,9 @@ fn colour_noise_matches_shot_plus_read_model() {
         for u in 220..420 {
             let i = v * 640 + u;
             let px = r.frame.rgb.get(u, v);
-            for c in 0..3 {
-                let x = r.truth.radiance[i][c] as f64;
-                sum2 += (px[c] as f64 - x).powi(2);
+            for (&p, &x) in px.iter().zip(&r.truth.radiance[i]) {
+                let x = x as f64;
+                sum2 += (p as f64 - x).powi(2);
                 model += x / o.electrons_per_dn + o.read_noise_dn.powi(2) + 1.0 / 12.0;
                 n += 1.0;
             }
