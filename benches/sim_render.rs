@@ -1,4 +1,6 @@
 //! Rendering one 640×480 frame of the bridge channel with noise (primary + shadow ray per pixel).
+// criterion_group! generates an undocumented pub fn
+#![allow(missing_docs)]
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use surfmap::sim::{self, render::RenderOptions, scene::Scene};
