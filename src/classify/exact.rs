@@ -1,0 +1,254 @@
+//! Exact evaluation of a trained model: the one-versus-one decision values
+//! `f_ij(x) = Σ_s α_s K(x, s) − ρ_ij` over the support vectors, then LIBSVM's sigmoid and
+//! pairwise coupling ([`super::coupling`]) — the reference every accelerated path is measured
+//! against. Support vectors are stored densely (at most three channels) so that the per-pixel
+//! loop is a flat pass over memory; scaling is applied first. Features in the units of their kind.
+#![allow(clippy::needless_range_loop)] // index loops mirror the maths
+
+use libsvm_rs::KernelType;
+
+use super::coupling::{couple, CouplingScratch};
+use super::model::SurfaceModel;
+use super::scaling::FeatureScaling;
+
+/// Largest feature dimension a model may have.
+pub const MAX_DIMS: usize = 3;
+
+/// One binary classifier (i, j) of the one-versus-one scheme.
+#[derive(Debug, Clone)]
+struct Pair {
+    /// Support vectors of class i: start in the SV array and coefficients.
+    i_start: usize,
+    i_coef: Vec<f64>,
+    /// Support vectors of class j.
+    j_start: usize,
+    j_coef: Vec<f64>,
+    rho: f64,
+    /// For the linear kernel: `w = Σ α_s s`.
+    w: [f64; MAX_DIMS],
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Kernel {
+    Rbf { gamma: f64 },
+    Linear,
+}
+
+/// A model prepared for exact per-pixel evaluation.
+#[derive(Debug, Clone)]
+pub struct ExactSvm {
+    dims: usize,
+    classes: usize,
+    kernel: Kernel,
+    sv: Vec<[f64; MAX_DIMS]>,
+    pairs: Vec<Pair>,
+    prob_a: Vec<f64>,
+    prob_b: Vec<f64>,
+    /// Model class position m (LIBSVM order) → our class index.
+    class_of: Vec<usize>,
+    scaling: FeatureScaling,
+}
+
+/// Per-thread scratch for [`ExactSvm`] (kernel values, decision values, coupling).
+#[derive(Debug, Clone)]
+pub struct ExactScratch {
+    kvalue: Vec<f64>,
+    decision: Vec<f64>,
+    p: Vec<f64>,
+    coupling: CouplingScratch,
+}
+
+impl ExactSvm {
+    /// Prepare a validated model.
+    pub fn new(model: &SurfaceModel) -> Self {
+        let svm = &model.svm;
+        let dims = model.feature.channels();
+        let k = svm.nr_class;
+        let sv: Vec<[f64; MAX_DIMS]> = svm
+            .sv
+            .iter()
+            .map(|nodes| {
+                let mut x = [0.0; MAX_DIMS];
+                for n in nodes {
+                    let d = (n.index - 1) as usize;
+                    if d < MAX_DIMS {
+                        x[d] = n.value;
+                    }
+                }
+                x
+            })
+            .collect();
+        let mut start = vec![0usize; k];
+        for i in 1..k {
+            start[i] = start[i - 1] + svm.n_sv[i - 1];
+        }
+        let mut pairs = Vec::with_capacity(k * (k - 1) / 2);
+        let mut p = 0;
+        for i in 0..k {
+            for j in (i + 1)..k {
+                let (si, sj) = (start[i], start[j]);
+                let i_coef = svm.sv_coef[j - 1][si..si + svm.n_sv[i]].to_vec();
+                let j_coef = svm.sv_coef[i][sj..sj + svm.n_sv[j]].to_vec();
+                let mut w = [0.0; MAX_DIMS];
+                for (c, s) in i_coef
+                    .iter()
+                    .zip(&sv[si..])
+                    .chain(j_coef.iter().zip(&sv[sj..]))
+                {
+                    for d in 0..MAX_DIMS {
+                        w[d] += c * s[d];
+                    }
+                }
+                pairs.push(Pair {
+                    i_start: si,
+                    i_coef,
+                    j_start: sj,
+                    j_coef,
+                    rho: svm.rho[p],
+                    w,
+                });
+                p += 1;
+            }
+        }
+        let kernel = match svm.param.kernel_type {
+            KernelType::Linear => Kernel::Linear,
+            _ => Kernel::Rbf {
+                gamma: svm.param.gamma,
+            },
+        };
+        ExactSvm {
+            dims,
+            classes: k,
+            kernel,
+            sv,
+            pairs,
+            prob_a: svm.prob_a.clone(),
+            prob_b: svm.prob_b.clone(),
+            class_of: svm.label.iter().map(|&l| l as usize).collect(),
+            scaling: model.scaling.clone(),
+        }
+    }
+
+    /// Feature channels.
+    pub fn dims(&self) -> usize {
+        self.dims
+    }
+    /// Number of classes.
+    pub fn classes(&self) -> usize {
+        self.classes
+    }
+    /// Number of support vectors.
+    pub fn support_vectors(&self) -> usize {
+        self.sv.len()
+    }
+    /// The RBF γ, `None` for the linear kernel.
+    pub fn gamma(&self) -> Option<f64> {
+        match self.kernel {
+            Kernel::Rbf { gamma } => Some(gamma),
+            Kernel::Linear => None,
+        }
+    }
+    /// Largest norm of a pairwise weight vector `w` (linear kernel; 0 for RBF).
+    pub fn linear_weight_norm(&self) -> f64 {
+        match self.kernel {
+            Kernel::Linear => self
+                .pairs
+                .iter()
+                .map(|p| p.w.iter().map(|v| v * v).sum::<f64>().sqrt())
+                .fold(0.0, f64::max),
+            Kernel::Rbf { .. } => 0.0,
+        }
+    }
+    /// The feature scaling the model applies.
+    pub fn scaling(&self) -> &FeatureScaling {
+        &self.scaling
+    }
+
+    /// Scratch buffers sized for this model.
+    pub fn scratch(&self) -> ExactScratch {
+        ExactScratch {
+            kvalue: vec![0.0; self.sv.len()],
+            decision: vec![0.0; self.pairs.len()],
+            p: vec![0.0; self.classes],
+            coupling: CouplingScratch::new(self.classes),
+        }
+    }
+
+    /// Scale a raw feature vector into the SVM's input space (`MAX_DIMS` padded with 0).
+    #[inline]
+    pub fn scale(&self, raw: &[f32]) -> [f64; MAX_DIMS] {
+        let mut x = [0.0; MAX_DIMS];
+        for d in 0..self.dims {
+            x[d] = raw[d] as f64;
+        }
+        self.scaling.apply(&mut x[..self.dims]);
+        x
+    }
+
+    /// Pairwise decision values (LIBSVM pair order) of a scaled feature vector.
+    pub fn decision_values<'s>(
+        &self,
+        x: &[f64; MAX_DIMS],
+        scratch: &'s mut ExactScratch,
+    ) -> &'s [f64] {
+        match self.kernel {
+            Kernel::Linear => {
+                for (out, pair) in scratch.decision.iter_mut().zip(&self.pairs) {
+                    let mut s = -pair.rho;
+                    for d in 0..MAX_DIMS {
+                        s += pair.w[d] * x[d];
+                    }
+                    *out = s;
+                }
+            }
+            Kernel::Rbf { gamma } => {
+                for (kv, s) in scratch.kvalue.iter_mut().zip(&self.sv) {
+                    let d0 = x[0] - s[0];
+                    let d1 = x[1] - s[1];
+                    let d2 = x[2] - s[2];
+                    *kv = (-gamma * (d0 * d0 + d1 * d1 + d2 * d2)).exp();
+                }
+                let kvalue = &scratch.kvalue;
+                for (out, pair) in scratch.decision.iter_mut().zip(&self.pairs) {
+                    let mut s = 0.0;
+                    for (c, k) in pair.i_coef.iter().zip(&kvalue[pair.i_start..]) {
+                        s += c * k;
+                    }
+                    for (c, k) in pair.j_coef.iter().zip(&kvalue[pair.j_start..]) {
+                        s += c * k;
+                    }
+                    *out = s - pair.rho;
+                }
+            }
+        }
+        &scratch.decision
+    }
+
+    /// Class posteriors (our class order) of a scaled feature vector into `out`; returns the
+    /// number of coupling iterations.
+    pub fn posterior_scaled(
+        &self,
+        x: &[f64; MAX_DIMS],
+        scratch: &mut ExactScratch,
+        out: &mut [f64],
+    ) -> usize {
+        self.decision_values(x, scratch);
+        let iters = couple(
+            &scratch.decision,
+            &self.prob_a,
+            &self.prob_b,
+            &mut scratch.coupling,
+            &mut scratch.p,
+        );
+        for (m, &c) in self.class_of.iter().enumerate() {
+            out[c] = scratch.p[m];
+        }
+        iters
+    }
+
+    /// Class posteriors of a raw feature vector (scaling applied here).
+    pub fn posterior(&self, raw: &[f32], scratch: &mut ExactScratch, out: &mut [f64]) -> usize {
+        let x = self.scale(raw);
+        self.posterior_scaled(&x, scratch, out)
+    }
+}
