@@ -73,6 +73,41 @@ pub fn candidate_gain(
         .sum()
 }
 
+/// Per-surfel, per-bin cache of the expected gain of one more observation: a surfel's gain in a
+/// view depends only on its planned outcomes and the confusion bin the view puts it in, so it is
+/// computed once per (surfel, bin) and again only when a pick changes the surfel.
+struct GainCache {
+    bins: usize,
+    /// `gain[s * bins + b]`, NaN until needed.
+    gain: Vec<f64>,
+    /// Which entries some unused candidate needs.
+    needed: Vec<bool>,
+}
+
+impl GainCache {
+    fn fill(
+        &mut self,
+        rows: Option<&[bool]>,
+        surfels: &[PlanSurfel],
+        planned: &[PlannedOutcomes],
+        model: &ObservationModel,
+    ) {
+        let bins = self.bins;
+        self.gain
+            .par_chunks_mut(bins)
+            .zip(self.needed.par_chunks(bins))
+            .enumerate()
+            .filter(|(s, _)| rows.is_none_or(|r| r[*s]))
+            .for_each(|(s, (g, need))| {
+                for b in 0..bins {
+                    if need[b] {
+                        g[b] = planned[s].gain_of(&surfels[s].belief, model.bin(b));
+                    }
+                }
+            });
+    }
+}
+
 /// Choose up to `options.views` views from `candidates` (see the module doc).
 pub fn select_greedy(
     candidates: &[Candidate],
@@ -80,11 +115,40 @@ pub fn select_greedy(
     model: &ObservationModel,
     options: &GreedyOptions,
 ) -> Vec<Selection> {
-    let mut evidence = vec![PlannedOutcomes::none(); surfels.len()];
-    let mut gains: Vec<f64> = candidates
+    let bins = model.bin_count();
+    // (surfel, bin) of everything each candidate sees.
+    let seen: Vec<Vec<(u32, u16)>> = candidates
         .par_iter()
-        .map(|c| candidate_gain(c, surfels, &evidence, model))
+        .map(|c| {
+            c.seen
+                .iter()
+                .map(|v| {
+                    (
+                        v.surfel as u32,
+                        model.bin_index(v.distance_m, v.incidence_deg) as u16,
+                    )
+                })
+                .collect()
+        })
         .collect();
+    let mut cache = GainCache {
+        bins,
+        gain: vec![f64::NAN; surfels.len() * bins],
+        needed: vec![false; surfels.len() * bins],
+    };
+    for list in &seen {
+        for &(s, b) in list {
+            cache.needed[s as usize * bins + b as usize] = true;
+        }
+    }
+    let mut planned = vec![PlannedOutcomes::none(); surfels.len()];
+    cache.fill(None, surfels, &planned, model);
+    let sum = |list: &[(u32, u16)], cache: &GainCache| -> f64 {
+        list.iter()
+            .map(|&(s, b)| cache.gain[s as usize * bins + b as usize])
+            .sum()
+    };
+    let mut gains: Vec<f64> = seen.par_iter().map(|l| sum(l, &cache)).collect();
     let mut used = vec![false; candidates.len()];
     let mut changed = vec![false; surfels.len()];
     let mut previous = options.start.clone();
@@ -111,22 +175,23 @@ pub fn select_greedy(
             travel_rad: t,
         });
         changed.iter_mut().for_each(|c| *c = false);
-        for v in &candidates[i].seen {
-            let c = model.confusion(v.distance_m, v.incidence_deg);
-            evidence[v.surfel].add(&surfels[v.surfel].belief, c);
-            changed[v.surfel] = true;
+        for &(s, b) in &seen[i] {
+            let s = s as usize;
+            planned[s].add(&surfels[s].belief, model.bin(b as usize));
+            changed[s] = true;
         }
         previous = Some(candidates[i].reached.joints.clone());
+        cache.fill(Some(&changed), surfels, &planned, model);
         // Only candidates that share a surfel with the pick change their gain.
-        let evidence_ref = &evidence;
-        let changed_ref = &changed;
+        let (cache_ref, changed_ref) = (&cache, &changed);
         gains
             .par_iter_mut()
+            .zip(seen.par_iter())
             .enumerate()
             .filter(|(j, _)| !used[*j])
-            .for_each(|(j, g)| {
-                if candidates[j].seen.iter().any(|v| changed_ref[v.surfel]) {
-                    *g = candidate_gain(&candidates[j], surfels, evidence_ref, model);
+            .for_each(|(_, (g, list))| {
+                if list.iter().any(|&(s, _)| changed_ref[s as usize]) {
+                    *g = sum(list, cache_ref);
                 }
             });
     }

@@ -18,6 +18,7 @@ pub mod measure;
 pub mod model;
 pub mod output;
 pub mod plot;
+pub mod prior;
 pub mod reach;
 pub mod rng;
 pub mod surfels;

@@ -65,6 +65,11 @@ impl MeshOccluder {
         Ok(MeshOccluder { mesh })
     }
 
+    /// Wrap an existing parry3d mesh (e.g. a simulator scene's).
+    pub fn from_mesh(mesh: TriMesh) -> Self {
+        MeshOccluder { mesh }
+    }
+
     /// A mesh of one square of side `side_m` per surfel, centred on it and perpendicular to its
     /// normal (occlusion by the map itself when there is no prior structure).
     pub fn from_surfels(surfels: &[PlanSurfel], side_m: f64) -> Result<Self> {
@@ -125,7 +130,7 @@ impl Default for VisibilityRules {
     fn default() -> Self {
         VisibilityRules {
             range: WorkingRange::default(),
-            surface_tolerance_m: 0.02,
+            surface_tolerance_m: 0.01,
             check_shadow: true,
             camera_radius_m: 0.06,
         }

@@ -1,0 +1,60 @@
+//! Planning benchmark: candidate feasibility (ray-cast visibility of every surfel) and greedy
+//! selection over 500 candidate views of the bundled structure (maps/bridge_channel.json).
+#![allow(missing_docs)] // criterion_group! generates an undocumented function
+use criterion::{criterion_group, criterion_main, Criterion};
+use surfmap::plan::candidates::{feasible_candidates, propose_poses};
+use surfmap::plan::greedy::{select_greedy, GreedyOptions};
+use surfmap::plan::prior::{occluder_of, prior_from_scene};
+use surfmap::plan::reach::FreeCamera;
+use surfmap::plan::{CandidateOptions, Confusion, ObservationModel, Sensor, VisibilityRules};
+use surfmap::sim::Scene;
+use surfmap::{CameraIntrinsics, LightSource};
+
+fn bench(c: &mut Criterion) {
+    let scene = Scene::load("maps/bridge_channel.json".as_ref()).unwrap();
+    let prior = prior_from_scene(&scene, 0.02).unwrap();
+    let occ = occluder_of(&scene);
+    let sensor = Sensor {
+        camera: CameraIntrinsics::centred(640, 480, 525.0),
+        light: LightSource::at(0.0, -0.07, 0.0),
+        border_px: 4.0,
+    };
+    let rules = VisibilityRules::default();
+    let model =
+        ObservationModel::uniform(scene.class_names().to_vec(), Confusion::symmetric(4, 0.9));
+    let surfels = &prior.surfels.surfels;
+    eprintln!("{} surfels", surfels.len());
+    let poses = propose_poses(
+        surfels,
+        &rules,
+        &CandidateOptions {
+            proposals: 500,
+            ..Default::default()
+        },
+    );
+    let t = std::time::Instant::now();
+    let (cands, stats) = feasible_candidates(&poses, surfels, &sensor, &occ, &rules, &FreeCamera);
+    eprintln!("{stats:?} in {:?}", t.elapsed());
+    let mut g = c.benchmark_group("planning");
+    g.sample_size(10);
+    g.bench_function("feasible_500_free_camera", |b| {
+        b.iter(|| feasible_candidates(&poses, surfels, &sensor, &occ, &rules, &FreeCamera))
+    });
+    g.bench_function("greedy_10_of_500", |b| {
+        b.iter(|| {
+            select_greedy(
+                &cands,
+                surfels,
+                &model,
+                &GreedyOptions {
+                    views: 10,
+                    ..Default::default()
+                },
+            )
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
