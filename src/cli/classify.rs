@@ -1,10 +1,96 @@
-//! `surfmap classify` (not written yet).
+//! `surfmap classify`: per-pixel surface types of one frame folder through the single-view core;
+//! writes labels.png (255 = unclassified), classes.png (paper colours), posterior.npy (H×W×K
+//! float32) and, when the frame has labels.png, report.json (accuracy, per-class accuracy,
+//! confusion matrix with rows = truth).
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Context;
+use surfmap::classify::{
+    palette, ClassificationReport, Classifier, Confusion, PredictionMode, SurfaceModel,
+};
+use surfmap::features::FeatureParams;
+use surfmap::{Frame, LightSource};
 
 /// Arguments of `surfmap classify`.
 #[derive(clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Model file from `surfmap train`.
+    #[arg(long)]
+    pub model: PathBuf,
+    /// Light position (light.json); needed for kd models.
+    #[arg(long)]
+    pub light: Option<PathBuf>,
+    /// Frame folder.
+    #[arg(long)]
+    pub frame: PathBuf,
+    /// Output folder (created if missing).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Evaluate every pixel through the full SVM instead of the lookup grid.
+    #[arg(long)]
+    pub exact: bool,
+}
 
 /// Run the command.
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("'surfmap classify' is not implemented yet")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let model = SurfaceModel::read(&args.model)?;
+    let light = args.light.as_deref().map(LightSource::read).transpose()?;
+    let frame = Frame::read(&args.frame)?;
+    let classes = model.classes.clone();
+    let classifier = Classifier::new(model);
+    let mode = if args.exact {
+        PredictionMode::Exact
+    } else {
+        PredictionMode::Lookup
+    };
+    let t0 = Instant::now();
+    let (view, stats) = surfmap::single_view::analyse_with(
+        &frame,
+        light.as_ref(),
+        &classifier,
+        &FeatureParams::default(),
+        mode,
+    )
+    .with_context(|| format!("{} with {}", args.frame.display(), args.model.display()))?;
+    let elapsed = t0.elapsed().as_secs_f64() * 1e3;
+    let labels = palette::label_image(&view.posteriors);
+    let picture = palette::class_picture(&labels, &palette::class_colours(&classes));
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    labels.write_png(&args.out.join("labels.png"))?;
+    picture.write_png(&args.out.join("classes.png"))?;
+    let p = &view.posteriors;
+    surfmap::npy::write_f32(
+        &args.out.join("posterior.npy"),
+        &[p.height, p.width, p.classes],
+        &p.data,
+    )?;
+    let classified = (0..p.width * p.height)
+        .filter(|&i| p.get(i).is_some())
+        .count();
+    print!(
+        "classified {classified} of {} pixels of {} in {elapsed:.0} ms",
+        p.width * p.height,
+        args.frame.display()
+    );
+    if let Some(s) = stats {
+        print!(" ({} interpolated, {} exact)", s.interpolated, s.exact);
+    }
+    println!();
+    if let Some(truth) = &frame.labels {
+        let confusion = Confusion::from_images(p, truth);
+        let report = ClassificationReport::new(&classes, &confusion);
+        surfmap::atomic::write_json(&args.out.join("report.json"), &report)?;
+        match report.accuracy {
+            Some(a) => println!(
+                "accuracy {:.2} % on {} labelled pixels",
+                a * 100.0,
+                confusion.total()
+            ),
+            None => println!("no labelled pixel was classified"),
+        }
+    }
+    Ok(())
 }
