@@ -457,6 +457,14 @@ fn report_renders_in_chromium_without_errors_and_shows_the_exact_table() {
     }
     assert!(check["observed_area_m2"].as_f64().unwrap() == data.summary.observed_area_m2);
     assert_eq!(check["points_displayed"], data.points.len());
+    // A click on a drawn point opens its details: one posterior bar per class.
+    assert!(
+        check["pick"]["picked"].as_i64().unwrap() >= 0,
+        "{}",
+        check["pick"]
+    );
+    assert_eq!(check["pick"]["info_shown"], true);
+    assert_eq!(check["pick"]["posterior_bars"], CLASSES.len());
 
     screenshot(&html, &dir.join("report.png"), 2900);
 }

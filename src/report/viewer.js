@@ -454,6 +454,26 @@
   check.canvas_pixels = w * h;
   check.first_frame_ms = performance.now() - tStart;
   check.load_ms = performance.now(); // since navigation start: parse + decode + upload + first frame
+  // Exercise the controls once: colour by confidence and back, and a click on a drawn point
+  // (the point nearest the centre of the screen) must open its details with one bar per class.
+  setMode('confidence'); draw(); setMode('class'); draw();
+  if (N > 0) {
+    var m = mvp, best = 0, bestD = Infinity;
+    for (j = 0; j < N; j += Math.max(1, Math.floor(N / 5000))) {
+      var x = pos[3 * j], y = pos[3 * j + 1], z = pos[3 * j + 2], cw = m[3] * x + m[7] * y + m[11] * z + m[15];
+      if (cw <= 0) continue;
+      var sx = (m[0] * x + m[4] * y + m[8] * z + m[12]) / cw, sy = (m[1] * x + m[5] * y + m[9] * z + m[13]) / cw;
+      if (sx * sx + sy * sy < bestD) { bestD = sx * sx + sy * sy; best = j; }
+    }
+    var bx = pos[3 * best], by = pos[3 * best + 1], bz = pos[3 * best + 2], bw = m[3] * bx + m[7] * by + m[11] * bz + m[15];
+    var spx = ((m[0] * bx + m[4] * by + m[8] * bz + m[12]) / bw * 0.5 + 0.5) * canvas.width;
+    var spy = (0.5 - (m[1] * bx + m[5] * by + m[9] * bz + m[13]) / bw * 0.5) * canvas.height;
+    var hit = pick(spx, spy);
+    showInfo(hit);
+    check.pick = { picked: hit, info_shown: !info.hidden, posterior_bars: info.querySelectorAll('.pbar').length };
+    if (location.hash.indexOf('pick') < 0) showInfo(-1); // #pick keeps the details open (screenshots)
+    draw();
+  }
   if (location.hash.indexOf('bench') >= 0) {
     // Orbit benchmark: a full turn in 24 frames, each waited for (readPixels of one pixel): once
     // drawing every point, once with the interactive budget adapting as it does while dragging.
