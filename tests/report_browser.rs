@@ -228,6 +228,7 @@ fn report_data(n: usize) -> ReportData {
             })
             .collect(),
         area_rows: rows,
+        reflectance_summary: report::reflectance_summary(&map.points, &CLASSES.map(String::from)),
         points: map.points.select(&shown),
         pictures: vec![Picture {
             title: "front — by class".into(),

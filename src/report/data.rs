@@ -24,6 +24,9 @@ pub struct ReportData {
     pub regions: Vec<UncertainRegion>,
     /// The planned next views, when a `views.json` was given (empty otherwise).
     pub planned_views: Vec<PlannedView>,
+    /// Distribution of the fitted reflectance parameters per class, over all surfels (may be empty;
+    /// see [`crate::report::reflectance`]).
+    pub reflectance_summary: Vec<ReflectanceStats>,
     /// Where the map came from.
     pub provenance: Provenance,
 }
@@ -249,6 +252,23 @@ impl DisplayPoints {
     }
 }
 
+/// The distribution of one reflectance parameter over the surfels of one class.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReflectanceStats {
+    /// Class name.
+    pub class: String,
+    /// Parameter name.
+    pub parameter: String,
+    /// Number of surfels of the class with a fitted value.
+    pub fitted: usize,
+    /// Median.
+    pub median: f64,
+    /// 10th percentile.
+    pub p10: f64,
+    /// 90th percentile.
+    pub p90: f64,
+}
+
 /// A picture of the map from one of the structure's main views.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Picture {
@@ -286,7 +306,7 @@ pub struct PlannedView {
     pub camera_position_m: [f64; 3],
     /// Camera orientation (optical frame in the map frame), quaternion x, y, z, w.
     pub camera_quaternion_xyzw: [f64; 4],
-    /// Expected information gain of the view (nats).
+    /// Expected information gain of the view (class-entropy reduction, bits).
     pub expected_gain: f64,
     /// Number of surfels the view is predicted to see.
     pub visible_surfels: u64,

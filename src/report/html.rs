@@ -197,6 +197,60 @@ fn viewer_section(data: &ReportData) -> String {
     )
 }
 
+fn reflectance_section(data: &ReportData) -> String {
+    if data.reflectance_summary.is_empty() {
+        return String::new();
+    }
+    let mut params: Vec<&str> = Vec::new();
+    for r in &data.reflectance_summary {
+        if !params.contains(&r.parameter.as_str()) {
+            params.push(&r.parameter);
+        }
+    }
+    let mut s = String::from(
+        "<section id=\"reflectance\"><h2>Reflectance per surface type</h2>\
+         <p class=\"muted\">Median and 10–90 % range over the surfels with a fitted value.</p>\
+         <table id=\"reflectance-table\"><thead><tr><th>surface type</th><th class=\"num\">fitted surfels</th>",
+    );
+    for p in &params {
+        let _ = write!(s, "<th class=\"num\">{}</th>", escape(p));
+    }
+    s += "</tr></thead><tbody>";
+    for c in &data.classes {
+        let rows: Vec<_> = data
+            .reflectance_summary
+            .iter()
+            .filter(|r| r.class == c.name)
+            .collect();
+        if rows.is_empty() {
+            continue;
+        }
+        let fitted = rows.iter().map(|r| r.fitted).max().unwrap_or(0);
+        let _ = write!(
+            s,
+            "<tr><td>{}{}</td><td class=\"num\">{fitted}</td>",
+            swatch(c.colour),
+            escape(&c.name)
+        );
+        for p in &params {
+            match rows.iter().find(|r| r.parameter == *p) {
+                Some(r) => {
+                    let _ = write!(
+                        s,
+                        "<td class=\"num\">{} <span class=\"muted\">({}–{})</span></td>",
+                        format_sig(r.median),
+                        format_sig(r.p10),
+                        format_sig(r.p90)
+                    );
+                }
+                None => s += "<td class=\"num\">–</td>",
+            }
+        }
+        s += "</tr>";
+    }
+    s + "</tbody></table></section>"
+}
+
 fn pictures_section(data: &ReportData) -> String {
     if data.pictures.is_empty() {
         return String::new();
@@ -267,7 +321,7 @@ fn next_section(data: &ReportData) -> String {
     }
     if !data.planned_views.is_empty() {
         s += "<h3>Planned next views</h3><table id=\"views-table\"><thead><tr><th class=\"num\">#</th>\
-              <th class=\"num\">expected gain</th><th class=\"num\">visible surfels</th>\
+              <th class=\"num\">expected gain (bits)</th><th class=\"num\">visible surfels</th>\
               <th>camera position (m)</th><th>orientation (x, y, z, w)</th><th>joint positions</th></tr></thead><tbody>";
         for (i, v) in data.planned_views.iter().enumerate() {
             let joints: Vec<String> = v
@@ -417,6 +471,7 @@ pub fn render_html(data: &ReportData) -> String {
     s += &area_section(data);
     s += &viewer_section(data);
     s += &pictures_section(data);
+    s += &reflectance_section(data);
     s += &next_section(data);
     s += &provenance_section(data);
     s +=

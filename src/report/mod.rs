@@ -12,6 +12,7 @@ pub mod decimate;
 pub mod encode;
 pub mod html;
 pub mod palette;
+pub mod reflectance;
 pub mod regions;
 pub mod views;
 
@@ -19,10 +20,11 @@ use std::path::Path;
 
 pub use data::{
     ClassArea, ClassInfo, DisplayPoint, DisplayPoints, LightInfo, ModelInfo, Picture, PlannedView,
-    Provenance, ReportData, Run, Summary, UncertainRegion,
+    Provenance, ReflectanceStats, ReportData, Run, Summary, UncertainRegion,
 };
 pub use decimate::{display_indices, display_order, DEFAULT_MAX_DISPLAY_POINTS};
 pub use html::render_html;
+pub use reflectance::reflectance_summary;
 pub use regions::{uncertain_regions, RegionSurfel};
 pub use views::read_views;
 
