@@ -1,0 +1,344 @@
+//! The map file: a versioned little-endian binary format holding the map's configuration, classes,
+//! runs and every frame record (the surfels are their sum and are rebuilt on load, so a file can
+//! never hold surfels that disagree with its frames). Written atomically.
+//!
+//! ```text
+//! magic    8 bytes  "SURFMAP\x1a"
+//! version  u32      FORMAT_VERSION
+//! length   u64      payload bytes
+//! payload  ...      config, classes, runs (JSON), frames
+//! crc32    u32      CRC-32 (IEEE) of the payload
+//! ```
+//!
+//! Frame: source (u32 length + UTF-8), stamp i64, pose (translation xyz, quaternion ijkw: 7 f64),
+//! stats (3 u32), n u32, n keys u64, n contributions (19 f32/u32 + sample 10 f32 + hash u64),
+//! n × classes log-likelihoods f32.
+
+use std::path::Path;
+
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
+
+use super::record::{FrameId, FrameRecord, FrameStats};
+use super::surfel::{Contribution, ReflectanceSample};
+use super::{FusionRule, MapConfig, RunInfo, SurfelMap};
+use crate::error::{Error, Result};
+
+/// The first eight bytes of every map file.
+pub const MAGIC: &[u8; 8] = b"SURFMAP\x1a";
+/// The format version this build writes and reads.
+pub const FORMAT_VERSION: u32 = 1;
+const HEADER: usize = 8 + 4 + 8;
+
+impl SurfelMap {
+    /// Write the map to `path` atomically (a failure leaves any previous file untouched).
+    pub fn write(&self, path: &Path) -> Result<()> {
+        let payload = self.encode_payload()?;
+        let crc = crc32fast::hash(&payload);
+        crate::atomic::write_with(path, |w| {
+            w.write_all(MAGIC)?;
+            w.write_all(&FORMAT_VERSION.to_le_bytes())?;
+            w.write_all(&(payload.len() as u64).to_le_bytes())?;
+            w.write_all(&payload)?;
+            w.write_all(&crc.to_le_bytes())
+        })
+    }
+
+    /// Read a map file; every problem is an error naming the file and what is wrong.
+    pub fn read(path: &Path) -> Result<SurfelMap> {
+        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        Self::decode(&bytes).map_err(|m| Error::invalid_file(path, m))
+    }
+
+    /// Decode a map from the bytes of a file.
+    pub fn decode(bytes: &[u8]) -> std::result::Result<SurfelMap, String> {
+        if bytes.len() < 8 || &bytes[..8] != MAGIC {
+            return Err("not a surfmap map file (wrong magic number)".into());
+        }
+        if bytes.len() < HEADER {
+            return Err(format!(
+                "truncated map file: {} bytes, the header alone is {HEADER}",
+                bytes.len()
+            ));
+        }
+        let version = u32::from_le_bytes(bytes[8..12].try_into().unwrap());
+        if version != FORMAT_VERSION {
+            return Err(format!(
+                "map format version {version}, but this surfmap reads version {FORMAT_VERSION}; \
+                 fuse the logs again with this version"
+            ));
+        }
+        let len = u64::from_le_bytes(bytes[12..20].try_into().unwrap());
+        let expected = (HEADER as u64).saturating_add(len).saturating_add(4);
+        if (bytes.len() as u64) < expected {
+            return Err(format!(
+                "truncated map file: {} bytes, the header announces {expected}",
+                bytes.len()
+            ));
+        }
+        if (bytes.len() as u64) > expected {
+            return Err(format!(
+                "{} unexpected bytes after the end of the map",
+                bytes.len() as u64 - expected
+            ));
+        }
+        let payload = &bytes[HEADER..HEADER + len as usize];
+        let stored = u32::from_le_bytes(bytes[HEADER + len as usize..].try_into().unwrap());
+        let crc = crc32fast::hash(payload);
+        if crc != stored {
+            return Err(format!(
+                "checksum mismatch (stored {stored:08x}, computed {crc:08x}): the file is corrupt"
+            ));
+        }
+        decode_payload(payload)
+    }
+
+    fn encode_payload(&self) -> Result<Vec<u8>> {
+        let mut w = Out(Vec::with_capacity(1 << 16));
+        let c = &self.config;
+        w.f64(c.cell_size_m);
+        w.u32(c.max_samples);
+        w.f32(c.rule.clamp_epsilon);
+        w.f32(c.rule.neighbour_correlation);
+        w.f32(c.rule.reference_distance_m);
+        w.f32(c.rule.max_incidence_deg);
+        w.u32(self.classes.len() as u32);
+        for name in &self.classes {
+            w.str(name);
+        }
+        let runs = serde_json::to_string(&self.runs)
+            .map_err(|e| Error::InvalidInput(format!("cannot encode run information: {e}")))?;
+        w.str(&runs);
+        w.u32(self.frames.len() as u32);
+        for f in &self.frames {
+            w.str(&f.id.source);
+            w.i64(f.id.stamp_ns);
+            let t = f.camera_to_base.translation.vector;
+            let q = f.camera_to_base.rotation.into_inner().coords; // i j k w
+            for v in [t.x, t.y, t.z, q.x, q.y, q.z, q.w] {
+                w.f64(v);
+            }
+            w.u32(f.stats.pixels_total);
+            w.u32(f.stats.pixels_classified);
+            w.u32(f.stats.pixels_fused);
+            w.u32(f.keys.len() as u32);
+            for &k in &f.keys {
+                w.u64(k);
+            }
+            for c in &f.contributions {
+                w.f32(c.weight);
+                w.u32(c.pixels);
+                w.f32s(&c.position);
+                w.f32s(&c.normal);
+                w.f32s(&c.kd);
+                w.f32(c.kd_weight);
+                w.f32(c.best_cos_incidence);
+                w.f32(c.best_distance_m);
+                let s = &c.sample;
+                w.f32s(&s.light_dir);
+                w.f32s(&s.view_dir);
+                w.f32(s.light_distance_m);
+                w.f32s(&s.intensity);
+                w.u64(s.hash);
+            }
+            for &l in &f.log_likelihood {
+                w.f32(l);
+            }
+        }
+        Ok(w.0)
+    }
+}
+
+fn decode_payload(b: &[u8]) -> std::result::Result<SurfelMap, String> {
+    let mut r = In { b, at: 0 };
+    let config = MapConfig {
+        cell_size_m: r.f64()?,
+        max_samples: r.u32()?,
+        rule: FusionRule {
+            clamp_epsilon: r.f32()?,
+            neighbour_correlation: r.f32()?,
+            reference_distance_m: r.f32()?,
+            max_incidence_deg: r.f32()?,
+        },
+    };
+    config
+        .validate()
+        .map_err(|m| format!("invalid configuration: {m}"))?;
+    let k = r.u32()? as usize;
+    if k == 0 || k > 255 {
+        return Err(format!("invalid class count {k}"));
+    }
+    let mut classes = Vec::with_capacity(k);
+    for _ in 0..k {
+        classes.push(r.str()?);
+    }
+    let runs_json = r.str()?;
+    let runs: Vec<RunInfo> =
+        serde_json::from_str(&runs_json).map_err(|e| format!("invalid run information: {e}"))?;
+    let mut map = SurfelMap::new(config, classes).map_err(|e| e.to_string())?;
+    map.runs = runs;
+    let frames = r.u32()? as usize;
+    for fi in 0..frames {
+        let source = r.str()?;
+        let stamp_ns = r.i64()?;
+        let mut v = [0f64; 7];
+        for x in v.iter_mut() {
+            *x = r.f64()?;
+        }
+        if !v.iter().all(|x| x.is_finite()) {
+            return Err(format!("frame {fi}: non-finite camera pose"));
+        }
+        let q = Quaternion::new(v[6], v[3], v[4], v[5]);
+        if (q.norm() - 1.0).abs() > 1e-6 {
+            return Err(format!(
+                "frame {fi}: camera rotation is not a unit quaternion"
+            ));
+        }
+        let camera_to_base = Isometry3::from_parts(
+            Translation3::new(v[0], v[1], v[2]),
+            UnitQuaternion::new_unchecked(q),
+        );
+        let stats = FrameStats {
+            pixels_total: r.u32()?,
+            pixels_classified: r.u32()?,
+            pixels_fused: r.u32()?,
+        };
+        let n = r.u32()? as usize;
+        // each surfel takes 112 + 4k bytes: refuse absurd counts before allocating
+        if n.saturating_mul(112 + 4 * k) > r.remaining() {
+            return Err(format!(
+                "frame {fi}: {n} surfels announced but only {} bytes remain (truncated or corrupt)",
+                r.remaining()
+            ));
+        }
+        let mut keys = Vec::with_capacity(n);
+        for _ in 0..n {
+            keys.push(r.u64()?);
+        }
+        let mut contributions = Vec::with_capacity(n);
+        for _ in 0..n {
+            let c = Contribution {
+                weight: r.f32()?,
+                pixels: r.u32()?,
+                position: r.f32x3()?,
+                normal: r.f32x3()?,
+                kd: r.f32x3()?,
+                kd_weight: r.f32()?,
+                best_cos_incidence: r.f32()?,
+                best_distance_m: r.f32()?,
+                sample: ReflectanceSample {
+                    light_dir: r.f32x3()?,
+                    view_dir: r.f32x3()?,
+                    light_distance_m: r.f32()?,
+                    intensity: r.f32x3()?,
+                    hash: r.u64()?,
+                },
+            };
+            if !(c.weight.is_finite()
+                && c.weight >= 0.0
+                && c.position.iter().all(|x| x.is_finite()))
+            {
+                return Err(format!("frame {fi}: invalid surfel contribution"));
+            }
+            contributions.push(c);
+        }
+        let mut log_likelihood = Vec::with_capacity(n * k);
+        for _ in 0..n * k {
+            let l = r.f32()?;
+            if !l.is_finite() {
+                return Err(format!("frame {fi}: non-finite log-likelihood"));
+            }
+            log_likelihood.push(l);
+        }
+        let record = FrameRecord {
+            id: FrameId::new(source, stamp_ns),
+            camera_to_base,
+            stats,
+            keys,
+            contributions,
+            log_likelihood,
+        };
+        map.add_frame(record)
+            .map_err(|e| format!("frame {fi}: {e}"))?;
+    }
+    if r.remaining() != 0 {
+        return Err(format!(
+            "{} stray bytes at the end of the payload",
+            r.remaining()
+        ));
+    }
+    Ok(map)
+}
+
+struct Out(Vec<u8>);
+
+impl Out {
+    fn u32(&mut self, v: u32) {
+        self.0.extend_from_slice(&v.to_le_bytes());
+    }
+    fn u64(&mut self, v: u64) {
+        self.0.extend_from_slice(&v.to_le_bytes());
+    }
+    fn i64(&mut self, v: i64) {
+        self.0.extend_from_slice(&v.to_le_bytes());
+    }
+    fn f32(&mut self, v: f32) {
+        self.0.extend_from_slice(&v.to_le_bytes());
+    }
+    fn f64(&mut self, v: f64) {
+        self.0.extend_from_slice(&v.to_le_bytes());
+    }
+    fn f32s(&mut self, v: &[f32]) {
+        for &x in v {
+            self.f32(x);
+        }
+    }
+    fn str(&mut self, s: &str) {
+        self.u32(s.len() as u32);
+        self.0.extend_from_slice(s.as_bytes());
+    }
+}
+
+struct In<'a> {
+    b: &'a [u8],
+    at: usize,
+}
+
+impl In<'_> {
+    fn remaining(&self) -> usize {
+        self.b.len() - self.at
+    }
+    fn take(&mut self, n: usize) -> std::result::Result<&[u8], String> {
+        if self.remaining() < n {
+            return Err(format!(
+                "payload ends at byte {} but {n} more bytes are needed (truncated or corrupt)",
+                self.at
+            ));
+        }
+        let s = &self.b[self.at..self.at + n];
+        self.at += n;
+        Ok(s)
+    }
+    fn u32(&mut self) -> std::result::Result<u32, String> {
+        Ok(u32::from_le_bytes(self.take(4)?.try_into().unwrap()))
+    }
+    fn u64(&mut self) -> std::result::Result<u64, String> {
+        Ok(u64::from_le_bytes(self.take(8)?.try_into().unwrap()))
+    }
+    fn i64(&mut self) -> std::result::Result<i64, String> {
+        Ok(i64::from_le_bytes(self.take(8)?.try_into().unwrap()))
+    }
+    fn f32(&mut self) -> std::result::Result<f32, String> {
+        Ok(f32::from_le_bytes(self.take(4)?.try_into().unwrap()))
+    }
+    fn f64(&mut self) -> std::result::Result<f64, String> {
+        Ok(f64::from_le_bytes(self.take(8)?.try_into().unwrap()))
+    }
+    fn f32x3(&mut self) -> std::result::Result<[f32; 3], String> {
+        Ok([self.f32()?, self.f32()?, self.f32()?])
+    }
+    fn str(&mut self) -> std::result::Result<String, String> {
+        let n = self.u32()? as usize;
+        let s = self.take(n)?;
+        String::from_utf8(s.to_vec()).map_err(|_| "a name is not valid UTF-8".to_string())
+    }
+}

@@ -1,0 +1,333 @@
+//! One surfel of the map and one frame's contribution to it. A surfel is the surface inside one
+//! voxel of the hash grid (cell edge `cell_size_m`, URDF root frame, metres): running position
+//! and normal kept as weighted sums and finalised on read (so they do not depend on the order of
+//! the frames), observation count and weight, the best incidence and distance seen, the mean
+//! diffuse reflectance K_d (paper 1, eq. 10), and a bounded set of reflectance samples for the
+//! per-surfel BRDF fit (paper 2) chosen order-independently (the samples with the smallest hash).
+
+use nalgebra::{Point3, Vector3};
+
+/// Integer coordinates of a voxel of the hash grid: `round(p / cell)` per axis, i.e. voxel `i`
+/// spans `[(i − ½) c, (i + ½) c)`. Voxels are centred on the multiples of the cell size so that
+/// faces at round coordinates (common in structures built to drawings) run through voxel centres
+/// instead of along voxel boundaries, where depth noise would split them into two layers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct VoxelKey {
+    /// Cell index along x.
+    pub x: i32,
+    /// Cell index along y.
+    pub y: i32,
+    /// Cell index along z.
+    pub z: i32,
+}
+
+const KEY_BITS: u32 = 21;
+const KEY_OFFSET: i64 = 1 << (KEY_BITS - 1);
+const KEY_MASK: u64 = (1 << KEY_BITS) - 1;
+
+impl VoxelKey {
+    /// Largest |index| a key can hold (±1,048,575 cells: ±10 km at 1 cm).
+    pub const MAX_INDEX: i64 = KEY_OFFSET - 1;
+
+    /// The voxel holding `p` (metres), `None` if outside the representable grid or not finite.
+    #[inline]
+    pub fn of(p: &Point3<f64>, cell_size_m: f64) -> Option<Self> {
+        let f = |v: f64| -> Option<i32> {
+            let i = (v / cell_size_m + 0.5).floor();
+            (i.is_finite() && i.abs() <= Self::MAX_INDEX as f64).then_some(i as i32)
+        };
+        Some(VoxelKey {
+            x: f(p.x)?,
+            y: f(p.y)?,
+            z: f(p.z)?,
+        })
+    }
+
+    /// The key packed into 63 bits (21 per axis), ordered like `(x, y, z)`.
+    #[inline]
+    pub fn pack(self) -> u64 {
+        let c = |i: i32| ((i as i64 + KEY_OFFSET) as u64) & KEY_MASK;
+        (c(self.x) << (2 * KEY_BITS)) | (c(self.y) << KEY_BITS) | c(self.z)
+    }
+
+    /// Inverse of [`VoxelKey::pack`].
+    #[inline]
+    pub fn unpack(k: u64) -> Self {
+        let d = |b: u64| ((b & KEY_MASK) as i64 - KEY_OFFSET) as i32;
+        VoxelKey {
+            x: d(k >> (2 * KEY_BITS)),
+            y: d(k >> KEY_BITS),
+            z: d(k),
+        }
+    }
+
+    /// Centre of the voxel in metres.
+    pub fn centre(self, cell_size_m: f64) -> Point3<f64> {
+        Point3::new(
+            self.x as f64 * cell_size_m,
+            self.y as f64 * cell_size_m,
+            self.z as f64 * cell_size_m,
+        )
+    }
+}
+
+/// A 64-bit mixing hash (splitmix64 finaliser): stable across runs and machines.
+#[inline]
+pub fn mix64(mut x: u64) -> u64 {
+    x = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    x = (x ^ (x >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    x = (x ^ (x >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    x ^ (x >> 31)
+}
+
+/// One reflectance observation of a surfel by one frame, in the URDF root frame: the means over
+/// the frame's pixels in the surfel.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReflectanceSample {
+    /// Unit vector from the surfel towards the light.
+    pub light_dir: [f32; 3],
+    /// Unit vector from the surfel towards the camera.
+    pub view_dir: [f32; 3],
+    /// Distance from the surfel to the light, metres (for the 1/r² fall-off).
+    pub light_distance_m: f32,
+    /// Linear intensity per colour channel (R, G, B) in [0, 1] (1 = saturated).
+    pub intensity: [f32; 3],
+    /// Selection hash of (frame, voxel): the map keeps the samples with the smallest hashes.
+    pub hash: u64,
+}
+
+/// What one frame adds to one surfel (additive parts as weighted means with their weight; the
+/// class log-likelihood row is stored beside it in the frame record).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Contribution {
+    /// Observation weight `W_f = (n_eff/n) Σ q_i` (see `belief`).
+    pub weight: f32,
+    /// Number of pixels of the frame inside the surfel.
+    pub pixels: u32,
+    /// Quality-weighted mean position, root frame, metres.
+    pub position: [f32; 3],
+    /// Quality-weighted mean of the unit normals (not renormalised), root frame.
+    pub normal: [f32; 3],
+    /// Weighted mean K_d per channel over the pixels where it is defined (0 when none).
+    pub kd: [f32; 3],
+    /// Weight of the K_d mean (0 when no pixel had K_d).
+    pub kd_weight: f32,
+    /// Largest cosine of the incidence angle (view ray vs. normal) among the pixels.
+    pub best_cos_incidence: f32,
+    /// Smallest camera distance among the pixels, metres.
+    pub best_distance_m: f32,
+    /// The frame's reflectance sample of the surfel.
+    pub sample: ReflectanceSample,
+}
+
+/// The fused state of one surfel (without its class belief, which the map keeps in a flat array).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Surfel {
+    /// The voxel.
+    pub key: VoxelKey,
+    /// Sum of the frames' observation weights.
+    pub weight: f64,
+    /// Number of pixels fused.
+    pub pixels: u64,
+    /// Number of frames that saw the surfel.
+    pub frames: u32,
+    pub(crate) position_wsum: [f64; 3],
+    pub(crate) normal_wsum: [f64; 3],
+    pub(crate) kd_wsum: [f64; 3],
+    pub(crate) kd_weight: f64,
+    /// Largest cosine of the incidence angle seen (the best incidence).
+    pub best_cos_incidence: f32,
+    /// Smallest camera distance seen, metres.
+    pub best_distance_m: f32,
+    /// Up to the map's sample bound, sorted by hash.
+    pub samples: Vec<ReflectanceSample>,
+}
+
+impl Surfel {
+    /// An empty surfel of `key`.
+    pub fn empty(key: VoxelKey) -> Self {
+        Surfel {
+            key,
+            weight: 0.0,
+            pixels: 0,
+            frames: 0,
+            position_wsum: [0.0; 3],
+            normal_wsum: [0.0; 3],
+            kd_wsum: [0.0; 3],
+            kd_weight: 0.0,
+            best_cos_incidence: f32::NEG_INFINITY,
+            best_distance_m: f32::INFINITY,
+            samples: Vec::new(),
+        }
+    }
+
+    /// Fused position (weighted mean of the observed points), metres, root frame.
+    pub fn position(&self) -> Point3<f64> {
+        let w = self.weight.max(f64::MIN_POSITIVE);
+        Point3::new(
+            self.position_wsum[0] / w,
+            self.position_wsum[1] / w,
+            self.position_wsum[2] / w,
+        )
+    }
+
+    /// Fused unit normal (normalised weighted sum of the observed normals), root frame.
+    pub fn normal(&self) -> Vector3<f64> {
+        let n = Vector3::from(self.normal_wsum);
+        let l = n.norm();
+        if l > 0.0 {
+            n / l
+        } else {
+            Vector3::z()
+        }
+    }
+
+    /// Mean K_d per channel, `None` if no observation had K_d.
+    pub fn mean_kd(&self) -> Option<[f64; 3]> {
+        (self.kd_weight > 0.0).then(|| {
+            [
+                self.kd_wsum[0] / self.kd_weight,
+                self.kd_wsum[1] / self.kd_weight,
+                self.kd_wsum[2] / self.kd_weight,
+            ]
+        })
+    }
+
+    /// The best (smallest) incidence angle seen, degrees.
+    pub fn best_incidence_deg(&self) -> f64 {
+        (self.best_cos_incidence.clamp(-1.0, 1.0) as f64)
+            .acos()
+            .to_degrees()
+    }
+
+    /// Add (`sign` = 1) or remove (`sign` = −1) the additive parts of a contribution.
+    pub(crate) fn accumulate(&mut self, c: &Contribution, sign: f64) {
+        let w = c.weight as f64;
+        self.weight += sign * w;
+        if sign > 0.0 {
+            self.pixels += c.pixels as u64;
+            self.frames += 1;
+        } else {
+            self.pixels -= c.pixels as u64;
+            self.frames -= 1;
+        }
+        for a in 0..3 {
+            self.position_wsum[a] += sign * w * c.position[a] as f64;
+            self.normal_wsum[a] += sign * w * c.normal[a] as f64;
+            self.kd_wsum[a] += sign * c.kd_weight as f64 * c.kd[a] as f64;
+        }
+        self.kd_weight += sign * c.kd_weight as f64;
+    }
+
+    /// Fold the order-independent extremes and the sample of a contribution in.
+    pub(crate) fn absorb_extremes(&mut self, c: &Contribution, max_samples: usize) {
+        self.best_cos_incidence = self.best_cos_incidence.max(c.best_cos_incidence);
+        self.best_distance_m = self.best_distance_m.min(c.best_distance_m);
+        insert_sample(&mut self.samples, c.sample, max_samples);
+    }
+
+    /// Reset the extremes and samples (before recomputing them from the remaining frames).
+    pub(crate) fn clear_extremes(&mut self) {
+        self.best_cos_incidence = f32::NEG_INFINITY;
+        self.best_distance_m = f32::INFINITY;
+        self.samples.clear();
+    }
+}
+
+/// Insert `s` into `samples` (sorted by hash, at most `max` long), keeping the smallest hashes.
+/// The result is the same whatever order the samples arrive in.
+pub fn insert_sample(samples: &mut Vec<ReflectanceSample>, s: ReflectanceSample, max: usize) {
+    if max == 0 {
+        return;
+    }
+    let pos = samples.partition_point(|x| x.hash < s.hash);
+    if pos >= max {
+        return;
+    }
+    if samples.get(pos).is_some_and(|x| x.hash == s.hash) {
+        return;
+    }
+    samples.insert(pos, s);
+    samples.truncate(max);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn key_packs_and_orders() {
+        for k in [
+            VoxelKey { x: 0, y: 0, z: 0 },
+            VoxelKey {
+                x: -1,
+                y: 5,
+                z: -1_000_000,
+            },
+            VoxelKey {
+                x: 1_048_575,
+                y: -1_048_576,
+                z: 7,
+            },
+        ] {
+            assert_eq!(VoxelKey::unpack(k.pack()), k);
+        }
+        let a = VoxelKey { x: -2, y: 9, z: 9 };
+        let b = VoxelKey { x: 1, y: -9, z: -9 };
+        assert!(a.pack() < b.pack());
+        assert_eq!(
+            VoxelKey::of(&Point3::new(-0.0051, 0.0149, 0.5), 0.01),
+            Some(VoxelKey { x: -1, y: 1, z: 50 })
+        );
+        assert_eq!(VoxelKey::of(&Point3::new(f64::NAN, 0.0, 0.0), 0.01), None);
+        assert_eq!(VoxelKey::of(&Point3::new(1e5, 0.0, 0.0), 0.01), None);
+    }
+
+    fn sample(hash: u64) -> ReflectanceSample {
+        ReflectanceSample {
+            light_dir: [0.0, 0.0, 1.0],
+            view_dir: [0.0, 0.0, 1.0],
+            light_distance_m: 1.0,
+            intensity: [hash as f32; 3],
+            hash,
+        }
+    }
+
+    #[test]
+    fn sample_set_is_order_independent() {
+        let hashes = [9u64, 3, 7, 1, 8, 2, 6, 5, 4, 0];
+        let mut a = Vec::new();
+        for &h in &hashes {
+            insert_sample(&mut a, sample(h), 4);
+        }
+        let mut b = Vec::new();
+        for &h in hashes.iter().rev() {
+            insert_sample(&mut b, sample(h), 4);
+        }
+        assert_eq!(a, b);
+        assert_eq!(a.iter().map(|s| s.hash).collect::<Vec<_>>(), [0, 1, 2, 3]);
+    }
+
+    #[test]
+    fn accumulate_then_remove_restores() {
+        let c = Contribution {
+            weight: 0.5,
+            pixels: 10,
+            position: [1.0, 2.0, 3.0],
+            normal: [0.0, 0.0, 1.0],
+            kd: [0.1, 0.2, 0.3],
+            kd_weight: 0.5,
+            best_cos_incidence: 0.9,
+            best_distance_m: 0.7,
+            sample: sample(1),
+        };
+        let mut s = Surfel::empty(VoxelKey { x: 0, y: 0, z: 0 });
+        s.accumulate(&c, 1.0);
+        assert!((s.position() - Point3::new(1.0, 2.0, 3.0)).norm() < 1e-6);
+        assert!((s.mean_kd().unwrap()[2] - 0.3).abs() < 1e-6);
+        s.accumulate(&c, -1.0);
+        assert_eq!(s.frames, 0);
+        assert_eq!(s.pixels, 0);
+        assert!(s.weight.abs() < 1e-12);
+    }
+}
