@@ -1,1 +1,15 @@
-//! Export of maps and images for people and other tools: PLY point clouds, area reports, pictures.
+//! Export of maps for people and other tools: a per-surfel table ([`table`]) written as PLY point
+//! clouds that Open3D, CloudCompare and plyfile read ([`ply`]), per-class area reports in JSON and
+//! CSV ([`report`]), and orthographic pictures of the map coloured by class or confidence with a
+//! legend ([`picture`], drawn with a built-in bitmap [`font`]). Colours follow the first paper's
+//! scheme ([`colour`]). Positions are metres in the map's (URDF root) frame.
+
+pub mod colour;
+pub mod font;
+pub mod picture;
+pub mod ply;
+pub mod report;
+pub mod table;
+
+pub use report::{AreaReport, ClassArea};
+pub use table::{surfel_table, SurfelRow};

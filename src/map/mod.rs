@@ -113,7 +113,7 @@ pub struct MapSummary {
     pub surfels: usize,
     /// Number of frames fused.
     pub frames: usize,
-    /// Observed surface area, m² (see [`SurfelMap::surfel_area_m2`]).
+    /// Observed surface area, m² (see [`SurfelMap::surfel_areas`]).
     pub observed_area_m2: f64,
     /// Mean class entropy over surfels, nats.
     pub mean_entropy_nats: f64,
@@ -223,22 +223,55 @@ impl SurfelMap {
         p
     }
 
-    /// Area of the surface inside one voxel, m²: a plane with unit normal n crosses on average
-    /// `A (|n_x| + |n_y| + |n_z|) / c²` cells of edge c per area A, so each surfel stands for
-    /// `c² / (|n_x| + |n_y| + |n_z|)` (c² for an axis-aligned face, c²/√3 at worst).
+    /// Area of the surface inside one voxel, m², ignoring neighbours: a plane with unit normal n
+    /// crosses on average `A (|n_x| + |n_y| + |n_z|) / c²` cells of edge c per area A, so each
+    /// surfel stands for `c² / (|n_x| + |n_y| + |n_z|)` (c² for an axis-aligned face, c²/√3 at
+    /// worst).
     pub fn surfel_area_m2(&self, i: usize) -> f64 {
         let n = self.surfels[i].normal();
         let c = self.config.cell_size_m;
         c * c / (n.x.abs() + n.y.abs() + n.z.abs()).max(1.0)
     }
 
+    /// Area per surfel, m², aware of double layers: a surface lying near a voxel border is split
+    /// by depth noise into two voxels stacked along its normal; such a pair (neighbours along the
+    /// normal's dominant axis with normals within 37°) shares one surfel's area in proportion to
+    /// their fused pixel counts, so it is not counted twice. The two faces of a thin plate have
+    /// opposite normals and are not merged.
+    pub fn surfel_areas(&self) -> Vec<f64> {
+        use rayon::prelude::*;
+        (0..self.surfels.len())
+            .into_par_iter()
+            .map(|i| {
+                let s = &self.surfels[i];
+                let n = s.normal();
+                let a = n.iamax();
+                let mut total = s.pixels as f64;
+                for d in [-1, 1] {
+                    let mut k = s.key;
+                    match a {
+                        0 => k.x += d,
+                        1 => k.y += d,
+                        _ => k.z += d,
+                    }
+                    if let Some(j) = self.find(k) {
+                        let o = &self.surfels[j];
+                        if o.normal().dot(&n) > 0.8 {
+                            total += o.pixels as f64;
+                        }
+                    }
+                }
+                self.surfel_area_m2(i) * s.pixels as f64 / total.max(1.0)
+            })
+            .collect()
+    }
+
     /// Surfel count, frame count, observed area and mean entropy.
     pub fn summary(&self) -> MapSummary {
         let mut p = vec![0.0; self.classes.len()];
-        let mut area = 0.0;
+        let area: f64 = self.surfel_areas().iter().sum();
         let mut ent = 0.0;
         for i in 0..self.surfels.len() {
-            area += self.surfel_area_m2(i);
             self.posterior(i, &mut p);
             ent += belief::entropy_nats(&p);
         }

@@ -1,0 +1,275 @@
+//! PLY point clouds of the map (binary little-endian by default, ASCII on request), readable by
+//! Open3D, CloudCompare and plyfile. One vertex per surfel with the properties
+//! `x y z` (float, metres), `nx ny nz`, `red green blue` (class colour), `label` (uchar),
+//! `confidence` (float, max posterior), `prob_<class>` per class, `entropy` (nats),
+//! `observations` (uint, frames), `pixels` (uint), `area` (m²), `kd_r kd_g kd_b` (mean K_d, NaN if
+//! none) and `incidence` (best incidence, degrees). The class names are also in a
+//! `comment classes ...` header line. [`read`] reads such files back (for tests and tools).
+
+use std::path::Path;
+
+use super::colour::class_colour;
+use super::table::SurfelRow;
+use crate::error::{Error, Result};
+
+/// PLY encoding.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PlyFormat {
+    /// `binary_little_endian 1.0`.
+    BinaryLittleEndian,
+    /// `ascii 1.0`.
+    Ascii,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+enum Ty {
+    Float,
+    UChar,
+    UInt,
+}
+
+/// A property name made of `[A-Za-z0-9_]` (anything else becomes `_`).
+pub fn property_name(class: &str) -> String {
+    class
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
+fn schema(classes: &[String]) -> Vec<(String, Ty)> {
+    let mut p: Vec<(String, Ty)> = ["x", "y", "z", "nx", "ny", "nz"]
+        .iter()
+        .map(|n| (n.to_string(), Ty::Float))
+        .collect();
+    for n in ["red", "green", "blue", "label"] {
+        p.push((n.into(), Ty::UChar));
+    }
+    p.push(("confidence".into(), Ty::Float));
+    for c in classes {
+        p.push((format!("prob_{}", property_name(c)), Ty::Float));
+    }
+    p.push(("entropy".into(), Ty::Float));
+    p.push(("observations".into(), Ty::UInt));
+    p.push(("pixels".into(), Ty::UInt));
+    for n in ["area", "kd_r", "kd_g", "kd_b", "incidence"] {
+        p.push((n.into(), Ty::Float));
+    }
+    p
+}
+
+enum Value {
+    F(f32),
+    B(u8),
+    U(u32),
+}
+
+fn values(r: &SurfelRow, classes: &[String], out: &mut Vec<Value>) {
+    out.clear();
+    for v in r.position.iter().chain(&r.normal) {
+        out.push(Value::F(*v as f32));
+    }
+    let name = classes.get(r.label as usize).map_or("", |s| s.as_str());
+    for c in class_colour(name, r.label as usize) {
+        out.push(Value::B(c));
+    }
+    out.push(Value::B(r.label));
+    out.push(Value::F(r.confidence as f32));
+    for p in &r.probabilities {
+        out.push(Value::F(*p as f32));
+    }
+    out.push(Value::F(r.entropy as f32));
+    out.push(Value::U(r.observations));
+    out.push(Value::U(r.pixels.min(u32::MAX as u64) as u32));
+    for v in [r.area_m2, r.kd[0], r.kd[1], r.kd[2], r.best_incidence_deg] {
+        out.push(Value::F(v as f32));
+    }
+}
+
+/// Write the table as a PLY file, atomically.
+pub fn write(path: &Path, rows: &[SurfelRow], classes: &[String], format: PlyFormat) -> Result<()> {
+    let props = schema(classes);
+    crate::atomic::write_with(path, |w| {
+        let fmt = match format {
+            PlyFormat::BinaryLittleEndian => "binary_little_endian",
+            PlyFormat::Ascii => "ascii",
+        };
+        writeln!(w, "ply\nformat {fmt} 1.0")?;
+        writeln!(
+            w,
+            "comment surfmap {} surface-type map",
+            env!("CARGO_PKG_VERSION")
+        )?;
+        writeln!(w, "comment classes {}", classes.join(" "))?;
+        writeln!(w, "element vertex {}", rows.len())?;
+        for (n, t) in &props {
+            let t = match t {
+                Ty::Float => "float",
+                Ty::UChar => "uchar",
+                Ty::UInt => "uint",
+            };
+            writeln!(w, "property {t} {n}")?;
+        }
+        writeln!(w, "end_header")?;
+        let mut vals = Vec::with_capacity(props.len());
+        let mut line = String::new();
+        for r in rows {
+            values(r, classes, &mut vals);
+            match format {
+                PlyFormat::BinaryLittleEndian => {
+                    for v in &vals {
+                        match v {
+                            Value::F(x) => w.write_all(&x.to_le_bytes())?,
+                            Value::B(x) => w.write_all(&[*x])?,
+                            Value::U(x) => w.write_all(&x.to_le_bytes())?,
+                        }
+                    }
+                }
+                PlyFormat::Ascii => {
+                    use std::fmt::Write as _;
+                    line.clear();
+                    for (j, v) in vals.iter().enumerate() {
+                        if j > 0 {
+                            line.push(' ');
+                        }
+                        let _ = match v {
+                            Value::F(x) => write!(line, "{x}"),
+                            Value::B(x) => write!(line, "{x}"),
+                            Value::U(x) => write!(line, "{x}"),
+                        };
+                    }
+                    line.push('\n');
+                    w.write_all(line.as_bytes())?;
+                }
+            }
+        }
+        Ok(())
+    })
+}
+
+/// The vertices of a PLY file read back: property names and one row of values per vertex.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlyVertices {
+    /// Property names in file order.
+    pub names: Vec<String>,
+    /// Comment lines of the header.
+    pub comments: Vec<String>,
+    /// Values per vertex, in property order.
+    pub rows: Vec<Vec<f64>>,
+}
+
+impl PlyVertices {
+    /// Column of property `name`.
+    pub fn column(&self, name: &str) -> Option<Vec<f64>> {
+        let j = self.names.iter().position(|n| n == name)?;
+        Some(self.rows.iter().map(|r| r[j]).collect())
+    }
+}
+
+/// Read the `vertex` element of a PLY file with scalar properties (ASCII or binary little-endian;
+/// char/uchar/short/ushort/int/uint/float/double). Other elements after it are ignored.
+pub fn read(path: &Path) -> Result<PlyVertices> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bad = |m: String| Error::invalid_file(path, m);
+    let end = bytes
+        .windows(11)
+        .position(|w| w == b"end_header\n")
+        .ok_or_else(|| bad("no end_header line: not a PLY file".into()))?;
+    let header =
+        std::str::from_utf8(&bytes[..end]).map_err(|_| bad("header is not text".into()))?;
+    let mut lines = header.lines();
+    if lines.next() != Some("ply") {
+        return Err(bad("does not start with 'ply'".into()));
+    }
+    let (mut ascii, mut count, mut in_vertex) = (false, 0usize, false);
+    let mut names = Vec::new();
+    let mut types = Vec::new();
+    let mut comments = Vec::new();
+    for l in lines {
+        let t: Vec<&str> = l.split_whitespace().collect();
+        match t.as_slice() {
+            ["format", "ascii", _] => ascii = true,
+            ["format", "binary_little_endian", _] => ascii = false,
+            ["format", f, _] => return Err(bad(format!("unsupported PLY format {f}"))),
+            ["comment", rest @ ..] => comments.push(rest.join(" ")),
+            ["element", "vertex", n] => {
+                count = n
+                    .parse()
+                    .map_err(|_| bad(format!("bad vertex count {n}")))?;
+                in_vertex = true;
+            }
+            ["element", ..] => in_vertex = false,
+            ["property", ty, name] if in_vertex => {
+                let size = match *ty {
+                    "char" | "uchar" | "int8" | "uint8" => 1,
+                    "short" | "ushort" | "int16" | "uint16" => 2,
+                    "int" | "uint" | "float" | "int32" | "uint32" | "float32" => 4,
+                    "double" | "float64" => 8,
+                    _ => return Err(bad(format!("unsupported property type {ty}"))),
+                };
+                names.push(name.to_string());
+                types.push((ty.to_string(), size));
+            }
+            _ => {}
+        }
+    }
+    let body = &bytes[end + 11..];
+    let mut rows = Vec::with_capacity(count.min(body.len()));
+    if ascii {
+        let text = std::str::from_utf8(body).map_err(|_| bad("body is not text".into()))?;
+        for (i, l) in text.lines().take(count).enumerate() {
+            let r: std::result::Result<Vec<f64>, _> =
+                l.split_whitespace().map(|x| x.parse::<f64>()).collect();
+            let r = r.map_err(|_| bad(format!("vertex {i}: not numbers")))?;
+            if r.len() != names.len() {
+                return Err(bad(format!(
+                    "vertex {i}: {} values, expected {}",
+                    r.len(),
+                    names.len()
+                )));
+            }
+            rows.push(r);
+        }
+    } else {
+        let stride: usize = types.iter().map(|t| t.1).sum();
+        if body.len() < stride * count {
+            return Err(bad(format!(
+                "truncated: {count} vertices need {} bytes, {} present",
+                stride * count,
+                body.len()
+            )));
+        }
+        for v in body.chunks_exact(stride).take(count) {
+            let mut at = 0;
+            let mut r = Vec::with_capacity(names.len());
+            for (ty, size) in &types {
+                let b = &v[at..at + size];
+                at += size;
+                r.push(match ty.as_str() {
+                    "char" | "int8" => b[0] as i8 as f64,
+                    "uchar" | "uint8" => b[0] as f64,
+                    "short" | "int16" => i16::from_le_bytes([b[0], b[1]]) as f64,
+                    "ushort" | "uint16" => u16::from_le_bytes([b[0], b[1]]) as f64,
+                    "int" | "int32" => i32::from_le_bytes(b.try_into().unwrap()) as f64,
+                    "uint" | "uint32" => u32::from_le_bytes(b.try_into().unwrap()) as f64,
+                    "float" | "float32" => f32::from_le_bytes(b.try_into().unwrap()) as f64,
+                    _ => f64::from_le_bytes(b.try_into().unwrap()),
+                });
+            }
+            rows.push(r);
+        }
+    }
+    if rows.len() != count {
+        return Err(bad(format!("{} vertices, header says {count}", rows.len())));
+    }
+    Ok(PlyVertices {
+        names,
+        comments,
+        rows,
+    })
+}
