@@ -8,6 +8,7 @@
 mod coupling;
 mod evaluate;
 mod exact;
+pub mod experiment;
 mod grid;
 mod model;
 pub mod palette;
