@@ -383,3 +383,92 @@ fn identical_on_one_or_two_threads() {
     assert_ne!(a.frame.rgb, c.frame.rgb);
     assert_eq!(a.frame.labels, c.frame.labels);
 }
+
+#[test]
+fn depth_holes_at_grazing_incidence() {
+    let scene = Scene::load(&maps("plane.json")).unwrap();
+    let cam = CameraIntrinsics::centred(320, 240, 262.5);
+    let o = RenderOptions::default().with_seed(4);
+    let (r, _) = render_at(&scene, &cam, 0.8, 72.0, &o);
+    let limit = o.grazing_limit_deg.to_radians().cos();
+    let (mut steep, mut fine) = (0, 0);
+    for v in 1..239 {
+        for u in 1..319 {
+            let i = v * 320 + u;
+            // (parts of the plane are nearer than the sensor's minimum range: not tested here)
+            let z = r.truth.depth[i] as f64;
+            if z < o.min_range_m || z > o.max_range_m {
+                continue;
+            }
+            let ray = cam.ray(u as f64, v as f64).normalize();
+            let n = Vector3::from(r.truth.normal[i].map(|x| x as f64));
+            let cos = -ray.dot(&n);
+            if cos < limit {
+                assert_eq!(r.frame.depth.get(u, v), None, "({u},{v}) at cos {cos}");
+                steep += 1;
+            } else if cos > limit + 0.1 {
+                assert!(r.frame.depth.get(u, v).is_some(), "({u},{v}) at cos {cos}");
+                fine += 1;
+            }
+        }
+    }
+    assert!(
+        steep > 1000 && fine > 1000,
+        "{steep} grazing, {fine} measured"
+    );
+    // switched off, every hit has depth
+    let (r, _) = render_at(&scene, &cam, 0.8, 72.0, &RenderOptions::noise_free());
+    let hits = r.truth.depth.iter().filter(|&&z| z > 0.0).count();
+    let measured = r.frame.depth.data.iter().filter(|&&z| z > 0.0).count();
+    assert_eq!(hits, measured);
+}
+
+#[test]
+fn depth_holes_behind_occluding_edges() {
+    let occluder = r#",{"type":"quad","name":"occluder","origin":[-0.05,-0.2,-0.05],"u":[0.1,0,0],"v":[0,0,0.1],"class":"timber"}"#;
+    let scene = plane_scene("painted", "", "", occluder);
+    let cam = CameraIntrinsics::centred(320, 240, 262.5);
+    let (r, _) = render_at(&scene, &cam, 0.6, 0.0, &RenderOptions::default());
+    let occ = scene
+        .faces()
+        .iter()
+        .position(|f| f.name == "occluder")
+        .unwrap() as u32;
+    let near_occluder = |u: usize, v: usize, radius: isize| {
+        (-radius..=radius).any(|dy| {
+            (-radius..=radius).any(|dx| {
+                let (x, y) = (u as isize + dx, v as isize + dy);
+                (0..320).contains(&x)
+                    && (0..240).contains(&y)
+                    && r.truth.surface[y as usize * 320 + x as usize] == occ
+            })
+        })
+    };
+    let (mut edge, mut clear) = (0, 0);
+    for v in 0..240 {
+        for u in 0..320 {
+            if r.truth.surface[v * 320 + u] == occ {
+                continue;
+            }
+            if near_occluder(u, v, 1) {
+                assert_eq!(
+                    r.frame.depth.get(u, v),
+                    None,
+                    "background ({u},{v}) beside the edge"
+                );
+                edge += 1;
+            } else if !near_occluder(u, v, 3) && (40..280).contains(&u) && (40..200).contains(&v) {
+                assert!(r.frame.depth.get(u, v).is_some(), "({u},{v})");
+                clear += 1;
+            }
+        }
+    }
+    assert!(
+        edge > 200 && clear > 10000,
+        "{edge} edge holes, {clear} clear"
+    );
+    // the occluder's own pixels keep their depth (it is the near side)
+    let centre = 120 * 320 + 160;
+    assert_eq!(r.truth.surface[centre], occ);
+    assert!(r.frame.depth.data[centre] > 0.0);
+}

@@ -256,6 +256,21 @@ pub struct NearestSurface {
     pub surface: usize,
 }
 
+/// A sample of the scene's surface: the centre of a small grid cell on a face.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SurfaceSample {
+    /// Cell centre, world frame, metres.
+    pub point: Point3<f64>,
+    /// Front normal of the face (u × v; a plane is seen from both sides).
+    pub normal: Unit<Vector3<f64>>,
+    /// Class id at the cell centre.
+    pub class: u8,
+    /// Index of the face in [`Scene::faces`].
+    pub surface: usize,
+    /// Area of the cell, m².
+    pub area_m2: f64,
+}
+
 /// A loaded scene: faces, materials and the ray-casting mesh.
 #[derive(Clone)]
 pub struct Scene {
@@ -577,6 +592,36 @@ impl Scene {
         &self.class_areas
     }
 
+    /// Samples covering every face on a grid of cells at most `step_m` a side (cell centres, with
+    /// their class and area): ground truth for coverage and per-class area evaluation.
+    pub fn surface_samples(&self, step_m: f64) -> Result<Vec<SurfaceSample>> {
+        if !(step_m.is_finite() && step_m >= 1e-4) {
+            return Err(Error::InvalidInput(format!(
+                "surface sample step {step_m} m must be at least 0.1 mm"
+            )));
+        }
+        let mut out = Vec::new();
+        for (fi, f) in self.faces.iter().enumerate() {
+            let nu = (f.size[0] / step_m).ceil().max(1.0) as usize;
+            let nv = (f.size[1] / step_m).ceil().max(1.0) as usize;
+            let (du, dv) = (f.size[0] / nu as f64, f.size[1] / nv as f64);
+            for j in 0..nv {
+                let v = (j as f64 + 0.5) * dv;
+                for i in 0..nu {
+                    let u = (i as f64 + 0.5) * du;
+                    out.push(SurfaceSample {
+                        point: f.origin + f.u_axis.into_inner() * u + f.v_axis.into_inner() * v,
+                        normal: f.normal,
+                        class: f.class_at_uv(u, v),
+                        surface: fi,
+                        area_m2: du * dv,
+                    });
+                }
+            }
+        }
+        Ok(out)
+    }
+
     /// The first surface hit by the ray from `origin` along `dir` (need not be unit), if any.
     pub fn cast_ray(&self, origin: &Point3<f64>, dir: &Vector3<f64>) -> Option<Hit> {
         self.cast_ray_max(origin, dir, f64::MAX)
@@ -864,6 +909,23 @@ mod tests {
         // triangle 0.6 × 0.6 / 2 = 0.18, sampled on a 2 mm grid
         assert!((a[1] - 0.18).abs() < 0.002, "{a:?}");
         assert!((a.iter().sum::<f64>() - 4.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn surface_samples_cover_the_class_areas() {
+        let s = scene();
+        let samples = s.surface_samples(0.01).unwrap();
+        assert_eq!(samples.len(), 200 * 200);
+        let mut a = [0.0; 4];
+        for p in &samples {
+            a[p.class as usize] += p.area_m2;
+            assert!(s.distance_to_surface(&p.point) < 1e-9);
+            assert_eq!(s.class_at(&p.point), Some(p.class));
+        }
+        for (c, (x, y)) in a.iter().zip(s.class_areas()).enumerate() {
+            assert!((x - y).abs() < 0.01, "class {c}: {x} vs {y}");
+        }
+        assert!(s.surface_samples(0.0).is_err());
     }
 
     #[test]
