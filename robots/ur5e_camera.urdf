@@ -14,7 +14,8 @@
   Mount (ours, not UR's): tool0 -> camera_link 0.05 m along the flange axis (a bracket), with
   camera_link in the ROS body convention (x forward = tool0 z). The optical frame follows the
   ROS optical convention (x right, y down, z forward): rpy = (-pi/2, 0, -pi/2) from camera_link.
-  light_link: the near-field light, 0.07 m above the optical axis (optical -y), in the lens plane.
+  light_link: the near-field light 0.072 m off the optical axis (6 cm right, 4 cm up) in the lens
+  plane: the default light offset of the simulator (sim::render::DEFAULT_LIGHT_OFFSET_M).
 
   Meshes point at package:// paths that do not exist here; surfmap only uses the kinematics.
 -->
@@ -134,6 +135,6 @@
   <joint name="camera_color_optical_frame-light_link" type="fixed">
     <parent link="camera_color_optical_frame"/>
     <child link="light_link"/>
-    <origin xyz="0 -0.07 0" rpy="0 0 0"/>
+    <origin xyz="0.06 -0.04 0" rpy="0 0 0"/>
   </joint>
 </robot>

@@ -1,10 +1,238 @@
-//! `surfmap log info` (not written yet).
+//! `surfmap log info LOG.mcap [--json]`: topics, message counts, time span, synchronised frames and
+//! dropped frames (with reasons) of a ROS 2 MCAP log. With `--robot`, the joint states are also
+//! checked against the URDF chain to the camera link. [`LogArgs`] (topics and synchronisation
+//! options) is shared by every command that reads a log.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use surfmap::log::{InspectionLog, SyncOptions, Topics};
+use surfmap::robot::RobotModel;
+
+/// Topic and synchronisation options of a command that reads a log.
+#[derive(clap::Args, Debug, Clone)]
+pub struct LogArgs {
+    /// Colour image topic (sensor_msgs/msg/Image, rgb8 or bgr8).
+    #[arg(long, default_value_t = Topics::default().color)]
+    pub color_topic: String,
+    /// Depth image topic (16UC1 mm or 32FC1 m, registered to colour).
+    #[arg(long, default_value_t = Topics::default().depth)]
+    pub depth_topic: String,
+    /// Camera info topic of the colour camera.
+    #[arg(long, default_value_t = Topics::default().camera_info)]
+    pub camera_info_topic: String,
+    /// Joint state topic.
+    #[arg(long, default_value_t = Topics::default().joint_states)]
+    pub joint_states_topic: String,
+    /// Dynamic transform topic.
+    #[arg(long, default_value_t = Topics::default().tf)]
+    pub tf_topic: String,
+    /// Static transform topic.
+    #[arg(long, default_value_t = Topics::default().tf_static)]
+    pub tf_static_topic: String,
+    /// Ground-truth label topic (simulated logs).
+    #[arg(long, default_value_t = Topics::default().labels)]
+    pub labels_topic: String,
+    /// Largest colour–depth stamp difference, milliseconds.
+    #[arg(long, default_value_t = SyncOptions::default().depth_tolerance_ns as f64 * 1e-6)]
+    pub depth_tolerance_ms: f64,
+    /// Drop images taken while a joint moved faster than this, rad/s (m/s for prismatic joints).
+    #[arg(long, default_value_t = SyncOptions::default().max_joint_speed)]
+    pub max_joint_speed: f64,
+    /// Largest interval between joint state samples that is interpolated across, milliseconds.
+    #[arg(long, default_value_t = SyncOptions::default().max_joint_gap_ns as f64 * 1e-6)]
+    pub max_joint_gap_ms: f64,
+    /// The structure's frame in tf (for the robot base pose from /tf, /tf_static).
+    #[arg(long, default_value_t = SyncOptions::default().world_frame)]
+    pub world_frame: String,
+}
+
+impl LogArgs {
+    /// The topics.
+    pub fn topics(&self) -> Topics {
+        Topics {
+            color: self.color_topic.clone(),
+            depth: self.depth_topic.clone(),
+            camera_info: self.camera_info_topic.clone(),
+            joint_states: self.joint_states_topic.clone(),
+            tf: self.tf_topic.clone(),
+            tf_static: self.tf_static_topic.clone(),
+            labels: self.labels_topic.clone(),
+        }
+    }
+
+    /// The synchronisation options (no joint list, no base frame).
+    pub fn sync_options(&self) -> anyhow::Result<SyncOptions> {
+        for (name, v) in [
+            ("--depth-tolerance-ms", self.depth_tolerance_ms),
+            ("--max-joint-speed", self.max_joint_speed),
+            ("--max-joint-gap-ms", self.max_joint_gap_ms),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                anyhow::bail!("{name} must be a non-negative number, got {v}");
+            }
+        }
+        Ok(SyncOptions {
+            depth_tolerance_ns: (self.depth_tolerance_ms * 1e6).round() as i64,
+            max_joint_speed: self.max_joint_speed,
+            max_joint_gap_ns: (self.max_joint_gap_ms * 1e6).round() as i64,
+            joints: None,
+            world_frame: self.world_frame.clone(),
+            base_frame: None,
+        })
+    }
+}
+
+/// Check that the log's joint states fit the robot: every joint they name is in the URDF, and
+/// the chain to `camera_link` is fully covered (returns the chain's variables for the sync).
+pub fn check_joints_against_robot(
+    log: &InspectionLog,
+    robot_path: &Path,
+    camera_link: &str,
+) -> anyhow::Result<(RobotModel, Vec<String>)> {
+    let robot = RobotModel::from_file(robot_path)?;
+    let chain = robot
+        .chain(camera_link)
+        .with_context(|| format!("{} (--camera-link)", robot_path.display()))?;
+    for name in log.joints.keys() {
+        if robot.joint(name).is_none() {
+            anyhow::bail!(
+                "{}: the joint states name joint '{name}', which {} lacks",
+                log.path.display(),
+                robot_path.display()
+            );
+        }
+    }
+    Ok((robot.clone(), chain.variable_names().to_vec()))
+}
 
 /// Arguments of `surfmap log info`.
 #[derive(clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// The log (rosbag2 MCAP file).
+    pub log: PathBuf,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+    /// Check the joint states against this URDF.
+    #[arg(long)]
+    pub robot: Option<PathBuf>,
+    /// Camera link of the URDF (with --robot).
+    #[arg(long, default_value = "camera_color_optical_frame")]
+    pub camera_link: String,
+    /// Topics and synchronisation.
+    #[command(flatten)]
+    pub log_args: LogArgs,
+}
 
 /// Run the command.
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("'surfmap log info' is not implemented yet")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let topics = args.log_args.topics();
+    let mut options = args.log_args.sync_options()?;
+    let log = InspectionLog::open(&args.log, &topics)?;
+    if let Some(robot_path) = &args.robot {
+        let (robot, vars) = check_joints_against_robot(&log, robot_path, &args.camera_link)?;
+        options.joints = Some(vars);
+        options.base_frame = Some(robot.root.clone());
+    }
+    let (plan, sync_error) = match log.synchronise(&options) {
+        Ok(p) => (Some(p), None),
+        // Missing joints for the robot are an error; a log without images is still described.
+        Err(e) if args.robot.is_some() && !log.color.is_empty() && !log.depth.is_empty() => {
+            return Err(e.into())
+        }
+        Err(e) => (None, Some(e.to_string())),
+    };
+    let report = plan.as_ref().map(|p| p.report());
+    let span = log.time_span_ns();
+    let duration_s = span.map(|(a, b)| (b - a) as f64 * 1e-9).unwrap_or(0.0);
+    if args.json {
+        let v = serde_json::json!({
+            "path": args.log.display().to_string(),
+            "messages": log.message_count,
+            "start_ns": span.map(|s| s.0),
+            "end_ns": span.map(|s| s.1),
+            "duration_s": duration_s,
+            "topics": log.stats,
+            "color_images": log.color.len(),
+            "depth_images": log.depth.len(),
+            "label_images": log.labels.len(),
+            "camera_infos": log.camera_info.len(),
+            "camera_info_distorted": log.camera_info.iter().any(|c| c.distorted),
+            "joints": log.joints.keys().collect::<Vec<_>>(),
+            "tf_frames": log.tf.len(),
+            "synchronised_frames": report.as_ref().map(|r| r.frames).unwrap_or(0),
+            "dropped_frames": report.as_ref().map(|r| r.dropped).unwrap_or(0),
+            "dropped_by_reason": report.as_ref().map(|r| r.dropped_by_reason.clone()).unwrap_or_default(),
+            "dropped": report.as_ref().map(|r| r.dropped_images.clone()).unwrap_or_default(),
+            "sync_error": sync_error,
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(());
+    }
+    println!("log: {}", args.log.display());
+    println!(
+        "messages: {}, time span {duration_s:.3} s",
+        log.message_count
+    );
+    println!("topics:");
+    for s in &log.stats {
+        println!(
+            "  {:<34} {:<28} {:>7} msgs  {:.3} s",
+            s.topic,
+            s.schema,
+            s.count,
+            (s.last_ns - s.first_ns) as f64 * 1e-9
+        );
+    }
+    println!(
+        "colour images: {}, depth images: {}, label images: {}, camera infos: {}{}",
+        log.color.len(),
+        log.depth.len(),
+        log.labels.len(),
+        log.camera_info.len(),
+        if log.camera_info.iter().any(|c| c.distorted) {
+            " (non-zero distortion: images are used as pinhole)"
+        } else {
+            ""
+        }
+    );
+    println!(
+        "joints: {}",
+        log.joints
+            .iter()
+            .map(|(k, s)| format!("{k} ({} samples)", s.stamps_ns.len()))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    match (&report, &sync_error) {
+        (Some(r), _) => {
+            println!("synchronised frames: {}", r.frames);
+            let by: Vec<String> = r
+                .dropped_by_reason
+                .iter()
+                .map(|(k, n)| format!("{k}: {n}"))
+                .collect();
+            println!(
+                "dropped frames: {}{}",
+                r.dropped,
+                if by.is_empty() {
+                    String::new()
+                } else {
+                    format!(" ({})", by.join(", "))
+                }
+            );
+            for d in &r.dropped_images {
+                println!(
+                    "  colour #{} at {:.3} s: {}",
+                    d.color_ordinal,
+                    d.stamp_ns as f64 * 1e-9,
+                    serde_json::to_string(&d.reason)?
+                );
+            }
+        }
+        (None, Some(e)) => println!("synchronised frames: 0 ({e})"),
+        _ => {}
+    }
+    Ok(())
 }

@@ -7,7 +7,7 @@ mod camera;
 mod folder;
 mod images;
 
-pub use camera::CameraIntrinsics;
+pub use camera::{CameraIntrinsics, MAX_IMAGE_SIDE};
 pub use images::{DepthImage, LabelImage, RgbImage, IGNORE_LABEL};
 
 /// One RGB-D observation, as read from a frame folder or decoded from a log.

@@ -1,2 +1,37 @@
-//! ROS 2 inspection logs: rosbag2 files in MCAP storage with CDR-encoded sensor_msgs and tf2_msgs,
-//! read, synchronised into frames with joint states, and written by the simulator.
+//! ROS 2 inspection logs: rosbag2 files in MCAP storage with CDR-encoded `sensor_msgs` images,
+//! camera info and joint states and `tf2_msgs` transforms — read in two streaming passes (an index
+//! of stamps and small messages, then the images of the synchronised frames), synchronised into
+//! RGB-D frames with interpolated joint positions ([`sync`]), and written by the simulator
+//! ([`writer`]). One file per message type. Stamps are nanoseconds; images become the crate's
+//! [`crate::frame`] types (depth in metres).
+//!
+//! ```no_run
+//! use surfmap::log::{InspectionLog, SyncOptions, Topics};
+//! let log = InspectionLog::open("run.mcap".as_ref(), &Topics::default())?;
+//! let plan = log.synchronise(&SyncOptions::default())?;
+//! println!("{} frames, {} dropped", plan.frames.len(), plan.dropped.len());
+//! for frame in log.frames(&plan)? {
+//!     let frame = frame?; // SyncedFrame { stamp_ns, frame, joints, .. }
+//!     # let _ = frame;
+//! }
+//! # Ok::<(), surfmap::Error>(())
+//! ```
+
+pub mod camera_info;
+pub mod cdr;
+pub mod frames;
+pub mod header;
+pub mod image;
+pub mod joint_state;
+pub mod reader;
+pub mod schema;
+pub mod sync;
+pub mod tf;
+pub mod topics;
+pub mod writer;
+
+pub use frames::{read_frames, SyncedFrame, SyncedFrames};
+pub use reader::{InspectionLog, TopicStats};
+pub use sync::{DropReason, DroppedImage, PlannedFrame, SyncOptions, SyncPlan, SyncReport};
+pub use topics::Topics;
+pub use writer::{ChunkCompression, DepthEncoding, LogWriter};

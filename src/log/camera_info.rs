@@ -1,0 +1,121 @@
+//! `sensor_msgs/msg/CameraInfo`: image size, the 3×3 intrinsic matrix K (row-major, pixels), the
+//! distortion coefficients D and model, and its conversion to pinhole [`CameraIntrinsics`]
+//! (fx = K[0], cx = K[2], fy = K[4], cy = K[5]).
+
+use serde::{Deserialize, Serialize};
+
+use super::header::{Header, Time};
+use crate::frame::CameraIntrinsics;
+
+/// `sensor_msgs/msg/RegionOfInterest`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct RegionOfInterest {
+    /// Left column.
+    pub x_offset: u32,
+    /// Top row.
+    pub y_offset: u32,
+    /// Rows.
+    pub height: u32,
+    /// Columns.
+    pub width: u32,
+    /// Whether the ROI is to be rectified.
+    pub do_rectify: bool,
+}
+
+/// `sensor_msgs/msg/CameraInfo`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CameraInfoMsg {
+    /// Stamp and frame.
+    pub header: Header,
+    /// Rows.
+    pub height: u32,
+    /// Columns.
+    pub width: u32,
+    /// Distortion model name (`plumb_bob`, ...).
+    pub distortion_model: String,
+    /// Distortion coefficients.
+    pub d: Vec<f64>,
+    /// Intrinsic matrix, row-major.
+    pub k: [f64; 9],
+    /// Rectification rotation, row-major.
+    pub r: [f64; 9],
+    /// Projection matrix, row-major 3×4.
+    pub p: [f64; 12],
+    /// Horizontal binning.
+    pub binning_x: u32,
+    /// Vertical binning.
+    pub binning_y: u32,
+    /// Region of interest.
+    pub roi: RegionOfInterest,
+}
+
+impl CameraInfoMsg {
+    /// Pinhole intrinsics (validated: positive focal lengths, sane size).
+    pub fn intrinsics(&self) -> Result<CameraIntrinsics, String> {
+        let c = CameraIntrinsics {
+            width: self.width,
+            height: self.height,
+            fx: self.k[0],
+            fy: self.k[4],
+            cx: self.k[2],
+            cy: self.k[5],
+        };
+        c.validate().map_err(|m| format!("camera info: {m}"))?;
+        Ok(c)
+    }
+
+    /// True when any distortion coefficient is non-zero (the images are then not pinhole).
+    pub fn is_distorted(&self) -> bool {
+        self.d.iter().any(|&v| v != 0.0)
+    }
+
+    /// A distortion-free camera info for `camera`.
+    pub fn from_intrinsics(camera: &CameraIntrinsics, stamp: Time, frame_id: &str) -> Self {
+        let (fx, fy, cx, cy) = (camera.fx, camera.fy, camera.cx, camera.cy);
+        CameraInfoMsg {
+            header: Header {
+                stamp,
+                frame_id: frame_id.to_string(),
+            },
+            height: camera.height,
+            width: camera.width,
+            distortion_model: "plumb_bob".into(),
+            d: vec![0.0; 5],
+            k: [fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0],
+            r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+            p: [fx, 0.0, cx, 0.0, 0.0, fy, cy, 0.0, 0.0, 0.0, 1.0, 0.0],
+            binning_x: 0,
+            binning_y: 0,
+            roi: RegionOfInterest::default(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn intrinsics_round_trip_through_cdr() {
+        let cam = CameraIntrinsics {
+            width: 640,
+            height: 480,
+            fx: 615.0,
+            fy: 616.5,
+            cx: 320.2,
+            cy: 241.0,
+        };
+        let m = CameraInfoMsg::from_intrinsics(
+            &cam,
+            Time { sec: 3, nanosec: 4 },
+            "camera_color_optical_frame",
+        );
+        let b = super::super::cdr::encode(&m).unwrap();
+        let back: CameraInfoMsg = super::super::cdr::decode(&b).unwrap();
+        assert_eq!(back, m);
+        assert_eq!(back.intrinsics().unwrap(), cam);
+        let mut bad = m.clone();
+        bad.k[0] = 0.0;
+        assert!(bad.intrinsics().unwrap_err().contains("fx"));
+    }
+}

@@ -1,0 +1,242 @@
+//! The second pass over a log: streams the file again and assembles the frames of a [`SyncPlan`]
+//! one at a time, decoding only the images the plan uses. A frame is handed out as soon as its
+//! colour, depth (and label) images have been read, in plan order, so memory holds the MCAP
+//! reader's current chunk plus the few frames whose partner image has not arrived yet — never the
+//! whole log. [`read_frames`] collects everything for callers that want a `Vec`.
+
+use std::collections::{HashMap, VecDeque};
+use std::path::Path;
+
+use nalgebra::Isometry3;
+
+use super::cdr;
+use super::image::ImageMsg;
+use super::reader::{check_channel, mcap_error, open_messages, InspectionLog};
+use super::schema;
+use super::sync::{PlannedFrame, SyncOptions, SyncPlan};
+use super::topics::Topics;
+use crate::error::{Error, Result};
+use crate::frame::{DepthImage, Frame, LabelImage, RgbImage};
+use crate::robot::JointPositions;
+
+/// One synchronised RGB-D frame with the robot state at its stamp.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SyncedFrame {
+    /// Position in the plan (0, 1, ...).
+    pub index: usize,
+    /// Colour stamp, ns.
+    pub stamp_ns: i64,
+    /// The images (depth registered to colour, metres) and the intrinsics from camera info.
+    pub frame: Frame,
+    /// Joint positions interpolated at the stamp.
+    pub joints: JointPositions,
+    /// Fastest joint speed around the stamp (rad/s or m/s).
+    pub joint_speed: f64,
+    /// t_depth − t_colour, ns.
+    pub depth_offset_ns: i64,
+    /// `base_to_world` from tf, when [`SyncOptions::base_frame`] was set and found.
+    pub base_to_world: Option<Isometry3<f64>>,
+}
+
+#[derive(Default)]
+struct Slot {
+    rgb: Option<RgbImage>,
+    depth: Option<DepthImage>,
+    labels: Option<LabelImage>,
+}
+
+type MessageIter = Box<dyn Iterator<Item = mcap::McapResult<mcap::Message<'static>>>>;
+
+/// Iterator over the frames of a plan (see the module documentation).
+pub struct SyncedFrames {
+    path: std::path::PathBuf,
+    topics: Topics,
+    messages: MessageIter,
+    plan: Vec<PlannedFrame>,
+    by_color: HashMap<usize, usize>,
+    by_depth: HashMap<usize, Vec<usize>>,
+    by_labels: HashMap<usize, usize>,
+    slots: HashMap<usize, Slot>,
+    ready: VecDeque<SyncedFrame>,
+    next: usize,
+    counts: [usize; 3],
+    read: u64,
+    failed: bool,
+}
+
+impl InspectionLog {
+    /// Stream the frames of `plan` (made by [`InspectionLog::synchronise`] on this log).
+    pub fn frames(&self, plan: &SyncPlan) -> Result<SyncedFrames> {
+        let mut by_color = HashMap::new();
+        let mut by_depth: HashMap<usize, Vec<usize>> = HashMap::new();
+        let mut by_labels = HashMap::new();
+        for (i, f) in plan.frames.iter().enumerate() {
+            by_color.insert(f.color_ordinal, i);
+            by_depth.entry(f.depth_ordinal).or_default().push(i);
+            if let Some(l) = f.labels_ordinal {
+                by_labels.insert(l, i);
+            }
+        }
+        Ok(SyncedFrames {
+            path: self.path.clone(),
+            topics: self.topics.clone(),
+            messages: Box::new(open_messages(&self.path)?),
+            plan: plan.frames.clone(),
+            by_color,
+            by_depth,
+            by_labels,
+            slots: HashMap::new(),
+            ready: VecDeque::new(),
+            next: 0,
+            counts: [0; 3],
+            read: 0,
+            failed: false,
+        })
+    }
+}
+
+impl SyncedFrames {
+    /// Number of frames the plan will yield in all.
+    pub fn len(&self) -> usize {
+        self.plan.len()
+    }
+
+    /// True when the plan has no frame.
+    pub fn is_empty(&self) -> bool {
+        self.plan.is_empty()
+    }
+
+    fn complete(&self, i: usize) -> bool {
+        self.slots.get(&i).is_some_and(|s| {
+            s.rgb.is_some()
+                && s.depth.is_some()
+                && (self.plan[i].labels_ordinal.is_none() || s.labels.is_some())
+        })
+    }
+
+    fn emit_ready(&mut self) {
+        while self.next < self.plan.len() && self.complete(self.next) {
+            let s = self.slots.remove(&self.next).expect("complete slot");
+            let p = &self.plan[self.next];
+            self.ready.push_back(SyncedFrame {
+                index: p.index,
+                stamp_ns: p.stamp_ns,
+                frame: Frame {
+                    camera: p.camera,
+                    rgb: s.rgb.expect("rgb"),
+                    depth: s.depth.expect("depth"),
+                    labels: s.labels,
+                },
+                joints: p.joints.clone(),
+                joint_speed: p.joint_speed,
+                depth_offset_ns: p.depth_offset_ns,
+                base_to_world: p.base_to_world,
+            });
+            self.next += 1;
+        }
+    }
+
+    fn step(&mut self) -> Result<bool> {
+        let Some(m) = self.messages.next() else {
+            return Ok(false);
+        };
+        let m = m.map_err(|e| mcap_error(&self.path, self.read, e))?;
+        self.read += 1;
+        let topic = m.channel.topic.as_str();
+        let which = if topic == self.topics.color {
+            0
+        } else if topic == self.topics.depth {
+            1
+        } else if topic == self.topics.labels {
+            2
+        } else {
+            return Ok(true);
+        };
+        let ordinal = self.counts[which];
+        self.counts[which] += 1;
+        let targets: Vec<usize> = match which {
+            0 => self.by_color.get(&ordinal).copied().into_iter().collect(),
+            1 => self.by_depth.get(&ordinal).cloned().unwrap_or_default(),
+            _ => self.by_labels.get(&ordinal).copied().into_iter().collect(),
+        };
+        if targets.is_empty() {
+            return Ok(true);
+        }
+        check_channel(&self.path, &m.channel, schema::IMAGE)?;
+        let bad = |what: String| Error::Log {
+            path: self.path.clone(),
+            message: format!("topic '{topic}' message {ordinal}: {what}"),
+        };
+        let img: ImageMsg = cdr::decode(&m.data).map_err(bad)?;
+        match which {
+            0 => {
+                let rgb = img.to_rgb().map_err(bad)?;
+                for i in targets {
+                    self.slots.entry(i).or_default().rgb = Some(rgb.clone());
+                }
+            }
+            1 => {
+                let depth = img.to_depth().map_err(bad)?;
+                for i in targets {
+                    self.slots.entry(i).or_default().depth = Some(depth.clone());
+                }
+            }
+            _ => {
+                let labels = img.to_labels().map_err(bad)?;
+                for i in targets {
+                    self.slots.entry(i).or_default().labels = Some(labels.clone());
+                }
+            }
+        }
+        self.emit_ready();
+        Ok(true)
+    }
+}
+
+impl Iterator for SyncedFrames {
+    type Item = Result<SyncedFrame>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.failed {
+            return None;
+        }
+        loop {
+            if let Some(f) = self.ready.pop_front() {
+                return Some(Ok(f));
+            }
+            if self.next >= self.plan.len() {
+                return None;
+            }
+            match self.step() {
+                Ok(true) => {}
+                Ok(false) => {
+                    self.failed = true;
+                    return Some(Err(Error::Log {
+                        path: self.path.clone(),
+                        message: format!(
+                            "the log ended before frame {} of {} was complete (did the file change?)",
+                            self.next,
+                            self.plan.len()
+                        ),
+                    }));
+                }
+                Err(e) => {
+                    self.failed = true;
+                    return Some(Err(e));
+                }
+            }
+        }
+    }
+}
+
+/// Read, synchronise and decode a whole log: the frames and the plan (with its dropped images).
+pub fn read_frames(
+    path: &Path,
+    topics: &Topics,
+    options: &SyncOptions,
+) -> Result<(Vec<SyncedFrame>, SyncPlan)> {
+    let log = InspectionLog::open(path, topics)?;
+    let plan = log.synchronise(options)?;
+    let frames = log.frames(&plan)?.collect::<Result<Vec<_>>>()?;
+    Ok((frames, plan))
+}

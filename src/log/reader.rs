@@ -1,0 +1,344 @@
+//! Reading a rosbag2 MCAP log, first pass: every message is streamed once (zstd or lz4 chunks are
+//! decompressed one at a time, chunk CRCs checked), the small messages (camera info, joint states,
+//! transforms) are decoded and kept, and each image is decoded (borrowing its pixels) and checked —
+//! size, encoding, step × height = data length — but only its stamp and size are kept. The result,
+//! [`InspectionLog`], answers `log info`, plans the synchronisation ([`super::sync`]) and drives the
+//! second pass that decodes the images of the planned frames ([`super::frames`]).
+//! Stamps are `header.stamp` in nanoseconds (the MCAP log time when a header stamp is zero).
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufReader;
+use std::path::{Path, PathBuf};
+
+use mcap::sans_io::LinearReaderOptions;
+use serde::Serialize;
+
+use super::camera_info::CameraInfoMsg;
+use super::cdr;
+use super::image::ImageMsg;
+use super::joint_state::JointStateMsg;
+use super::schema;
+use super::tf::{TfBuffer, TfMessage};
+use super::topics::Topics;
+use crate::error::{Error, Result};
+use crate::frame::CameraIntrinsics;
+
+/// Largest MCAP record (chunk or message) accepted, bytes: bounds every allocation the reader
+/// makes for a corrupt or hostile file.
+pub const MAX_RECORD_BYTES: usize = 256 << 20;
+
+/// Message count and time span of one topic.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TopicStats {
+    /// Topic name.
+    pub topic: String,
+    /// Schema (message type) name.
+    pub schema: String,
+    /// Message encoding (`cdr` for ROS 2).
+    pub message_encoding: String,
+    /// Number of messages.
+    pub count: u64,
+    /// First log time, ns.
+    pub first_ns: u64,
+    /// Last log time, ns.
+    pub last_ns: u64,
+}
+
+/// What pass one keeps of an image message.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ImageEntry {
+    /// Index among the messages of its topic, in file order.
+    pub ordinal: usize,
+    /// Stamp, ns.
+    pub stamp_ns: i64,
+    /// Columns.
+    pub width: u32,
+    /// Rows.
+    pub height: u32,
+    /// Encoding.
+    pub encoding: String,
+}
+
+/// A camera info message, reduced to what is used.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CameraInfoEntry {
+    /// Stamp, ns.
+    pub stamp_ns: i64,
+    /// Pinhole intrinsics.
+    pub intrinsics: CameraIntrinsics,
+    /// Whether D has non-zero coefficients.
+    pub distorted: bool,
+}
+
+/// Position samples of one joint, sorted by stamp.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct JointSeries {
+    /// Stamps, ns.
+    pub stamps_ns: Vec<i64>,
+    /// Positions (rad or m).
+    pub positions: Vec<f64>,
+}
+
+/// A log after the first pass.
+#[derive(Debug, Clone)]
+pub struct InspectionLog {
+    /// The file.
+    pub path: PathBuf,
+    /// The topics read.
+    pub topics: Topics,
+    /// Every topic of the file, by name.
+    pub stats: Vec<TopicStats>,
+    /// Colour images in stamp order.
+    pub color: Vec<ImageEntry>,
+    /// Depth images in stamp order.
+    pub depth: Vec<ImageEntry>,
+    /// Label images in stamp order (simulated logs only).
+    pub labels: Vec<ImageEntry>,
+    /// Camera infos in stamp order.
+    pub camera_info: Vec<CameraInfoEntry>,
+    /// Joint position series by joint name.
+    pub joints: BTreeMap<String, JointSeries>,
+    /// Transforms from `/tf` and `/tf_static`.
+    pub tf: TfBuffer,
+    /// Total number of messages.
+    pub message_count: u64,
+}
+
+/// Stream every message of an MCAP file, in file order.
+pub(crate) fn open_messages(
+    path: &Path,
+) -> Result<impl Iterator<Item = mcap::McapResult<mcap::Message<'static>>>> {
+    let file = File::open(path).map_err(|e| Error::io(path, e))?;
+    let options = LinearReaderOptions::default()
+        .with_validate_chunk_crcs(true)
+        .with_record_length_limit(MAX_RECORD_BYTES);
+    Ok(mcap::io::MessageReader::new_with_options(
+        BufReader::with_capacity(1 << 20, file),
+        options,
+    ))
+}
+
+/// The error for a failure of the MCAP stream after `n` messages.
+pub(crate) fn mcap_error(path: &Path, n: u64, e: mcap::McapError) -> Error {
+    let what = match &e {
+        mcap::McapError::BadMagic if n == 0 => "not an MCAP file (bad magic)".to_string(),
+        mcap::McapError::UnexpectedEof | mcap::McapError::UnexpectedEoc => format!(
+            "truncated MCAP: the file ends inside a record after {n} messages \
+             (was the recording stopped before the bag was closed?)"
+        ),
+        other => format!("corrupt MCAP after {n} messages: {other}"),
+    };
+    Error::Log {
+        path: path.to_path_buf(),
+        message: what.replace('\n', " "),
+    }
+}
+
+/// The stamp of a header, or the log time when the header stamp is zero.
+fn stamp_or_log_time(stamp_ns: i64, log_time: u64) -> i64 {
+    if stamp_ns == 0 {
+        log_time as i64
+    } else {
+        stamp_ns
+    }
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum Role {
+    Color,
+    Depth,
+    Labels,
+    CameraInfo,
+    JointStates,
+    Tf,
+    TfStatic,
+}
+
+impl Role {
+    fn type_name(self) -> &'static str {
+        match self {
+            Role::Color | Role::Depth | Role::Labels => schema::IMAGE,
+            Role::CameraInfo => schema::CAMERA_INFO,
+            Role::JointStates => schema::JOINT_STATE,
+            Role::Tf | Role::TfStatic => schema::TF_MESSAGE,
+        }
+    }
+}
+
+impl Topics {
+    fn role(&self, topic: &str) -> Option<Role> {
+        [
+            (&self.color, Role::Color),
+            (&self.depth, Role::Depth),
+            (&self.labels, Role::Labels),
+            (&self.camera_info, Role::CameraInfo),
+            (&self.joint_states, Role::JointStates),
+            (&self.tf, Role::Tf),
+            (&self.tf_static, Role::TfStatic),
+        ]
+        .into_iter()
+        .find(|(t, _)| t.as_str() == topic)
+        .map(|(_, r)| r)
+    }
+}
+
+/// Check a channel's encoding and type for the role it plays.
+pub(crate) fn check_channel(path: &Path, ch: &mcap::Channel, want: &str) -> Result<()> {
+    let schema = ch.schema.as_ref().map(|s| s.name.as_str()).unwrap_or("");
+    if !schema::same_type(schema, want) {
+        return Err(Error::Log {
+            path: path.to_path_buf(),
+            message: format!(
+                "topic '{}' has type '{schema}', expected {want} (choose the topic with an option)",
+                ch.topic
+            ),
+        });
+    }
+    if ch.message_encoding != "cdr" {
+        return Err(Error::Log {
+            path: path.to_path_buf(),
+            message: format!(
+                "topic '{}' has message encoding '{}', expected cdr (a ROS 2 bag)",
+                ch.topic, ch.message_encoding
+            ),
+        });
+    }
+    Ok(())
+}
+
+impl InspectionLog {
+    /// First pass over the log at `path`, reading `topics`. Errors name the file and, for a bad
+    /// message, its topic and index.
+    pub fn open(path: &Path, topics: &Topics) -> Result<InspectionLog> {
+        let mut log = InspectionLog {
+            path: path.to_path_buf(),
+            topics: topics.clone(),
+            stats: Vec::new(),
+            color: Vec::new(),
+            depth: Vec::new(),
+            labels: Vec::new(),
+            camera_info: Vec::new(),
+            joints: BTreeMap::new(),
+            tf: TfBuffer::default(),
+            message_count: 0,
+        };
+        let mut stats: BTreeMap<String, TopicStats> = BTreeMap::new();
+        let mut checked: BTreeMap<u16, ()> = BTreeMap::new();
+        for m in open_messages(path)? {
+            let m = m.map_err(|e| mcap_error(path, log.message_count, e))?;
+            log.message_count += 1;
+            let ch = &m.channel;
+            let st = stats.entry(ch.topic.clone()).or_insert_with(|| TopicStats {
+                topic: ch.topic.clone(),
+                schema: ch
+                    .schema
+                    .as_ref()
+                    .map(|s| s.name.clone())
+                    .unwrap_or_default(),
+                message_encoding: ch.message_encoding.clone(),
+                count: 0,
+                first_ns: m.log_time,
+                last_ns: m.log_time,
+            });
+            let ordinal = st.count as usize;
+            st.count += 1;
+            st.first_ns = st.first_ns.min(m.log_time);
+            st.last_ns = st.last_ns.max(m.log_time);
+            let Some(role) = topics.role(&ch.topic) else {
+                continue;
+            };
+            if checked.insert(ch.id, ()).is_none() {
+                check_channel(path, ch, role.type_name())?;
+            }
+            let bad = |what: String| Error::Log {
+                path: path.to_path_buf(),
+                message: format!("topic '{}' message {ordinal}: {what}", ch.topic),
+            };
+            match role {
+                Role::Color | Role::Depth | Role::Labels => {
+                    let img: ImageMsg = cdr::decode(&m.data).map_err(bad)?;
+                    img.validate().map_err(bad)?;
+                    let ok = match role {
+                        Role::Color => matches!(img.encoding.as_str(), "rgb8" | "bgr8"),
+                        Role::Depth => {
+                            matches!(img.encoding.as_str(), "16UC1" | "mono16" | "32FC1")
+                        }
+                        _ => matches!(img.encoding.as_str(), "mono8" | "8UC1"),
+                    };
+                    if !ok {
+                        let want = match role {
+                            Role::Color => "rgb8 or bgr8",
+                            Role::Depth => "16UC1 (mm) or 32FC1 (m)",
+                            _ => "mono8",
+                        };
+                        return Err(bad(format!(
+                            "image encoding '{}' cannot be used here; expected {want}",
+                            img.encoding
+                        )));
+                    }
+                    let entry = ImageEntry {
+                        ordinal,
+                        stamp_ns: stamp_or_log_time(img.header.stamp.to_nanos(), m.log_time),
+                        width: img.width,
+                        height: img.height,
+                        encoding: img.encoding.clone(),
+                    };
+                    match role {
+                        Role::Color => log.color.push(entry),
+                        Role::Depth => log.depth.push(entry),
+                        _ => log.labels.push(entry),
+                    }
+                }
+                Role::CameraInfo => {
+                    let ci: CameraInfoMsg = cdr::decode(&m.data).map_err(bad)?;
+                    log.camera_info.push(CameraInfoEntry {
+                        stamp_ns: stamp_or_log_time(ci.header.stamp.to_nanos(), m.log_time),
+                        intrinsics: ci.intrinsics().map_err(bad)?,
+                        distorted: ci.is_distorted(),
+                    });
+                }
+                Role::JointStates => {
+                    let js: JointStateMsg = cdr::decode(&m.data).map_err(bad)?;
+                    let t = stamp_or_log_time(js.header.stamp.to_nanos(), m.log_time);
+                    for (name, v) in js.positions().map_err(bad)?.iter() {
+                        let s = log.joints.entry(name.to_string()).or_default();
+                        s.stamps_ns.push(t);
+                        s.positions.push(v);
+                    }
+                }
+                Role::Tf | Role::TfStatic => {
+                    let tf: TfMessage = cdr::decode(&m.data).map_err(bad)?;
+                    log.tf.add(&tf, role == Role::TfStatic).map_err(bad)?;
+                }
+            }
+        }
+        log.tf.finish();
+        for v in [&mut log.color, &mut log.depth, &mut log.labels] {
+            v.sort_by_key(|e| (e.stamp_ns, e.ordinal));
+        }
+        log.camera_info.sort_by_key(|c| c.stamp_ns);
+        for s in log.joints.values_mut() {
+            let mut idx: Vec<usize> = (0..s.stamps_ns.len()).collect();
+            idx.sort_by_key(|&i| s.stamps_ns[i]);
+            *s = JointSeries {
+                stamps_ns: idx.iter().map(|&i| s.stamps_ns[i]).collect(),
+                positions: idx.iter().map(|&i| s.positions[i]).collect(),
+            };
+        }
+        log.stats = stats.into_values().collect();
+        Ok(log)
+    }
+
+    /// First and last log time over all topics, ns (None for an empty log).
+    pub fn time_span_ns(&self) -> Option<(u64, u64)> {
+        let first = self.stats.iter().map(|s| s.first_ns).min()?;
+        let last = self.stats.iter().map(|s| s.last_ns).max()?;
+        Some((first, last))
+    }
+
+    /// Statistics of `topic`, if present.
+    pub fn topic(&self, topic: &str) -> Option<&TopicStats> {
+        self.stats.iter().find(|s| s.topic == topic)
+    }
+}

@@ -1,0 +1,442 @@
+//! Synchronisation of a log's streams into RGB-D frames with joint positions. For each colour
+//! image (stamp t): the depth image nearest in time within `depth_tolerance_ns`; the camera info
+//! nearest in time; every joint's position linearly interpolated between the two samples around t
+//! (no extrapolation; samples further apart than `max_joint_gap_ns` are not bridged); the joint
+//! speed |Δq/Δt| of those samples (rad/s or m/s), and the image is dropped when the fastest joint
+//! exceeds `max_joint_speed` (motion blur, and the pose at exposure is uncertain). Every dropped
+//! image is kept with its reason, for the report.
+
+use std::collections::BTreeMap;
+
+use nalgebra::Isometry3;
+use serde::Serialize;
+
+use super::reader::{ImageEntry, InspectionLog, JointSeries};
+use crate::error::{Error, Result};
+use crate::frame::CameraIntrinsics;
+use crate::robot::JointPositions;
+
+/// Settings of the synchronisation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SyncOptions {
+    /// Largest |t_depth − t_colour|, ns.
+    pub depth_tolerance_ns: i64,
+    /// Largest interval between two joint samples that is interpolated across, ns.
+    pub max_joint_gap_ns: i64,
+    /// Fastest joint speed at which an image is kept, rad/s (m/s for prismatic joints).
+    pub max_joint_speed: f64,
+    /// Joints that must be known at every frame (e.g. a chain's variables); None = every joint
+    /// of the log's joint states.
+    pub joints: Option<Vec<String>>,
+    /// Frame of the structure (tf lookups of the base pose).
+    pub world_frame: String,
+    /// The robot's base frame in tf (usually the URDF root link); None = no base pose lookup.
+    pub base_frame: Option<String>,
+}
+
+impl Default for SyncOptions {
+    fn default() -> Self {
+        SyncOptions {
+            depth_tolerance_ns: 20_000_000,
+            max_joint_gap_ns: 250_000_000,
+            max_joint_speed: 0.02,
+            joints: None,
+            world_frame: "world".into(),
+            base_frame: None,
+        }
+    }
+}
+
+/// Why a colour image did not become a frame.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "reason", rename_all = "snake_case")]
+pub enum DropReason {
+    /// No depth image within the tolerance.
+    NoDepth {
+        /// |Δt| to the nearest depth image, ms (None: no depth at all).
+        nearest_ms: Option<f64>,
+    },
+    /// The nearest depth image has another size (not registered to colour).
+    DepthSize {
+        /// Depth size.
+        depth: [u32; 2],
+        /// Colour size.
+        color: [u32; 2],
+    },
+    /// No camera info in the log.
+    NoCameraInfo,
+    /// The camera info describes another image size.
+    CameraInfoSize {
+        /// Camera info size.
+        camera_info: [u32; 2],
+        /// Colour size.
+        color: [u32; 2],
+    },
+    /// The image is before the first or after the last sample of a joint.
+    NoJointState {
+        /// The joint.
+        joint: String,
+    },
+    /// The joint samples around the image are too far apart.
+    JointGap {
+        /// The joint.
+        joint: String,
+        /// Interval, ms.
+        gap_ms: f64,
+    },
+    /// The arm moved too fast.
+    Moving {
+        /// The fastest joint.
+        joint: String,
+        /// Its speed, rad/s or m/s.
+        speed: f64,
+    },
+}
+
+impl DropReason {
+    /// A short key for counting (`no_depth`, `moving`, ...).
+    pub fn key(&self) -> &'static str {
+        match self {
+            DropReason::NoDepth { .. } => "no_depth",
+            DropReason::DepthSize { .. } => "depth_size",
+            DropReason::NoCameraInfo => "no_camera_info",
+            DropReason::CameraInfoSize { .. } => "camera_info_size",
+            DropReason::NoJointState { .. } => "no_joint_state",
+            DropReason::JointGap { .. } => "joint_gap",
+            DropReason::Moving { .. } => "moving",
+        }
+    }
+}
+
+/// A colour image that was dropped.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DroppedImage {
+    /// Index of the colour message on its topic.
+    pub color_ordinal: usize,
+    /// Its stamp, ns.
+    pub stamp_ns: i64,
+    /// Why.
+    #[serde(flatten)]
+    pub reason: DropReason,
+}
+
+/// A frame to be assembled in the second pass.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlannedFrame {
+    /// Position in the plan (0, 1, ...), in stamp order.
+    pub index: usize,
+    /// Colour stamp, ns.
+    pub stamp_ns: i64,
+    /// Colour message index on its topic.
+    pub color_ordinal: usize,
+    /// Depth message index on its topic.
+    pub depth_ordinal: usize,
+    /// Label message index, when a label image has the colour stamp.
+    pub labels_ordinal: Option<usize>,
+    /// t_depth − t_colour, ns.
+    pub depth_offset_ns: i64,
+    /// Intrinsics from the nearest camera info.
+    pub camera: CameraIntrinsics,
+    /// Interpolated joint positions at the colour stamp.
+    pub joints: JointPositions,
+    /// Fastest joint speed around the stamp.
+    pub joint_speed: f64,
+    /// `base_to_world` from tf at the stamp (when a base frame was asked for and found).
+    pub base_to_world: Option<Isometry3<f64>>,
+}
+
+/// The synchronisation of a log: the frames to assemble and the images dropped.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SyncPlan {
+    /// Frames in stamp order.
+    pub frames: Vec<PlannedFrame>,
+    /// Dropped colour images in stamp order.
+    pub dropped: Vec<DroppedImage>,
+}
+
+/// Counts of a [`SyncPlan`] for reports.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SyncReport {
+    /// Colour images in the log.
+    pub color_images: usize,
+    /// Frames kept.
+    pub frames: usize,
+    /// Images dropped.
+    pub dropped: usize,
+    /// Dropped images per reason key.
+    pub dropped_by_reason: BTreeMap<String, usize>,
+    /// Every dropped image with its reason.
+    pub dropped_images: Vec<DroppedImage>,
+}
+
+impl SyncPlan {
+    /// Counts by reason.
+    pub fn report(&self) -> SyncReport {
+        let mut by = BTreeMap::new();
+        for d in &self.dropped {
+            *by.entry(d.reason.key().to_string()).or_insert(0) += 1;
+        }
+        SyncReport {
+            color_images: self.frames.len() + self.dropped.len(),
+            frames: self.frames.len(),
+            dropped: self.dropped.len(),
+            dropped_by_reason: by,
+            dropped_images: self.dropped.clone(),
+        }
+    }
+}
+
+fn nearest(entries: &[ImageEntry], t: i64) -> Option<&ImageEntry> {
+    let i = entries.partition_point(|e| e.stamp_ns < t);
+    let a = i.checked_sub(1).map(|j| &entries[j]);
+    let b = entries.get(i);
+    match (a, b) {
+        (Some(a), Some(b)) => Some(if t - a.stamp_ns <= b.stamp_ns - t {
+            a
+        } else {
+            b
+        }),
+        (x, y) => x.or(y),
+    }
+}
+
+/// Position and speed of one joint at `t`.
+fn interpolate(
+    s: &JointSeries,
+    t: i64,
+    max_gap: i64,
+) -> std::result::Result<(f64, f64), Option<f64>> {
+    let ts = &s.stamps_ns;
+    if ts.is_empty() || t < ts[0] || t > *ts.last().unwrap() {
+        return Err(None);
+    }
+    let i = ts.partition_point(|&x| x <= t); // ts[i-1] <= t < ts[i]
+    let seg = |k: usize| -> std::result::Result<(f64, f64, i64), Option<f64>> {
+        let dt = ts[k + 1] - ts[k];
+        if dt > max_gap {
+            return Err(Some(dt as f64 * 1e-6));
+        }
+        let speed = if dt > 0 {
+            (s.positions[k + 1] - s.positions[k]).abs() / (dt as f64 * 1e-9)
+        } else {
+            0.0
+        };
+        Ok((speed, 0.0, dt))
+    };
+    if ts[i - 1] == t {
+        // On a sample: its value, and the faster of the two adjacent segments.
+        let mut speed: f64 = 0.0;
+        if i >= 2 {
+            speed = speed.max(seg(i - 2)?.0);
+        }
+        if i < ts.len() {
+            speed = speed.max(seg(i - 1)?.0);
+        }
+        return Ok((s.positions[i - 1], speed));
+    }
+    let (speed, _, dt) = seg(i - 1)?;
+    let f = (t - ts[i - 1]) as f64 / dt as f64;
+    Ok((
+        s.positions[i - 1] + f * (s.positions[i] - s.positions[i - 1]),
+        speed,
+    ))
+}
+
+impl InspectionLog {
+    /// Plan the synchronised frames. Fails when the log has no colour or no depth images, or
+    /// lacks every sample of a joint listed in `options.joints`.
+    pub fn synchronise(&self, options: &SyncOptions) -> Result<SyncPlan> {
+        let err = |m: String| Error::Log {
+            path: self.path.clone(),
+            message: m,
+        };
+        let present = || {
+            self.stats
+                .iter()
+                .map(|s| s.topic.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        if self.color.is_empty() {
+            return Err(err(format!(
+                "no colour images on '{}' (topics in the log: {})",
+                self.topics.color,
+                present()
+            )));
+        }
+        if self.depth.is_empty() {
+            return Err(err(format!(
+                "no depth images on '{}' (topics in the log: {})",
+                self.topics.depth,
+                present()
+            )));
+        }
+        let joints: Vec<(&str, &JointSeries)> = match &options.joints {
+            None => self.joints.iter().map(|(k, v)| (k.as_str(), v)).collect(),
+            Some(names) => names
+                .iter()
+                .map(|n| {
+                    self.joints.get(n).map(|s| (n.as_str(), s)).ok_or_else(|| {
+                        err(format!(
+                            "the joint states on '{}' never give joint '{n}' (they name: {})",
+                            self.topics.joint_states,
+                            self.joints.keys().cloned().collect::<Vec<_>>().join(", ")
+                        ))
+                    })
+                })
+                .collect::<Result<_>>()?,
+        };
+        let mut plan = SyncPlan {
+            frames: Vec::new(),
+            dropped: Vec::new(),
+        };
+        'images: for c in &self.color {
+            let t = c.stamp_ns;
+            let drop = |plan: &mut SyncPlan, reason| {
+                plan.dropped.push(DroppedImage {
+                    color_ordinal: c.ordinal,
+                    stamp_ns: t,
+                    reason,
+                })
+            };
+            let d = nearest(&self.depth, t).expect("depth not empty");
+            let offset = d.stamp_ns - t;
+            if offset.abs() > options.depth_tolerance_ns {
+                drop(
+                    &mut plan,
+                    DropReason::NoDepth {
+                        nearest_ms: Some(offset.abs() as f64 * 1e-6),
+                    },
+                );
+                continue;
+            }
+            if (d.width, d.height) != (c.width, c.height) {
+                drop(
+                    &mut plan,
+                    DropReason::DepthSize {
+                        depth: [d.width, d.height],
+                        color: [c.width, c.height],
+                    },
+                );
+                continue;
+            }
+            let ci = {
+                let i = self.camera_info.partition_point(|x| x.stamp_ns < t);
+                let a = i.checked_sub(1).map(|j| &self.camera_info[j]);
+                let b = self.camera_info.get(i);
+                match (a, b) {
+                    (Some(a), Some(b)) => Some(if t - a.stamp_ns <= b.stamp_ns - t {
+                        a
+                    } else {
+                        b
+                    }),
+                    (x, y) => x.or(y),
+                }
+            };
+            let Some(ci) = ci else {
+                drop(&mut plan, DropReason::NoCameraInfo);
+                continue;
+            };
+            if (ci.intrinsics.width, ci.intrinsics.height) != (c.width, c.height) {
+                drop(
+                    &mut plan,
+                    DropReason::CameraInfoSize {
+                        camera_info: [ci.intrinsics.width, ci.intrinsics.height],
+                        color: [c.width, c.height],
+                    },
+                );
+                continue;
+            }
+            let mut q = JointPositions::new();
+            let (mut fastest, mut fastest_joint) = (0.0f64, String::new());
+            for (name, s) in &joints {
+                match interpolate(s, t, options.max_joint_gap_ns) {
+                    Ok((v, speed)) => {
+                        q.insert(*name, v);
+                        if speed > fastest {
+                            fastest = speed;
+                            fastest_joint = name.to_string();
+                        }
+                    }
+                    Err(None) => {
+                        drop(
+                            &mut plan,
+                            DropReason::NoJointState {
+                                joint: name.to_string(),
+                            },
+                        );
+                        continue 'images;
+                    }
+                    Err(Some(gap_ms)) => {
+                        drop(
+                            &mut plan,
+                            DropReason::JointGap {
+                                joint: name.to_string(),
+                                gap_ms,
+                            },
+                        );
+                        continue 'images;
+                    }
+                }
+            }
+            if fastest > options.max_joint_speed {
+                drop(
+                    &mut plan,
+                    DropReason::Moving {
+                        joint: fastest_joint,
+                        speed: fastest,
+                    },
+                );
+                continue;
+            }
+            let labels_ordinal = nearest(&self.labels, t)
+                .filter(|l| {
+                    (l.stamp_ns - t).abs() <= 1_000 && (l.width, l.height) == (c.width, c.height)
+                })
+                .map(|l| l.ordinal);
+            let base_to_world = options
+                .base_frame
+                .as_deref()
+                .and_then(|b| self.tf.lookup(&options.world_frame, b, t));
+            plan.frames.push(PlannedFrame {
+                index: plan.frames.len(),
+                stamp_ns: t,
+                color_ordinal: c.ordinal,
+                depth_ordinal: d.ordinal,
+                labels_ordinal,
+                depth_offset_ns: offset,
+                camera: ci.intrinsics,
+                joints: q,
+                joint_speed: fastest,
+                base_to_world,
+            });
+        }
+        Ok(plan)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn interpolation_and_speed() {
+        let s = JointSeries {
+            stamps_ns: vec![0, 100_000_000, 200_000_000],
+            positions: vec![0.0, 0.0, 0.1],
+        };
+        // Between 0.1 s and 0.2 s the joint moves 0.1 rad in 0.1 s: 1 rad/s.
+        let (v, sp) = interpolate(&s, 150_000_000, 1_000_000_000).unwrap();
+        assert!((v - 0.05).abs() < 1e-12 && (sp - 1.0).abs() < 1e-9);
+        // At rest in the first segment.
+        assert_eq!(
+            interpolate(&s, 50_000_000, 1_000_000_000).unwrap(),
+            (0.0, 0.0)
+        );
+        // On the middle sample: the faster neighbour segment counts.
+        assert!((interpolate(&s, 100_000_000, 1_000_000_000).unwrap().1 - 1.0).abs() < 1e-9);
+        assert_eq!(interpolate(&s, -1, 1_000_000_000), Err(None));
+        assert_eq!(interpolate(&s, 200_000_001, 1_000_000_000), Err(None));
+        assert_eq!(interpolate(&s, 150_000_000, 50_000_000), Err(Some(100.0)));
+    }
+}

@@ -1,0 +1,286 @@
+//! Writing rosbag2-compatible MCAP logs, as `ros2 bag record` does: header profile `ros2`, one
+//! schema per message type with encoding `ros2msg` and the message definition text, channels with
+//! message encoding `cdr` and the `offered_qos_profiles` metadata, little-endian CDR messages with
+//! log time = header stamp, zstd (or lz4) compressed chunks, and the summary with statistics and
+//! indexes. The file is written to a temporary file beside the target and renamed when finished,
+//! so a log is there whole or not at all.
+
+use std::collections::{BTreeMap, HashMap};
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use super::camera_info::CameraInfoMsg;
+use super::cdr;
+use super::header::Time;
+use super::image::EncodedImage;
+use super::joint_state::JointStateMsg;
+use super::schema;
+use super::tf::{TfMessage, TransformStampedMsg};
+use super::topics::Topics;
+use crate::error::{Error, Result};
+use crate::frame::{CameraIntrinsics, DepthImage, LabelImage, RgbImage};
+use crate::robot::JointPositions;
+
+/// Chunk compression of a written log.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ChunkCompression {
+    /// zstd (rosbag2's default for MCAP).
+    Zstd,
+    /// lz4.
+    Lz4,
+    /// No compression.
+    None,
+}
+
+/// How depth is stored.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DepthEncoding {
+    /// `16UC1`, millimetres (what RGB-D drivers publish).
+    Millimetres16,
+    /// `32FC1`, metres (lossless for the crate's f32 depth).
+    Metres32,
+}
+
+const QOS_RELIABLE: &str = "- history: 3\n  depth: 0\n  reliability: 1\n  durability: 2\n  deadline:\n    sec: 2147483647\n    nsec: 4294967295\n  lifespan:\n    sec: 2147483647\n    nsec: 4294967295\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: 2147483647\n    nsec: 4294967295\n  avoid_ros_namespace_conventions: false\n";
+
+/// A log being written.
+pub struct LogWriter {
+    path: PathBuf,
+    tmp: Option<tempfile::NamedTempFile>,
+    mcap: Option<mcap::Writer<BufWriter<File>>>,
+    topics: Topics,
+    schemas: HashMap<&'static str, u16>,
+    channels: HashMap<String, u16>,
+    sequence: u32,
+}
+
+fn io_err(path: &Path, e: impl std::fmt::Display) -> Error {
+    Error::Log {
+        path: path.to_path_buf(),
+        message: format!("writing the log failed: {e}"),
+    }
+}
+
+impl LogWriter {
+    /// Start a log at `path` (written on [`LogWriter::finish`]) with zstd chunks.
+    pub fn create(path: &Path, topics: &Topics) -> Result<Self> {
+        Self::create_with(path, topics, ChunkCompression::Zstd)
+    }
+
+    /// Start a log with the given chunk compression.
+    pub fn create_with(
+        path: &Path,
+        topics: &Topics,
+        compression: ChunkCompression,
+    ) -> Result<Self> {
+        let dir = match path.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        let tmp = tempfile::Builder::new()
+            .prefix(".surfmap-")
+            .suffix(".mcap.part")
+            .tempfile_in(&dir)
+            .map_err(|e| Error::io(&dir, e))?;
+        let file = tmp
+            .as_file()
+            .try_clone()
+            .map_err(|e| Error::io(tmp.path(), e))?;
+        let mcap = mcap::WriteOptions::new()
+            .profile("ros2")
+            .library(concat!("surfmap ", env!("CARGO_PKG_VERSION")))
+            .compression(match compression {
+                ChunkCompression::Zstd => Some(mcap::Compression::Zstd),
+                ChunkCompression::Lz4 => Some(mcap::Compression::Lz4),
+                ChunkCompression::None => None,
+            })
+            .chunk_size(Some(4 << 20))
+            .compression_threads(0)
+            .create(BufWriter::with_capacity(1 << 20, file))
+            .map_err(|e| io_err(path, e))?;
+        Ok(LogWriter {
+            path: path.to_path_buf(),
+            tmp: Some(tmp),
+            mcap: Some(mcap),
+            topics: topics.clone(),
+            schemas: HashMap::new(),
+            channels: HashMap::new(),
+            sequence: 0,
+        })
+    }
+
+    /// The topics this writer uses.
+    pub fn topics(&self) -> &Topics {
+        &self.topics
+    }
+
+    fn channel(&mut self, topic: &str, type_name: &'static str) -> Result<u16> {
+        if let Some(&id) = self.channels.get(topic) {
+            return Ok(id);
+        }
+        let w = self.mcap.as_mut().expect("writer open");
+        let schema_id = match self.schemas.get(type_name) {
+            Some(&id) => id,
+            None => {
+                let def = schema::definition(type_name).expect("known type");
+                let id = w
+                    .add_schema(type_name, "ros2msg", def.as_bytes())
+                    .map_err(|e| io_err(&self.path, e))?;
+                self.schemas.insert(type_name, id);
+                id
+            }
+        };
+        let qos = if topic == self.topics.tf_static {
+            QOS_RELIABLE
+                .replace("durability: 2", "durability: 1")
+                .replace("depth: 0", "depth: 1")
+        } else {
+            QOS_RELIABLE.to_string()
+        };
+        let metadata = BTreeMap::from([("offered_qos_profiles".to_string(), qos)]);
+        let id = w
+            .add_channel(schema_id, topic, "cdr", &metadata)
+            .map_err(|e| io_err(&self.path, e))?;
+        self.channels.insert(topic.to_string(), id);
+        Ok(id)
+    }
+
+    /// Write one message of `type_name` on `topic` at log time `stamp_ns`.
+    pub fn write_message<T: Serialize>(
+        &mut self,
+        topic: &str,
+        type_name: &'static str,
+        stamp_ns: i64,
+        message: &T,
+    ) -> Result<()> {
+        let data = cdr::encode(message).map_err(|e| io_err(&self.path, e))?;
+        self.write_raw(topic, type_name, stamp_ns, &data)
+    }
+
+    /// Write already serialised bytes (CDR with its encapsulation header) as a message.
+    pub fn write_raw(
+        &mut self,
+        topic: &str,
+        type_name: &'static str,
+        stamp_ns: i64,
+        data: &[u8],
+    ) -> Result<()> {
+        let channel_id = self.channel(topic, type_name)?;
+        let t = stamp_ns.max(0) as u64;
+        self.sequence += 1;
+        let header = mcap::records::MessageHeader {
+            channel_id,
+            sequence: self.sequence,
+            log_time: t,
+            publish_time: t,
+        };
+        self.mcap
+            .as_mut()
+            .expect("writer open")
+            .write_to_known_channel(&header, data)
+            .map_err(|e| io_err(&self.path, e))
+    }
+
+    /// An image on `topic`.
+    pub fn write_image(
+        &mut self,
+        topic: &str,
+        stamp_ns: i64,
+        image: &EncodedImage,
+        frame_id: &str,
+    ) -> Result<()> {
+        let msg = image.message(Time::from_nanos(stamp_ns), frame_id);
+        self.write_message(topic, schema::IMAGE, stamp_ns, &msg)
+    }
+
+    /// A colour image (`rgb8`) on the colour topic.
+    pub fn write_color(&mut self, stamp_ns: i64, rgb: &RgbImage, frame_id: &str) -> Result<()> {
+        let topic = self.topics.color.clone();
+        self.write_image(&topic, stamp_ns, &EncodedImage::rgb8(rgb), frame_id)
+    }
+
+    /// A depth image on the depth topic.
+    pub fn write_depth(
+        &mut self,
+        stamp_ns: i64,
+        depth: &DepthImage,
+        encoding: DepthEncoding,
+        frame_id: &str,
+    ) -> Result<()> {
+        let topic = self.topics.depth.clone();
+        let e = match encoding {
+            DepthEncoding::Millimetres16 => EncodedImage::depth_16uc1(depth),
+            DepthEncoding::Metres32 => EncodedImage::depth_32fc1(depth),
+        };
+        self.write_image(&topic, stamp_ns, &e, frame_id)
+    }
+
+    /// A label image (`mono8`) on the labels topic.
+    pub fn write_labels(
+        &mut self,
+        stamp_ns: i64,
+        labels: &LabelImage,
+        frame_id: &str,
+    ) -> Result<()> {
+        let topic = self.topics.labels.clone();
+        self.write_image(&topic, stamp_ns, &EncodedImage::mono8(labels), frame_id)
+    }
+
+    /// A distortion-free camera info on the camera info topic.
+    pub fn write_camera_info(
+        &mut self,
+        stamp_ns: i64,
+        camera: &CameraIntrinsics,
+        frame_id: &str,
+    ) -> Result<()> {
+        let topic = self.topics.camera_info.clone();
+        let msg = CameraInfoMsg::from_intrinsics(camera, Time::from_nanos(stamp_ns), frame_id);
+        self.write_message(&topic, schema::CAMERA_INFO, stamp_ns, &msg)
+    }
+
+    /// Joint positions on the joint states topic.
+    pub fn write_joint_state(&mut self, stamp_ns: i64, positions: &JointPositions) -> Result<()> {
+        let topic = self.topics.joint_states.clone();
+        let msg = JointStateMsg::from_positions(positions, Time::from_nanos(stamp_ns));
+        self.write_message(&topic, schema::JOINT_STATE, stamp_ns, &msg)
+    }
+
+    /// Transforms on `/tf_static` (`is_static`) or `/tf`.
+    pub fn write_tf(
+        &mut self,
+        stamp_ns: i64,
+        transforms: Vec<TransformStampedMsg>,
+        is_static: bool,
+    ) -> Result<()> {
+        let topic = if is_static {
+            self.topics.tf_static.clone()
+        } else {
+            self.topics.tf.clone()
+        };
+        self.write_message(
+            &topic,
+            schema::TF_MESSAGE,
+            stamp_ns,
+            &TfMessage { transforms },
+        )
+    }
+
+    /// Finish the MCAP (summary, footer) and move it to its path.
+    pub fn finish(mut self) -> Result<()> {
+        let mut w = self.mcap.take().expect("writer open");
+        w.finish().map_err(|e| io_err(&self.path, e))?;
+        let buf = w.into_inner();
+        let file = buf
+            .into_inner()
+            .map_err(|e| io_err(&self.path, e.error()))?;
+        file.sync_all().map_err(|e| io_err(&self.path, e))?;
+        drop(file);
+        let tmp = self.tmp.take().expect("temp file");
+        tmp.persist(&self.path)
+            .map_err(|e| Error::io(&self.path, e.error))?;
+        Ok(())
+    }
+}

@@ -1,0 +1,173 @@
+//! Helpers shared by the log tests: synthetic frames and a small inspection log written with the
+//! crate's own writer.
+#![allow(dead_code)]
+
+use std::path::Path;
+
+use surfmap::frame::{CameraIntrinsics, DepthImage, LabelImage, RgbImage};
+use surfmap::log::{ChunkCompression, DepthEncoding, LogWriter, Topics};
+use surfmap::robot::JointPositions;
+
+pub const JOINTS: [&str; 6] = [
+    "shoulder_pan_joint",
+    "shoulder_lift_joint",
+    "elbow_joint",
+    "wrist_1_joint",
+    "wrist_2_joint",
+    "wrist_3_joint",
+];
+
+pub const T0: i64 = 1_700_000_000_000_000_000;
+
+/// Colour, depth (mm-exact) and labels of frame `k`, all different per frame and pixel.
+pub fn images(k: usize, w: usize, h: usize) -> (RgbImage, DepthImage, LabelImage) {
+    let mut rgb = RgbImage::new(w, h);
+    for (i, b) in rgb.data.iter_mut().enumerate() {
+        *b = ((i * 31 + k * 17) % 251) as u8;
+    }
+    let mut depth = DepthImage::new(w, h);
+    for (i, z) in depth.data.iter_mut().enumerate() {
+        let mm = if (i + k).is_multiple_of(13) {
+            0
+        } else {
+            500 + (i * 7 + k * 3) % 500
+        };
+        *z = mm as f32 * 1e-3;
+    }
+    let mut labels = LabelImage::new(w, h);
+    for (i, l) in labels.data.iter_mut().enumerate() {
+        *l = if i.is_multiple_of(9) {
+            255
+        } else {
+            ((i + k) % 4) as u8
+        };
+    }
+    (rgb, depth, labels)
+}
+
+/// Joint positions at time `t` seconds: still during each image's dwell, moving between.
+pub fn joints_at(t: f64) -> JointPositions {
+    JointPositions::from_pairs(
+        JOINTS
+            .iter()
+            .enumerate()
+            .map(|(j, n)| (*n, 0.1 * j as f64 + 0.05 * (t.floor()))),
+    )
+}
+
+/// Write `n` frames (one per second at t = k + 0.5 s, with the arm still from k + 0.2 to
+/// k + 0.8 s), joint states at 50 Hz, camera info once per frame, a static base transform.
+pub fn write_log(
+    path: &Path,
+    n: usize,
+    w: usize,
+    h: usize,
+    compression: ChunkCompression,
+    depth: DepthEncoding,
+) {
+    let topics = Topics::default();
+    let mut wr = LogWriter::create_with(path, &topics, compression).unwrap();
+    let cam = CameraIntrinsics::centred(w as u32, h as u32, 0.8 * w as f64);
+    let base = nalgebra::Isometry3::translation(0.0, -0.8, 0.0);
+    wr.write_tf(
+        T0,
+        vec![surfmap::log::tf::TransformStampedMsg::new(
+            "world",
+            "base_link",
+            &base,
+            surfmap::log::header::Time::from_nanos(T0),
+        )],
+        true,
+    )
+    .unwrap();
+    for step in 0..(n * 50 + 1) {
+        let t = step as f64 * 0.02;
+        let frac = t - t.floor();
+        // Still between 0.2 and 0.8 of each second, ramping to the next pose otherwise.
+        let q = if (0.2..=0.8).contains(&frac) {
+            joints_at(t)
+        } else {
+            // Linear move from the previous dwell pose to the next over 0.4 s.
+            let (a, b, s) = if frac > 0.8 {
+                (joints_at(t), joints_at(t + 1.0), (frac - 0.8) / 0.4)
+            } else {
+                (joints_at(t - 1.0), joints_at(t), (frac + 0.2) / 0.4)
+            };
+            JointPositions::from_pairs(
+                a.iter()
+                    .map(|(k, v)| (k.to_string(), v + s * (b.get(k).unwrap() - v))),
+            )
+        };
+        wr.write_joint_state(T0 + (t * 1e9).round() as i64, &q)
+            .unwrap();
+    }
+    for k in 0..n {
+        let t = T0 + (k as i64) * 1_000_000_000 + 500_000_000;
+        let (rgb, d, l) = images(k, w, h);
+        wr.write_camera_info(t, &cam, "camera_color_optical_frame")
+            .unwrap();
+        wr.write_color(t, &rgb, "camera_color_optical_frame")
+            .unwrap();
+        wr.write_depth(t + 3_000_000, &d, depth, "camera_color_optical_frame")
+            .unwrap();
+        wr.write_labels(t, &l, "camera_color_optical_frame")
+            .unwrap();
+    }
+    wr.finish().unwrap();
+}
+
+/// Run the binary; return (exit code, stderr). Asserts it did not panic and, on failure, printed
+/// exactly one line.
+pub fn run_surfmap(args: &[&str]) -> (i32, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_surfmap"))
+        .args(args)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(!err.contains("panicked"), "panic: {err}");
+    let code = out.status.code().unwrap_or(-1);
+    if code != 0 {
+        assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err}");
+    }
+    (code, err)
+}
+
+/// A log with one colour image message given as raw CDR bytes, plus matching depth, camera info
+/// and joint states.
+pub fn write_log_with_raw_color(path: &Path, raw: &[u8]) {
+    let mut wr = LogWriter::create(path, &Topics::default()).unwrap();
+    let cam = CameraIntrinsics::centred(8, 6, 6.0);
+    wr.write_camera_info(T0, &cam, "c").unwrap();
+    for s in 0..3 {
+        wr.write_joint_state(T0 + s * 500_000_000, &joints_at(0.5))
+            .unwrap();
+    }
+    wr.write_raw(
+        "/camera/color/image_raw",
+        surfmap::log::schema::IMAGE,
+        T0 + 500_000_000,
+        raw,
+    )
+    .unwrap();
+    let (_, d, _) = images(0, 8, 6);
+    wr.write_depth(T0 + 500_000_000, &d, DepthEncoding::Millimetres16, "c")
+        .unwrap();
+    wr.finish().unwrap();
+}
+
+/// CDR bytes of an image message with the given fields.
+pub fn image_bytes(encoding: &str, width: u32, height: u32, step: u32, data: &[u8]) -> Vec<u8> {
+    let msg = surfmap::log::image::ImageMsg {
+        header: surfmap::log::header::Header {
+            stamp: surfmap::log::header::Time::from_nanos(T0 + 500_000_000),
+            frame_id: "c".into(),
+        },
+        height,
+        width,
+        encoding: encoding.into(),
+        is_bigendian: 0,
+        step,
+        data,
+    };
+    surfmap::log::cdr::encode(&msg).unwrap()
+}
