@@ -69,6 +69,69 @@ impl Reachability for FreeCamera {
     }
 }
 
+/// A real arm: the URDF chain from the root link to the camera link, solved by the robot module's
+/// Levenberg–Marquardt IK within the joint limits.
+#[derive(Debug, Clone)]
+pub struct ArmReach {
+    chain: crate::robot::Chain,
+    options: crate::robot::IkOptions,
+}
+
+impl ArmReach {
+    /// The planner's IK settings: the robot module's solver with 8 seeds (the caller's seed, the
+    /// middle of the limits, then fixed pseudo-random ones), 0.1 mm and 0.01° tolerance.
+    pub fn new(chain: crate::robot::Chain) -> Self {
+        let options = crate::robot::IkOptions {
+            seeds: 8,
+            max_iterations: 100,
+            position_tolerance_m: 1e-4,
+            rotation_tolerance_rad: 1e-4,
+            ..Default::default()
+        };
+        ArmReach { chain, options }
+    }
+
+    /// With explicit IK settings.
+    pub fn with_options(chain: crate::robot::Chain, options: crate::robot::IkOptions) -> Self {
+        ArmReach { chain, options }
+    }
+
+    /// The chain.
+    pub fn chain(&self) -> &crate::robot::Chain {
+        &self.chain
+    }
+
+    /// All joint positions of `joints` by name (variables and mimic joints), for `views.json`.
+    pub fn positions(&self, joints: &JointValues) -> crate::robot::JointPositions {
+        self.chain.positions_from(&joints.0)
+    }
+}
+
+impl Reachability for ArmReach {
+    fn joint_names(&self) -> Vec<String> {
+        self.chain.variable_names().to_vec()
+    }
+    fn reach(
+        &self,
+        camera_to_base: &Isometry3<f64>,
+        seed: Option<&JointValues>,
+    ) -> Option<Reached> {
+        let seed = seed.map(|s| self.chain.positions_from(&s.0));
+        let sol = self
+            .chain
+            .inverse(camera_to_base, seed.as_ref(), &self.options)
+            .ok()?;
+        let joints = JointValues(sol.variables);
+        Some(Reached {
+            camera_to_base: self.forward(&joints),
+            joints,
+        })
+    }
+    fn forward(&self, joints: &JointValues) -> Isometry3<f64> {
+        self.chain.forward_vec(&joints.0)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -78,6 +141,31 @@ mod tests {
         let a = JointValues(vec![0.0, 1.0, -1.0]);
         let b = JointValues(vec![0.5, 1.0, 0.5]);
         assert_eq!(a.travel_to(&b), 1.5);
+    }
+
+    #[test]
+    fn arm_reaches_the_fk_of_a_configuration_within_limits() {
+        let robot =
+            crate::robot::RobotModel::from_file(std::path::Path::new("robots/ur5e_camera.urdf"))
+                .unwrap();
+        let arm = ArmReach::new(robot.chain("camera_color_optical_frame").unwrap());
+        assert_eq!(arm.joint_names().len(), 6);
+        let q = JointValues(vec![0.3, -1.4, 1.5, -1.6, -1.5, 0.2]);
+        let target = arm.forward(&q);
+        let r = arm.reach(&target, None).expect("reachable by construction");
+        let err = (r.camera_to_base.translation.vector - target.translation.vector).norm();
+        assert!(err < 1e-3, "{err}");
+        assert!(
+            r.camera_to_base
+                .rotation
+                .angle_to(&target.rotation)
+                .to_degrees()
+                < 0.1
+        );
+        assert!(arm.chain().within_limits(&r.joints.0, 1e-9));
+        // 3 m away: out of reach.
+        let far = Isometry3::translation(3.0, 0.0, 0.5);
+        assert!(arm.reach(&far, None).is_none());
     }
 
     #[test]
