@@ -1,10 +1,254 @@
-//! `surfmap demo` (not written yet).
+//! `surfmap demo`: the whole offline job on the bundled structure, as a user would run it by hand.
+//! Every step is one of the other commands, parsed from the very command line it prints, so the
+//! demo doubles as a walkthrough: copy any printed line to rerun that step on its own.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::Context;
+use clap::Parser;
+
+use super::{
+    calibrate, evaluate, export, fuse, plan, report, simulate_frame, simulate_sweep, train,
+};
 
 /// Arguments of `surfmap demo`.
 #[derive(clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Folder for everything the demo writes (created if missing; its old content is replaced).
+    #[arg(long, default_value = "out/demo")]
+    pub out: PathBuf,
+    /// Bundled structure to inspect.
+    #[arg(long, default_value = "maps/bridge_channel.json")]
+    pub structure: PathBuf,
+    /// Robot carrying the camera and light.
+    #[arg(long, default_value = "robots/ur5e_camera.urdf")]
+    pub robot: PathBuf,
+    /// Feature the classifier uses (kd, rgb or ab).
+    #[arg(long, default_value = "kd")]
+    pub features: String,
+}
+
+/// One step's arguments parsed from a command line, exactly as clap parses the real command.
+#[derive(Parser)]
+#[command(no_binary_name = true)]
+struct Step<A: clap::Args> {
+    #[command(flatten)]
+    args: A,
+}
+
+/// Print the command line, parse it as command `name` would be, and run it.
+fn step<A: clap::Args>(
+    title: &str,
+    name: &str,
+    argv: &[String],
+    run: fn(A) -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
+    println!("\n== {title}\n$ surfmap {name} {}", argv.join(" "));
+    let parsed = Step::<A>::try_parse_from(argv)
+        .map_err(|e| anyhow::anyhow!("demo step '{name}': {}", e.to_string().trim()))?;
+    let t = Instant::now();
+    run(parsed.args).with_context(|| format!("demo step 'surfmap {name}'"))?;
+    println!("   ({name}: {:.1} s)", t.elapsed().as_secs_f64());
+    Ok(())
+}
+
+fn s(p: &Path) -> String {
+    p.display().to_string()
+}
 
 /// Run the command.
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("'surfmap demo' is not implemented yet")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    for input in [&args.structure, &args.robot] {
+        if !input.is_file() {
+            anyhow::bail!(
+                "{}: not found (run the demo from the surfmap checkout, or pass --structure/--robot)",
+                input.display()
+            );
+        }
+    }
+    let out = &args.out;
+    if out.exists() {
+        std::fs::remove_dir_all(out).with_context(|| format!("{}: cannot clear", out.display()))?;
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create", out.display()))?;
+    let total = Instant::now();
+    let classes = "painted,timber,rusted,blasted";
+    let light = out.join("light.json");
+    let model = out.join("model.json");
+    let log = out.join("sweep.mcap");
+    let map = out.join("bridge.surfmap");
+    let views = out.join("views.json");
+
+    // 1. Light calibration from a glossy plane at 500 mm (paper 1, eqs. 5–9).
+    let calib = out.join("calibration");
+    step::<simulate_frame::Args>(
+        "Render a calibration frame: glossy painted plane at 500 mm",
+        "simulate frame",
+        &argv(&[
+            "--scene",
+            "maps/calibration_plane.json",
+            "--out",
+            &s(&calib),
+            "--distance-mm",
+            "500",
+        ]),
+        simulate_frame::run,
+    )?;
+    step::<calibrate::Args>(
+        "Locate the light (eqs. 5-9)",
+        "calibrate",
+        &argv(&["--frame", &s(&calib), "--out", &s(&light)]),
+        calibrate::run,
+    )?;
+
+    // 2. Training: one single-surface frame per class at 500 mm, 0° (paper 1, Experiment 1).
+    let mut train_args = argv(&[
+        "--features",
+        &args.features,
+        "--classes",
+        classes,
+        "--light",
+        &s(&light),
+        "--out",
+        &s(&model),
+    ]);
+    for (seed, class) in classes.split(',').enumerate() {
+        let dir = out.join("train").join(class);
+        step::<simulate_frame::Args>(
+            &format!("Render a training frame of {class} at 500 mm, 0 deg"),
+            "simulate frame",
+            &argv(&[
+                "--scene",
+                "maps/plane.json",
+                "--material",
+                class,
+                "--out",
+                &s(&dir),
+                "--distance-mm",
+                "500",
+                "--seed",
+                &(seed + 1).to_string(),
+            ]),
+            simulate_frame::run,
+        )?;
+        train_args.push("--train".into());
+        train_args.push(format!("{}:{class}", s(&dir)));
+    }
+    step::<train::Args>(
+        "Train the per-pixel SVM (LIBSVM -b 1 posteriors)",
+        "train",
+        &train_args,
+        train::run,
+    )?;
+
+    // 3. An inspection sweep of the structure, logged as ROS 2 MCAP.
+    step::<simulate_sweep::Args>(
+        "Simulate an inspection sweep of the structure into a ROS 2 MCAP log",
+        "simulate sweep",
+        &argv(&[
+            "--robot",
+            &s(&args.robot),
+            "--structure",
+            &s(&args.structure),
+            "--out",
+            &s(&log),
+        ]),
+        simulate_sweep::run,
+    )?;
+
+    // 4. Fuse, export, evaluate, plan, report.
+    step::<fuse::Args>(
+        "Fuse the logged sweep into the surface-type map",
+        "fuse",
+        &argv(&[
+            "--log",
+            &s(&log),
+            "--robot",
+            &s(&args.robot),
+            "--camera-frame",
+            "camera_color_optical_frame",
+            "--model",
+            &s(&model),
+            "--light",
+            &s(&light),
+            "--out",
+            &s(&map),
+        ]),
+        fuse::run,
+    )?;
+    step::<export::Args>(
+        "Export the map: PLY, per-class area report, pictures",
+        "export",
+        &argv(&[
+            "--map",
+            &s(&map),
+            "--ply",
+            &s(&out.join("bridge.ply")),
+            "--report",
+            &s(&out.join("areas.json")),
+            "--pictures",
+            &s(&out.join("pictures")),
+        ]),
+        export::run,
+    )?;
+    step::<evaluate::Args>(
+        "Evaluate the map against the known structure",
+        "evaluate",
+        &argv(&[
+            "--map",
+            &s(&map),
+            "--truth",
+            &s(&args.structure),
+            "--json",
+            &s(&out.join("evaluation.json")),
+        ]),
+        evaluate::run,
+    )?;
+    step::<plan::Args>(
+        "Plan the next views",
+        "plan",
+        &argv(&[
+            "--map",
+            &s(&map),
+            "--robot",
+            &s(&args.robot),
+            "--camera-frame",
+            "camera_color_optical_frame",
+            "--views",
+            "5",
+            "--structure",
+            &s(&args.structure),
+            "--light",
+            &s(&light),
+            "--out",
+            &s(&views),
+        ]),
+        plan::run,
+    )?;
+    step::<report::Args>(
+        "Write the inspection report for maintenance planners",
+        "report",
+        &argv(&[
+            "--map",
+            &s(&map),
+            "--out",
+            &s(&out.join("report.html")),
+            "--views",
+            &s(&views),
+        ]),
+        report::run,
+    )?;
+
+    println!(
+        "\ndemo finished in {:.0} s; everything is in {} (open {} in a browser)",
+        total.elapsed().as_secs_f64(),
+        out.display(),
+        out.join("report.html").display()
+    );
+    Ok(())
+}
+
+fn argv(parts: &[&str]) -> Vec<String> {
+    parts.iter().map(|p| p.to_string()).collect()
 }
