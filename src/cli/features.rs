@@ -1,10 +1,79 @@
-//! `surfmap features` (not written yet).
+//! `surfmap features`: one per-pixel feature image of a frame — K_d (needs `--light`), linear
+//! RGB, CIE a*b* or the PCA normal — as an H×W×C float32 NumPy `.npy`, NaN where undefined.
+
+use std::path::PathBuf;
+
+use surfmap::features::{self, FeatureParams};
+use surfmap::{FeatureKind, Frame, LightSource};
 
 /// Arguments of `surfmap features`.
 #[derive(clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Frame folder (rgb.png, depth.png, camera.json).
+    #[arg(long)]
+    pub frame: PathBuf,
+    /// Feature: kd (3 channels), rgb (3), ab (2) or normal (3).
+    #[arg(long, value_parser = parse_kind)]
+    pub kind: FeatureKind,
+    /// Light calibration written by `surfmap calibrate` (needed for kd).
+    #[arg(long)]
+    pub light: Option<PathBuf>,
+    /// Output .npy file (float32, H×W×C).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Half-size of the PCA normal window in pixels (window (2r+1)²).
+    #[arg(long = "window-radius", default_value_t = FeatureParams::default().normals.window_radius)]
+    pub window_radius: usize,
+    /// Smallest cos θ_i at which K_d is trusted.
+    #[arg(long = "min-cos-incidence", default_value_t = FeatureParams::default().kd.min_cos_incidence)]
+    pub min_cos_incidence: f64,
+}
+
+fn parse_kind(s: &str) -> Result<FeatureKind, String> {
+    s.parse::<FeatureKind>().map_err(|e| e.to_string())
+}
 
 /// Run the command.
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("'surfmap features' is not implemented yet")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    if args.window_radius == 0 || args.window_radius > 64 {
+        anyhow::bail!(
+            "--window-radius {} must be between 1 and 64 pixels",
+            args.window_radius
+        );
+    }
+    if !(0.0..1.0).contains(&args.min_cos_incidence) {
+        anyhow::bail!(
+            "--min-cos-incidence {} must be in [0, 1)",
+            args.min_cos_incidence
+        );
+    }
+    if args.kind.needs_light() && args.light.is_none() {
+        anyhow::bail!(
+            "--kind kd needs --light light.json (the light position from `surfmap calibrate`)"
+        );
+    }
+    let light = match (&args.light, args.kind.needs_light()) {
+        (Some(p), true) => Some(LightSource::read(p)?),
+        _ => None,
+    };
+    let frame = Frame::read(&args.frame)?;
+    let mut params = FeatureParams::default();
+    params.normals.window_radius = args.window_radius;
+    params.normals.exact_radius = params.normals.exact_radius.min(args.window_radius);
+    params.kd.min_cos_incidence = args.min_cos_incidence;
+    let image = features::compute(&frame, args.kind, light.as_ref(), &params)?;
+    image.write_npy(&args.out)?;
+    let defined = (0..image.width * image.height)
+        .filter(|&i| image.is_defined(i))
+        .count();
+    println!(
+        "{} {}x{}x{}: {defined} of {} pixels defined; wrote {}",
+        args.kind,
+        image.height,
+        image.width,
+        image.channels,
+        image.width * image.height,
+        args.out.display()
+    );
+    Ok(())
 }
