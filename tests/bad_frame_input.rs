@@ -37,9 +37,20 @@ fn fails(args: &[&str], out: &Path, names: &str, says: &str) -> String {
     let o = bin().args(args).arg("--out").arg(out).output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr).to_string();
     assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
-    assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: not one line: {err}");
-    assert!(err.contains(names), "{args:?}: does not name {names}: {err}");
-    assert!(err.contains(says), "{args:?}: does not say {says}: {err}");
+    assert_eq!(
+        err.trim_end().lines().count(),
+        1,
+        "{args:?}: not one line: {err}"
+    );
+    assert!(
+        err.contains(names),
+        "{args:?}: does not name {names}: {err}"
+    );
+    assert_eq!(
+        err.matches(says).count(),
+        1,
+        "{args:?}: does not say {says} once: {err}"
+    );
     assert!(!err.contains("panicked"), "{err}");
     assert!(!out.exists(), "{args:?} wrote {}", out.display());
     err
@@ -53,8 +64,18 @@ fn check(case: &str, spoil: impl Fn(&Path), names: &str, says: &str) {
     spoil(&frame);
     let f = frame.to_str().unwrap();
     let out = dir.path().join("out.npy");
-    let e1 = fails(&["features", "--frame", f, "--kind", "rgb"], &out, names, says);
-    let e2 = fails(&["calibrate", "--frame", f], &dir.path().join("light.json"), names, says);
+    let e1 = fails(
+        &["features", "--frame", f, "--kind", "rgb"],
+        &out,
+        names,
+        says,
+    );
+    let e2 = fails(
+        &["calibrate", "--frame", f],
+        &dir.path().join("light.json"),
+        names,
+        says,
+    );
     eprintln!("{case}:\n  {}  {}", e1.trim_end(), e2);
 }
 
@@ -84,7 +105,11 @@ fn missing_files() {
 fn eight_bit_depth() {
     check(
         "8-bit depth",
-        |f| LabelImage::new(16, 12).write_png(&f.join("depth.png")).unwrap(),
+        |f| {
+            LabelImage::new(16, 12)
+                .write_png(&f.join("depth.png"))
+                .unwrap()
+        },
         "depth.png",
         "16-bit",
     );
@@ -94,7 +119,11 @@ fn eight_bit_depth() {
 fn rgb_and_depth_sizes_differ() {
     check(
         "size mismatch",
-        |f| DepthImage::new(15, 12).write_png(&f.join("depth.png")).unwrap(),
+        |f| {
+            DepthImage::new(15, 12)
+                .write_png(&f.join("depth.png"))
+                .unwrap()
+        },
         "depth.png",
         "registered",
     );
@@ -155,7 +184,12 @@ fn kd_needs_a_good_light_file() {
     good_frame(&frame);
     let f = frame.to_str().unwrap();
     let out = dir.path().join("kd.npy");
-    fails(&["features", "--frame", f, "--kind", "kd"], &out, "--light", "light.json");
+    fails(
+        &["features", "--frame", f, "--kind", "kd"],
+        &out,
+        "--light",
+        "light.json",
+    );
     let light = dir.path().join("light.json");
     let l = light.to_str().unwrap();
     let args = ["features", "--frame", f, "--kind", "kd", "--light", l];
@@ -173,7 +207,14 @@ fn unknown_feature_kind_is_a_usage_error() {
     good_frame(&frame);
     let out = dir.path().join("x.npy");
     let o = bin()
-        .args(["features", "--frame", frame.to_str().unwrap(), "--kind", "hsv", "--out"])
+        .args([
+            "features",
+            "--frame",
+            frame.to_str().unwrap(),
+            "--kind",
+            "hsv",
+            "--out",
+        ])
         .arg(&out)
         .output()
         .unwrap();

@@ -99,7 +99,10 @@ fn matte_plane_has_no_highlight_and_writes_nothing() {
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(err.trim_end().lines().count(), 1, "{err}");
-    assert!(err.contains("no highlight") && err.contains("matte"), "{err}");
+    assert!(
+        err.contains("no highlight") && err.contains("matte"),
+        "{err}"
+    );
     assert!(!err.contains("panicked"));
     assert!(!out.exists());
 }

@@ -18,7 +18,9 @@ fn bin() -> Command {
 }
 
 fn maps(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("maps").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("maps")
+        .join(name)
 }
 
 fn run(cmd: &mut Command) {
@@ -45,7 +47,9 @@ fn simulate(scene: &str, out: &Path, distance_mm: f64, tilt_deg: f64, extra: &[&
 
 fn features(frame: &Path, kind: &str, light: Option<&Path>, out: &Path) -> surfmap::npy::NpyArray {
     let mut c = bin();
-    c.args(["features", "--frame"]).arg(frame).args(["--kind", kind]);
+    c.args(["features", "--frame"])
+        .arg(frame)
+        .args(["--kind", kind]);
     if let Some(l) = light {
         c.arg("--light").arg(l);
     }
@@ -122,7 +126,8 @@ fn kd_is_constant_from_500_to_1000_mm_and_0_to_45_degrees_while_rgb_is_not() {
                 .filter(|&i| kd.data[3 * i].is_finite())
                 .collect();
             assert!(defined.len() > 200_000, "{} K_d pixels", defined.len());
-            let m = [0, 1, 2].map(|c| median(defined.iter().map(|&i| kd.data[3 * i + c] as f64).collect()));
+            let m = [0, 1, 2]
+                .map(|c| median(defined.iter().map(|&i| kd.data[3 * i + c] as f64).collect()));
             let red = median(defined.iter().map(|&i| rgb.data[3 * i] as f64).collect());
             eprintln!("{z} mm, {tilt}°: median K_d {m:.5?}, median red {red:.4}");
             kd_medians.push(m);
@@ -133,7 +138,10 @@ fn kd_is_constant_from_500_to_1000_mm_and_0_to_45_degrees_while_rgb_is_not() {
         let v: Vec<f64> = kd_medians.iter().map(|m| m[c]).collect();
         let mean = v.iter().sum::<f64>() / v.len() as f64;
         let worst = v.iter().map(|x| (x / mean - 1.0).abs()).fold(0.0, f64::max);
-        eprintln!("channel {c}: K_d medians within {:.3} % of their mean", worst * 100.0);
+        eprintln!(
+            "channel {c}: K_d medians within {:.3} % of their mean",
+            worst * 100.0
+        );
         assert!(worst <= 0.02, "channel {c}: {:.3} %", worst * 100.0);
     }
     let ratio = red_medians.iter().cloned().fold(0.0, f64::max)
@@ -152,15 +160,26 @@ fn feature_files_have_their_shapes_and_nan_where_undefined() {
         .filter(|&i| frame.depth.data[i] <= 0.0)
         .collect();
     let light = dir.path().join("light.json");
-    surfmap::atomic::write_json(&light, &serde_json::json!({"position_m": [0.07, -0.03, 0.0]}))
-        .unwrap();
+    surfmap::atomic::write_json(
+        &light,
+        &serde_json::json!({"position_m": [0.07, -0.03, 0.0]}),
+    )
+    .unwrap();
     for (kind, ch) in [("kd", 3), ("rgb", 3), ("ab", 2), ("normal", 3)] {
-        let a = features(&f, kind, Some(&light), &dir.path().join(format!("{kind}.npy")));
+        let a = features(
+            &f,
+            kind,
+            Some(&light),
+            &dir.path().join(format!("{kind}.npy")),
+        );
         assert_eq!(a.shape, vec![frame.height(), frame.width(), ch], "{kind}");
         let nan_at = |i: usize| a.data[ch * i..ch * (i + 1)].iter().any(|v| v.is_nan());
         match kind {
             "rgb" | "ab" => assert!((0..a.data.len() / ch).all(|i| !nan_at(i)), "{kind}"),
-            _ => assert!(no_depth.iter().all(|&i| nan_at(i)), "{kind} defined without depth"),
+            _ => assert!(
+                no_depth.iter().all(|&i| nan_at(i)),
+                "{kind} defined without depth"
+            ),
         }
     }
 }
