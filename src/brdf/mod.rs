@@ -1,2 +1,9 @@
 //! Multi-illumination reflectance (paper 2): image stacks under many lights, photometric-stereo
 //! normals, the anisotropic Phong (Ashikhmin–Shirley) BRDF fit per pixel or per surfel, K-means.
+
+pub mod ashikhmin_shirley;
+pub mod fit;
+pub mod rng;
+
+pub use ashikhmin_shirley::{BrdfParams, SampleTerms, TangentFrame};
+pub use fit::{fit_samples, BrdfFit, FitOptions, LightSample};

@@ -1,0 +1,527 @@
+//! Bounded nonlinear least-squares fit of the Ashikhmin–Shirley parameters to the pixel values of
+//! one surface point under many lights (paper 2, section 3.2.3). The error vector is the paper's
+//! cosine-weighted `e_k = (i_k − î_k) · cos θ_i,k`; bounds `R_s, R_d ∈ [0, 1]`, `n_x, n_y ≥ 0`.
+//!
+//! The solver is a projected Levenberg–Marquardt method (the paper uses SciPy's trust-region
+//! reflective method; both solve the same bounded problem): exponents are parameterised as
+//! `u = ln(1 + n)` (so `n ≥ 0` is `u ≥ 0`, capped at `FitOptions::max_exponent`), variables at a
+//! bound whose gradient points outwards are frozen for the step, the step is clipped to the box.
+//! The Jacobian is analytic (one `exp` per sample per iteration). The fit runs from several
+//! starting points — the best of a small linear least-squares grid plus seeded random starts with
+//! `R_s, R_d ∈ [0.5, 1]` as in the paper — keeps the lowest cost, and reports the fraction of starts
+//! that converged to the same solution (the paper's repeatability check).
+
+use nalgebra::{Matrix4, Vector3, Vector4};
+use serde::{Deserialize, Serialize};
+
+use super::ashikhmin_shirley::{BrdfParams, SampleTerms, TangentFrame};
+use super::rng::SplitMix64;
+
+/// One observation of a surface point: light and view directions, the light's intensity and the
+/// measured linear pixel value (same scale as the model of [`super::ashikhmin_shirley`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LightSample {
+    /// Unit vector from the surface point towards the light.
+    pub light_dir: Vector3<f64>,
+    /// Unit vector from the surface point towards the camera.
+    pub view_dir: Vector3<f64>,
+    /// Light intensity `E` at the point (for a near-field light: its intensity / r²).
+    pub intensity: f64,
+    /// Measured pixel value (linear, dark-subtracted, 1 = full scale).
+    pub value: f64,
+}
+
+/// Settings of the fit.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FitOptions {
+    /// Number of starting points (≥ 1): the grid start plus `starts − 1` random ones.
+    pub starts: usize,
+    /// Iteration limit of one Levenberg–Marquardt run.
+    pub max_iterations: usize,
+    /// Upper bound of the exponents (the paper's bound is ∞; a finite cap keeps `exp` finite).
+    pub max_exponent: f64,
+    /// Seed of the random starting points (mixed with the pixel index).
+    pub seed: u64,
+    /// Minimum number of usable samples to fit.
+    pub min_samples: usize,
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        FitOptions {
+            starts: 3,
+            max_iterations: 60,
+            max_exponent: 10_000.0,
+            seed: 0x5EED,
+            min_samples: 6,
+        }
+    }
+}
+
+/// The fitted parameters of one point and how good the fit is.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct BrdfFit {
+    /// Best parameters over all starts.
+    pub params: BrdfParams,
+    /// Root mean square of the cosine-weighted error `e` at the best parameters.
+    pub rms_error: f64,
+    /// Fraction of the starts that converged to the best solution (1 = all did).
+    pub repeatability: f64,
+    /// Number of samples used.
+    pub samples: usize,
+}
+
+/// Fit the model to `samples` of one surface point with tangent frame `frame` (for the per-surfel
+/// fit of a map: samples from many frames, `frame` from the structure's geometry). Samples with
+/// the light or the camera below the tangent plane are left out. `None` if fewer than
+/// `opts.min_samples` remain.
+pub fn fit_samples(
+    samples: &[LightSample],
+    frame: &TangentFrame,
+    opts: &FitOptions,
+) -> Option<BrdfFit> {
+    let mut terms = Vec::with_capacity(samples.len());
+    let mut values = Vec::with_capacity(samples.len());
+    for s in samples {
+        if !(s.value.is_finite() && s.intensity > 0.0) {
+            continue;
+        }
+        if let Some(t) = SampleTerms::new(frame, &s.light_dir, &s.view_dir, s.intensity) {
+            terms.push(t);
+            values.push(s.value);
+        }
+    }
+    fit_terms(&terms, &values, opts, 0)
+}
+
+/// Fit from precomputed terms and measured values (same length). `stream` is mixed into the seed
+/// of the random starts (e.g. the pixel index) so that results do not depend on thread order.
+pub fn fit_terms(
+    terms: &[SampleTerms],
+    values: &[f64],
+    opts: &FitOptions,
+    stream: u64,
+) -> Option<BrdfFit> {
+    debug_assert_eq!(terms.len(), values.len());
+    if terms.len() < opts.min_samples.max(4) {
+        return None;
+    }
+    let bounds = Bounds::new(opts.max_exponent);
+    let mut rng =
+        SplitMix64::new(opts.seed ^ stream.wrapping_mul(0x9E37_79B9_7F4A_7C15).rotate_left(17));
+    let starts = opts.starts.max(1);
+    let mut results = [(Vector4::zeros(), f64::INFINITY); 16];
+    let n_starts = starts.min(results.len());
+    for (s, slot) in results.iter_mut().enumerate().take(n_starts) {
+        let x0 = if s == 0 {
+            grid_start(terms, values, &bounds)
+        } else {
+            bounds.clamp(Vector4::new(
+                rng.range(0.5, 1.0),
+                rng.range(0.5, 1.0),
+                rng.range(1f64.ln_1p(), 300f64.ln_1p()),
+                rng.range(1f64.ln_1p(), 300f64.ln_1p()),
+            ))
+        };
+        *slot = levenberg_marquardt(terms, values, x0, &bounds, opts.max_iterations);
+    }
+    let (best_x, best_cost) = results[..n_starts]
+        .iter()
+        .copied()
+        .min_by(|a, b| a.1.total_cmp(&b.1))?;
+    if !best_cost.is_finite() {
+        return None;
+    }
+    let best = to_params(&best_x);
+    let same = results[..n_starts]
+        .iter()
+        .filter(|(x, _)| same_solution(&best, &to_params(x)))
+        .count();
+    Some(BrdfFit {
+        params: best,
+        rms_error: (best_cost / terms.len() as f64).sqrt(),
+        repeatability: same as f64 / n_starts as f64,
+        samples: terms.len(),
+    })
+}
+
+/// Refine `start` by one Levenberg–Marquardt run (used when the normal has been re-estimated);
+/// returns the parameters and the sum of squared cosine-weighted errors.
+pub fn refine(
+    terms: &[SampleTerms],
+    values: &[f64],
+    start: &BrdfParams,
+    opts: &FitOptions,
+) -> (BrdfParams, f64) {
+    let bounds = Bounds::new(opts.max_exponent);
+    let x0 = bounds.clamp(Vector4::new(
+        start.rs,
+        start.rd,
+        start.nx.ln_1p(),
+        start.ny.ln_1p(),
+    ));
+    let (x, cost) = levenberg_marquardt(terms, values, x0, &bounds, opts.max_iterations);
+    (to_params(&x), cost)
+}
+
+/// Whether two fits are the same solution: R_s, R_d within 0.005 or 1 %, exponents within 0.05 or
+/// 1 % of their value.
+pub fn same_solution(a: &BrdfParams, b: &BrdfParams) -> bool {
+    let close = |x: f64, y: f64, abs: f64| (x - y).abs() <= abs.max(0.01 * x.abs().max(y.abs()));
+    close(a.rs, b.rs, 0.005)
+        && close(a.rd, b.rd, 0.005)
+        && close(a.nx, b.nx, 0.05)
+        && close(a.ny, b.ny, 0.05)
+}
+
+/// Box bounds of the internal variables `(R_s, R_d, ln(1+n_x), ln(1+n_y))`.
+struct Bounds {
+    lo: Vector4<f64>,
+    hi: Vector4<f64>,
+}
+
+impl Bounds {
+    fn new(max_exponent: f64) -> Self {
+        let umax = max_exponent.max(1.0).ln_1p();
+        Bounds {
+            lo: Vector4::zeros(),
+            hi: Vector4::new(1.0, 1.0, umax, umax),
+        }
+    }
+
+    fn clamp(&self, x: Vector4<f64>) -> Vector4<f64> {
+        x.zip_zip_map(&self.lo, &self.hi, |v, lo, hi| v.clamp(lo, hi))
+    }
+}
+
+fn to_params(x: &Vector4<f64>) -> BrdfParams {
+    BrdfParams {
+        rs: x[0],
+        rd: x[1],
+        nx: x[2].exp_m1(),
+        ny: x[3].exp_m1(),
+    }
+}
+
+/// Sum of squared weighted residuals, `JᵀJ` and `Jᵀr` at internal variables `x`.
+fn evaluate(
+    terms: &[SampleTerms],
+    values: &[f64],
+    x: &Vector4<f64>,
+) -> (f64, Matrix4<f64>, Vector4<f64>) {
+    let (rs, rd) = (x[0], x[1]);
+    let (ex, ey) = (x[2].exp(), x[3].exp()); // n + 1
+    let (nx, ny) = (ex - 1.0, ey - 1.0);
+    let q = (ex * ey).sqrt();
+    let mut cost = 0.0;
+    let mut jtj = Matrix4::zeros();
+    let mut jtr = Vector4::zeros();
+    for (t, &y) in terms.iter().zip(values) {
+        let lobe = (nx * t.wx + ny * t.wy).exp();
+        let base = t.g * q * t.d * lobe; // specular part without Fresnel
+        let f = t.s5 + rs * (1.0 - t.s5);
+        let spec = base * f;
+        let i = spec + t.g * rd * (1.0 - rs) * t.a;
+        let c = t.cos_i;
+        let r = (i - y) * c;
+        let j = Vector4::new(
+            c * (base * (1.0 - t.s5) - t.g * rd * t.a),
+            c * t.g * (1.0 - rs) * t.a,
+            c * spec * (0.5 + ex * t.wx),
+            c * spec * (0.5 + ey * t.wy),
+        );
+        cost += r * r;
+        jtr += j * r;
+        jtj.syger(1.0, &j, &j, 1.0);
+    }
+    (cost, jtj, jtr)
+}
+
+/// Projected Levenberg–Marquardt from `x0`; returns the final variables and cost.
+fn levenberg_marquardt(
+    terms: &[SampleTerms],
+    values: &[f64],
+    x0: Vector4<f64>,
+    bounds: &Bounds,
+    max_iterations: usize,
+) -> (Vector4<f64>, f64) {
+    let mut x = x0;
+    let (mut cost, mut jtj, mut jtr) = evaluate(terms, values, &x);
+    let mut lambda = 1e-3;
+    let scale = values.iter().map(|v| v * v).sum::<f64>().max(1e-300);
+    for _ in 0..max_iterations {
+        // Freeze variables at a bound whose descent direction leaves the box.
+        let mut free = [true; 4];
+        for k in 0..4 {
+            let at_lo = x[k] <= bounds.lo[k] + 1e-12 && jtr[k] > 0.0;
+            let at_hi = x[k] >= bounds.hi[k] - 1e-12 && jtr[k] < 0.0;
+            free[k] = !(at_lo || at_hi);
+        }
+        let mut improved = false;
+        while lambda < 1e12 {
+            let mut a = jtj;
+            let mut b = -jtr;
+            for k in 0..4 {
+                if free[k] {
+                    a[(k, k)] += lambda * jtj[(k, k)].max(1e-12 * scale);
+                } else {
+                    for m in 0..4 {
+                        a[(k, m)] = 0.0;
+                        a[(m, k)] = 0.0;
+                    }
+                    a[(k, k)] = 1.0;
+                    b[k] = 0.0;
+                }
+            }
+            let step = match a.cholesky() {
+                Some(ch) => ch.solve(&b),
+                None => {
+                    lambda *= 10.0;
+                    continue;
+                }
+            };
+            let xn = bounds.clamp(x + step);
+            let (cn, jn, rn) = evaluate(terms, values, &xn);
+            if cn.is_finite() && cn < cost {
+                let decrease = cost - cn;
+                let moved = (xn - x).amax();
+                x = xn;
+                cost = cn;
+                jtj = jn;
+                jtr = rn;
+                lambda = (lambda * 0.3).max(1e-9);
+                improved = true;
+                if decrease <= 1e-12 * cost.max(1e-12 * scale) || moved < 1e-10 {
+                    return (x, cost);
+                }
+                break;
+            }
+            lambda *= 5.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    (x, cost)
+}
+
+/// The best start of a small grid: for isotropic exponents n₀ ∈ {2, 8, 30, 100, 300} the model is
+/// linear in `(R_s, R_d (1 − R_s))`; solve that 2×2 weighted least-squares problem, clip, keep the
+/// lowest cost.
+fn grid_start(terms: &[SampleTerms], values: &[f64], bounds: &Bounds) -> Vector4<f64> {
+    let mut best = (
+        f64::INFINITY,
+        Vector4::new(0.1, 0.5, 10f64.ln_1p(), 10f64.ln_1p()),
+    );
+    for n0 in [2.0f64, 8.0, 30.0, 100.0, 300.0] {
+        let q = n0 + 1.0;
+        // y − g q d L s5 = R_s · g q d L (1 − s5) + c · g a, weighted by cos θ_i.
+        let (mut a11, mut a12, mut a22, mut b1, mut b2) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for (t, &y) in terms.iter().zip(values) {
+            let base = t.g * q * t.d * (n0 * (t.wx + t.wy)).exp();
+            let w = t.cos_i * t.cos_i;
+            let (p1, p2, rhs) = (base * (1.0 - t.s5), t.g * t.a, y - base * t.s5);
+            a11 += w * p1 * p1;
+            a12 += w * p1 * p2;
+            a22 += w * p2 * p2;
+            b1 += w * p1 * rhs;
+            b2 += w * p2 * rhs;
+        }
+        let det = a11 * a22 - a12 * a12;
+        let (mut rs, mut c) = if det.abs() > 1e-18 * (a11 * a22).max(1e-300) {
+            ((a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det)
+        } else {
+            (0.0, if a22 > 0.0 { b2 / a22 } else { 0.0 })
+        };
+        if rs < 0.0 {
+            rs = 0.0;
+            c = if a22 > 0.0 { b2 / a22 } else { 0.0 };
+        }
+        rs = rs.min(1.0);
+        let rd = if rs < 1.0 { c / (1.0 - rs) } else { 0.0 };
+        let x = bounds.clamp(Vector4::new(rs, rd, n0.ln_1p(), n0.ln_1p()));
+        let cost = evaluate_cost(terms, values, &x);
+        if cost < best.0 {
+            best = (cost, x);
+        }
+    }
+    best.1
+}
+
+fn evaluate_cost(terms: &[SampleTerms], values: &[f64], x: &Vector4<f64>) -> f64 {
+    let p = to_params(x);
+    terms
+        .iter()
+        .zip(values)
+        .map(|(t, &y)| ((t.intensity(&p) - y) * t.cos_i).powi(2))
+        .sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Directions of a 42-LED hemisphere (rows at 15°, 30°, 45°, 60° from the axis).
+    fn lights() -> Vec<Vector3<f64>> {
+        let mut out = Vec::new();
+        for (theta, count) in [(15.0f64, 6), (30.0, 10), (45.0, 12), (60.0, 14)] {
+            for k in 0..count {
+                let phi = (k as f64 + 0.5) / count as f64 * std::f64::consts::TAU;
+                let t = theta.to_radians();
+                out.push(Vector3::new(
+                    t.sin() * phi.cos(),
+                    t.sin() * phi.sin(),
+                    -t.cos(),
+                ));
+            }
+        }
+        out
+    }
+
+    fn synth(p: &BrdfParams, frame: &TangentFrame, noise: f64, seed: u64) -> Vec<LightSample> {
+        let v = Vector3::new(0.02, -0.01, -1.0).normalize();
+        let mut rng = SplitMix64::new(seed);
+        lights()
+            .into_iter()
+            .map(|l| {
+                let i = super::super::ashikhmin_shirley::pixel_value(p, frame, &l, &v, 0.8);
+                LightSample {
+                    light_dir: l,
+                    view_dir: v,
+                    intensity: 0.8,
+                    value: i * (1.0 + noise * rng.normal()),
+                }
+            })
+            .collect()
+    }
+
+    fn rel(a: f64, b: f64) -> f64 {
+        (a - b).abs() / b.abs()
+    }
+
+    #[test]
+    fn recovers_exact_parameters_without_noise() {
+        let frame = TangentFrame::for_image(Vector3::new(0.05, 0.1, -1.0));
+        for truth in [
+            BrdfParams {
+                rs: 0.1,
+                rd: 0.5,
+                nx: 10.0,
+                ny: 40.0,
+            },
+            BrdfParams {
+                rs: 0.3,
+                rd: 0.2,
+                nx: 30.0,
+                ny: 30.0,
+            },
+            BrdfParams {
+                rs: 0.05,
+                rd: 0.8,
+                nx: 6.0,
+                ny: 3.0,
+            },
+        ] {
+            let fit = fit_samples(
+                &synth(&truth, &frame, 0.0, 1),
+                &frame,
+                &FitOptions::default(),
+            )
+            .unwrap();
+            let p = fit.params;
+            assert!(rel(p.rs, truth.rs) < 1e-3, "{p:?} vs {truth:?}");
+            assert!(rel(p.rd, truth.rd) < 1e-3, "{p:?} vs {truth:?}");
+            assert!(rel(p.nx, truth.nx) < 1e-3, "{p:?} vs {truth:?}");
+            assert!(rel(p.ny, truth.ny) < 1e-3, "{p:?} vs {truth:?}");
+            assert!(fit.rms_error < 1e-6);
+            assert_eq!(fit.samples, 42);
+        }
+    }
+
+    #[test]
+    fn noisy_fit_is_close_and_repeatable() {
+        let frame = TangentFrame::for_image(Vector3::new(0.0, 0.0, -1.0));
+        let truth = BrdfParams {
+            rs: 0.15,
+            rd: 0.4,
+            nx: 12.0,
+            ny: 35.0,
+        };
+        let opts = FitOptions {
+            starts: 6,
+            ..FitOptions::default()
+        };
+        let fit = fit_samples(&synth(&truth, &frame, 0.01, 9), &frame, &opts).unwrap();
+        let p = fit.params;
+        assert!(rel(p.rd, truth.rd) < 0.05, "{p:?}");
+        assert!(rel(p.rs, truth.rs) < 0.10, "{p:?}");
+        assert!(
+            rel(p.nx, truth.nx) < 0.15 && rel(p.ny, truth.ny) < 0.15,
+            "{p:?}"
+        );
+        assert!(fit.repeatability >= 0.5, "{fit:?}");
+    }
+
+    #[test]
+    fn respects_bounds() {
+        // Values brighter than any R ≤ 1 can explain: R_d must stop at 1.
+        let frame = TangentFrame::for_image(Vector3::new(0.0, 0.0, -1.0));
+        let truth = BrdfParams {
+            rs: 0.0,
+            rd: 1.0,
+            nx: 1.0,
+            ny: 1.0,
+        };
+        let mut s = synth(&truth, &frame, 0.0, 2);
+        for x in &mut s {
+            x.value *= 3.0;
+        }
+        let fit = fit_samples(&s, &frame, &FitOptions::default()).unwrap();
+        let p = fit.params;
+        assert!((0.0..=1.0).contains(&p.rs) && (0.0..=1.0).contains(&p.rd));
+        assert!(p.nx >= 0.0 && p.ny >= 0.0);
+    }
+
+    #[test]
+    fn too_few_samples_is_none() {
+        let frame = TangentFrame::for_image(Vector3::new(0.0, 0.0, -1.0));
+        let truth = BrdfParams {
+            rs: 0.1,
+            rd: 0.5,
+            nx: 5.0,
+            ny: 5.0,
+        };
+        let s = synth(&truth, &frame, 0.0, 3);
+        assert!(fit_samples(&s[..3], &frame, &FitOptions::default()).is_none());
+    }
+
+    #[test]
+    fn analytic_jacobian_matches_finite_differences() {
+        let frame = TangentFrame::for_image(Vector3::new(0.1, 0.0, -1.0));
+        let truth = BrdfParams {
+            rs: 0.2,
+            rd: 0.5,
+            nx: 8.0,
+            ny: 20.0,
+        };
+        let s = synth(&truth, &frame, 0.0, 4);
+        let terms: Vec<_> = s
+            .iter()
+            .filter_map(|x| SampleTerms::new(&frame, &x.light_dir, &x.view_dir, x.intensity))
+            .collect();
+        let values: Vec<f64> = s.iter().map(|x| x.value * 1.1).collect();
+        let x = Vector4::new(0.3, 0.4, 2.0, 3.5);
+        let (c0, _, g) = evaluate(&terms, &values, &x);
+        for k in 0..4 {
+            let mut xp = x;
+            xp[k] += 1e-6;
+            let (c1, _, _) = evaluate(&terms, &values, &xp);
+            let fd = (c1 - c0) / 1e-6 / 2.0; // d(Σr²)/dx = 2 Jᵀr
+            assert!(
+                (fd - g[k]).abs() < 1e-4 * g[k].abs().max(1e-6),
+                "{k}: {fd} vs {}",
+                g[k]
+            );
+        }
+    }
+}
