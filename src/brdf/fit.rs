@@ -11,7 +11,7 @@
 //! `R_s, R_d ∈ [0.5, 1]` as in the paper — keeps the lowest cost, and reports the fraction of starts
 //! that converged to the same solution (the paper's repeatability check).
 
-use nalgebra::{Matrix4, Vector3, Vector4};
+use nalgebra::{Matrix4, SMatrix, SVector, Vector3, Vector4};
 use serde::{Deserialize, Serialize};
 
 use super::ashikhmin_shirley::{BrdfParams, SampleTerms, TangentFrame};
@@ -91,16 +91,18 @@ pub fn fit_samples(
             values.push(s.value);
         }
     }
-    fit_terms(&terms, &values, opts, 0)
+    fit_terms(&terms, &values, opts, 0, None)
 }
 
 /// Fit from precomputed terms and measured values (same length). `stream` is mixed into the seed
 /// of the random starts (e.g. the pixel index) so that results do not depend on thread order.
+/// The first start is `first` when given (e.g. an earlier fit), else the best of a small grid.
 pub fn fit_terms(
     terms: &[SampleTerms],
     values: &[f64],
     opts: &FitOptions,
     stream: u64,
+    first: Option<&BrdfParams>,
 ) -> Option<BrdfFit> {
     debug_assert_eq!(terms.len(), values.len());
     if terms.len() < opts.min_samples.max(4) {
@@ -114,7 +116,10 @@ pub fn fit_terms(
     let n_starts = starts.min(results.len());
     for (s, slot) in results.iter_mut().enumerate().take(n_starts) {
         let x0 = if s == 0 {
-            grid_start(terms, values, &bounds)
+            match first {
+                Some(p) => bounds.clamp(to_internal(p)),
+                None => grid_start(terms, values, &bounds),
+            }
         } else {
             bounds.clamp(Vector4::new(
                 rng.range(0.5, 1.0),
@@ -154,12 +159,7 @@ pub fn refine(
     opts: &FitOptions,
 ) -> (BrdfParams, f64) {
     let bounds = Bounds::new(opts.max_exponent);
-    let x0 = bounds.clamp(Vector4::new(
-        start.rs,
-        start.rd,
-        start.nx.ln_1p(),
-        start.ny.ln_1p(),
-    ));
+    let x0 = bounds.clamp(to_internal(start));
     let (x, cost) = levenberg_marquardt(terms, values, x0, &bounds, opts.max_iterations);
     (to_params(&x), cost)
 }
@@ -175,13 +175,13 @@ pub fn same_solution(a: &BrdfParams, b: &BrdfParams) -> bool {
 }
 
 /// Box bounds of the internal variables `(R_s, R_d, ln(1+n_x), ln(1+n_y))`.
-struct Bounds {
-    lo: Vector4<f64>,
-    hi: Vector4<f64>,
+pub(crate) struct Bounds {
+    pub(crate) lo: Vector4<f64>,
+    pub(crate) hi: Vector4<f64>,
 }
 
 impl Bounds {
-    fn new(max_exponent: f64) -> Self {
+    pub(crate) fn new(max_exponent: f64) -> Self {
         let umax = max_exponent.max(1.0).ln_1p();
         Bounds {
             lo: Vector4::zeros(),
@@ -194,12 +194,63 @@ impl Bounds {
     }
 }
 
-fn to_params(x: &Vector4<f64>) -> BrdfParams {
+/// The internal variables of `p`.
+pub(crate) fn to_internal(p: &BrdfParams) -> Vector4<f64> {
+    Vector4::new(p.rs, p.rd, p.nx.max(0.0).ln_1p(), p.ny.max(0.0).ln_1p())
+}
+
+/// The parameters of internal variables `x`.
+pub(crate) fn to_params(x: &Vector4<f64>) -> BrdfParams {
     BrdfParams {
         rs: x[0],
         rd: x[1],
         nx: x[2].exp_m1(),
         ny: x[3].exp_m1(),
+    }
+}
+
+/// The model quantities that depend only on the internal variables `x`.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Prepared {
+    rs: f64,
+    rd: f64,
+    nx: f64,
+    ny: f64,
+    ex: f64,
+    ey: f64,
+    q: f64,
+}
+
+impl Prepared {
+    pub(crate) fn new(x: &Vector4<f64>) -> Self {
+        let (ex, ey) = (x[2].exp(), x[3].exp()); // n + 1
+        Prepared {
+            rs: x[0],
+            rd: x[1],
+            nx: ex - 1.0,
+            ny: ey - 1.0,
+            ex,
+            ey,
+            q: (ex * ey).sqrt(),
+        }
+    }
+
+    /// The weighted residual `(i − y) cos θ_i` of one sample and its gradient in `x`.
+    #[inline]
+    pub(crate) fn residual(&self, t: &SampleTerms, y: f64) -> (f64, Vector4<f64>) {
+        let lobe = (self.nx * t.wx + self.ny * t.wy).exp();
+        let base = t.g * self.q * t.d * lobe; // specular part without Fresnel
+        let f = t.s5 + self.rs * (1.0 - t.s5);
+        let spec = base * f;
+        let i = spec + t.g * self.rd * (1.0 - self.rs) * t.a;
+        let c = t.cos_i;
+        let j = Vector4::new(
+            c * (base * (1.0 - t.s5) - t.g * self.rd * t.a),
+            c * t.g * (1.0 - self.rs) * t.a,
+            c * spec * (0.5 + self.ex * t.wx),
+            c * spec * (0.5 + self.ey * t.wy),
+        );
+        ((i - y) * c, j)
     }
 }
 
@@ -209,27 +260,12 @@ fn evaluate(
     values: &[f64],
     x: &Vector4<f64>,
 ) -> (f64, Matrix4<f64>, Vector4<f64>) {
-    let (rs, rd) = (x[0], x[1]);
-    let (ex, ey) = (x[2].exp(), x[3].exp()); // n + 1
-    let (nx, ny) = (ex - 1.0, ey - 1.0);
-    let q = (ex * ey).sqrt();
+    let pre = Prepared::new(x);
     let mut cost = 0.0;
     let mut jtj = Matrix4::zeros();
     let mut jtr = Vector4::zeros();
     for (t, &y) in terms.iter().zip(values) {
-        let lobe = (nx * t.wx + ny * t.wy).exp();
-        let base = t.g * q * t.d * lobe; // specular part without Fresnel
-        let f = t.s5 + rs * (1.0 - t.s5);
-        let spec = base * f;
-        let i = spec + t.g * rd * (1.0 - rs) * t.a;
-        let c = t.cos_i;
-        let r = (i - y) * c;
-        let j = Vector4::new(
-            c * (base * (1.0 - t.s5) - t.g * rd * t.a),
-            c * t.g * (1.0 - rs) * t.a,
-            c * spec * (0.5 + ex * t.wx),
-            c * spec * (0.5 + ey * t.wy),
-        );
+        let (r, j) = pre.residual(t, y);
         cost += r * r;
         jtr += j * r;
         jtj.syger(1.0, &j, &j, 1.0);
@@ -237,7 +273,7 @@ fn evaluate(
     (cost, jtj, jtr)
 }
 
-/// Projected Levenberg–Marquardt from `x0`; returns the final variables and cost.
+/// Projected Levenberg–Marquardt from `x0` on the 4 model variables.
 fn levenberg_marquardt(
     terms: &[SampleTerms],
     values: &[f64],
@@ -245,27 +281,45 @@ fn levenberg_marquardt(
     bounds: &Bounds,
     max_iterations: usize,
 ) -> (Vector4<f64>, f64) {
-    let mut x = x0;
-    let (mut cost, mut jtj, mut jtr) = evaluate(terms, values, &x);
+    let scale = values.iter().map(|v| v * v).sum::<f64>();
+    projected_lm(x0, &bounds.lo, &bounds.hi, max_iterations, scale, |x| {
+        evaluate(terms, values, x)
+    })
+}
+
+/// Projected Levenberg–Marquardt in N variables with box bounds `lo ≤ x ≤ hi`. `eval` returns the
+/// cost `Σ r²`, `JᵀJ` and `Jᵀr` at `x`; `scale` (`Σ y²`) sets the relative tolerances. Variables at
+/// a bound whose descent direction leaves the box are frozen for the step; steps are clipped to
+/// the box; the damping is Marquardt's (diagonal of `JᵀJ`). Returns the final `x` and cost.
+pub(crate) fn projected_lm<const N: usize>(
+    x0: SVector<f64, N>,
+    lo: &SVector<f64, N>,
+    hi: &SVector<f64, N>,
+    max_iterations: usize,
+    scale: f64,
+    mut eval: impl FnMut(&SVector<f64, N>) -> (f64, SMatrix<f64, N, N>, SVector<f64, N>),
+) -> (SVector<f64, N>, f64) {
+    let clamp = |x: SVector<f64, N>| x.zip_zip_map(lo, hi, |v, l, h| v.clamp(l, h));
+    let scale = scale.max(1e-300);
+    let mut x = clamp(x0);
+    let (mut cost, mut jtj, mut jtr) = eval(&x);
     let mut lambda = 1e-3;
-    let scale = values.iter().map(|v| v * v).sum::<f64>().max(1e-300);
     for _ in 0..max_iterations {
-        // Freeze variables at a bound whose descent direction leaves the box.
-        let mut free = [true; 4];
-        for k in 0..4 {
-            let at_lo = x[k] <= bounds.lo[k] + 1e-12 && jtr[k] > 0.0;
-            let at_hi = x[k] >= bounds.hi[k] - 1e-12 && jtr[k] < 0.0;
+        let mut free = [true; N];
+        for k in 0..N {
+            let at_lo = x[k] <= lo[k] + 1e-12 && jtr[k] > 0.0;
+            let at_hi = x[k] >= hi[k] - 1e-12 && jtr[k] < 0.0;
             free[k] = !(at_lo || at_hi);
         }
         let mut improved = false;
         while lambda < 1e12 {
             let mut a = jtj;
             let mut b = -jtr;
-            for k in 0..4 {
+            for k in 0..N {
                 if free[k] {
                     a[(k, k)] += lambda * jtj[(k, k)].max(1e-12 * scale);
                 } else {
-                    for m in 0..4 {
+                    for m in 0..N {
                         a[(k, m)] = 0.0;
                         a[(m, k)] = 0.0;
                     }
@@ -273,15 +327,12 @@ fn levenberg_marquardt(
                     b[k] = 0.0;
                 }
             }
-            let step = match a.cholesky() {
-                Some(ch) => ch.solve(&b),
-                None => {
-                    lambda *= 10.0;
-                    continue;
-                }
+            let Some(ch) = a.cholesky() else {
+                lambda *= 10.0;
+                continue;
             };
-            let xn = bounds.clamp(x + step);
-            let (cn, jn, rn) = evaluate(terms, values, &xn);
+            let xn = clamp(x + ch.solve(&b));
+            let (cn, jn, rn) = eval(&xn);
             if cn.is_finite() && cn < cost {
                 let decrease = cost - cn;
                 let moved = (xn - x).amax();
