@@ -7,8 +7,9 @@
 //! `u = ln(1 + n)` (so `n ≥ 0` is `u ≥ 0`, capped at `FitOptions::max_exponent`), variables at a
 //! bound whose gradient points outwards are frozen for the step, the step is clipped to the box.
 //! The Jacobian is analytic (one `exp` per sample per iteration). The fit runs from several
-//! starting points — the best of a small linear least-squares grid plus seeded random starts with
-//! `R_s, R_d ∈ [0.5, 1]` as in the paper — keeps the lowest cost, and reports the fraction of starts
+//! starting points — a given start (an earlier fit) or the two best candidates of a small linear
+//! least-squares grid, then seeded random starts with `R_s, R_d ∈ [0.5, 1]` as in the paper and
+//! exponents log-uniform in [1, 300] — keeps the lowest cost, and reports the fraction of starts
 //! that converged to the same solution (the paper's repeatability check).
 
 use nalgebra::{Matrix4, SMatrix, SVector, Vector3, Vector4};
@@ -34,7 +35,7 @@ pub struct LightSample {
 /// Settings of the fit.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct FitOptions {
-    /// Number of starting points (≥ 1): the grid start plus `starts − 1` random ones.
+    /// Number of starting points (≥ 1, at most 16): the given or grid starts, then random ones.
     pub starts: usize,
     /// Iteration limit of one Levenberg–Marquardt run.
     pub max_iterations: usize,
@@ -114,11 +115,19 @@ pub fn fit_terms(
     let starts = opts.starts.max(1);
     let mut results = [(Vector4::zeros(), f64::INFINITY); 16];
     let n_starts = starts.min(results.len());
+    // Deterministic starts: the given one, else the two best grid candidates.
+    let grid = if first.is_none() {
+        Some(grid_starts(terms, values, &bounds))
+    } else {
+        None
+    };
+    let n_fixed = if first.is_some() { 1 } else { 2.min(n_starts) };
     for (s, slot) in results.iter_mut().enumerate().take(n_starts) {
-        let x0 = if s == 0 {
-            match first {
-                Some(p) => bounds.clamp(to_internal(p)),
-                None => grid_start(terms, values, &bounds),
+        let x0 = if s < n_fixed {
+            match (first, &grid) {
+                (Some(p), _) => bounds.clamp(to_internal(p)),
+                (None, Some(g)) => g[s].1,
+                (None, None) => unreachable!("grid computed when no start is given"),
             }
         } else {
             bounds.clamp(Vector4::new(
@@ -148,6 +157,28 @@ pub fn fit_terms(
         repeatability: same as f64 / n_starts as f64,
         samples: terms.len(),
     })
+}
+
+/// Distinct local solutions from the `k` best grid starts (at most [`GRID`]`.len()`), lowest cost
+/// first, as (parameters, sum of squared cosine-weighted errors). Used to try more than one basin
+/// when the normal is refined jointly.
+pub fn grid_solutions(
+    terms: &[SampleTerms],
+    values: &[f64],
+    opts: &FitOptions,
+    k: usize,
+) -> Vec<(BrdfParams, f64)> {
+    let bounds = Bounds::new(opts.max_exponent);
+    let mut out: Vec<(BrdfParams, f64)> = Vec::with_capacity(k);
+    for (_, x0) in grid_starts(terms, values, &bounds).iter().take(k) {
+        let (x, cost) = levenberg_marquardt(terms, values, *x0, &bounds, opts.max_iterations);
+        let p = to_params(&x);
+        if cost.is_finite() && !out.iter().any(|(q, _)| same_solution(q, &p)) {
+            out.push((p, cost));
+        }
+    }
+    out.sort_by(|a, b| a.1.total_cmp(&b.1));
+    out
 }
 
 /// Refine `start` by one Levenberg–Marquardt run (used when the normal has been re-estimated);
@@ -356,15 +387,19 @@ pub(crate) fn projected_lm<const N: usize>(
     (x, cost)
 }
 
-/// The best start of a small grid: for isotropic exponents n₀ ∈ {2, 8, 30, 100, 300} the model is
-/// linear in `(R_s, R_d (1 − R_s))`; solve that 2×2 weighted least-squares problem, clip, keep the
-/// lowest cost.
-fn grid_start(terms: &[SampleTerms], values: &[f64], bounds: &Bounds) -> Vector4<f64> {
-    let mut best = (
-        f64::INFINITY,
-        Vector4::new(0.1, 0.5, 10f64.ln_1p(), 10f64.ln_1p()),
-    );
-    for n0 in [2.0f64, 8.0, 30.0, 100.0, 300.0] {
+/// Isotropic exponents of the starting grid.
+const GRID: [f64; 8] = [2.0, 5.0, 10.0, 20.0, 40.0, 80.0, 160.0, 320.0];
+
+/// Starts from a small grid, best first: for isotropic exponents n₀ ∈ [`GRID`] the model is linear
+/// in `(R_s, R_d (1 − R_s))`; solve that 2×2 weighted least-squares problem, clip to the bounds,
+/// and rank the candidates by cost.
+fn grid_starts(
+    terms: &[SampleTerms],
+    values: &[f64],
+    bounds: &Bounds,
+) -> [(f64, Vector4<f64>); GRID.len()] {
+    let mut out = [(f64::INFINITY, Vector4::zeros()); GRID.len()];
+    for (slot, &n0) in out.iter_mut().zip(GRID.iter()) {
         let q = n0 + 1.0;
         // y − g q d L s5 = R_s · g q d L (1 − s5) + c · g a, weighted by cos θ_i.
         let (mut a11, mut a12, mut a22, mut b1, mut b2) = (0.0, 0.0, 0.0, 0.0, 0.0);
@@ -391,12 +426,10 @@ fn grid_start(terms: &[SampleTerms], values: &[f64], bounds: &Bounds) -> Vector4
         rs = rs.min(1.0);
         let rd = if rs < 1.0 { c / (1.0 - rs) } else { 0.0 };
         let x = bounds.clamp(Vector4::new(rs, rd, n0.ln_1p(), n0.ln_1p()));
-        let cost = evaluate_cost(terms, values, &x);
-        if cost < best.0 {
-            best = (cost, x);
-        }
+        *slot = (evaluate_cost(terms, values, &x), x);
     }
-    best.1
+    out.sort_by(|a, b| a.0.total_cmp(&b.0));
+    out
 }
 
 fn evaluate_cost(terms: &[SampleTerms], values: &[f64], x: &Vector4<f64>) -> f64 {

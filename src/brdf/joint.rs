@@ -14,6 +14,8 @@ use super::fit::{projected_lm, to_internal, to_params, Bounds, FitOptions, Light
 
 /// Largest tilt away from the starting normal, radians per axis.
 const MAX_TILT: f64 = 0.6;
+/// Iteration limit of the joint refinement (each iteration costs three model set-ups).
+const MAX_JOINT_ITERATIONS: usize = 30;
 /// Forward-difference step of the tilt angles, radians.
 const TILT_STEP: f64 = 1e-6;
 
@@ -112,7 +114,8 @@ pub fn refine_normal(
         }
         (cost, jtj, jtr)
     };
-    let (x, cost) = projected_lm(x0, &lo, &hi, opts.max_iterations, scale, eval);
+    let iterations = opts.max_iterations.min(MAX_JOINT_ITERATIONS);
+    let (x, cost) = projected_lm(x0, &lo, &hi, iterations, scale, eval);
     let frame = frame_at(&base, reference, x[4], x[5]);
     (
         frame.normal,

@@ -1,13 +1,25 @@
-//! Multi-illumination reflectance (paper 2): image stacks under many lights, photometric-stereo
-//! normals, the anisotropic Phong (Ashikhmin–Shirley) BRDF fit per pixel or per surfel, K-means.
+//! Multi-illumination reflectance (paper 2): image stacks under many lights ([`stack`]),
+//! photometric-stereo normals ([`photometric_stereo`]), the anisotropic Phong (Ashikhmin–Shirley)
+//! model ([`ashikhmin_shirley`]) fitted per point by bounded nonlinear least squares ([`fit`],
+//! [`joint`], [`point`]) — per pixel of a stack ([`image_fit`]) or per surfel of a map
+//! ([`fit_samples`]) — K-means reflectance classes ([`kmeans`], [`classes`]), the output folder
+//! of `surfmap brdf` ([`outputs`]) and the comparison with simulated truth ([`truth`]).
 
 pub mod ashikhmin_shirley;
+pub mod classes;
 pub mod fit;
+pub mod image_fit;
 pub mod joint;
+pub mod kmeans;
+pub mod outputs;
 pub mod photometric_stereo;
 pub mod point;
 pub mod rng;
+pub mod stack;
+pub mod truth;
 
 pub use ashikhmin_shirley::{BrdfParams, SampleTerms, TangentFrame};
 pub use fit::{fit_samples, BrdfFit, FitOptions, LightSample};
-pub mod stack;
+pub use image_fit::{fit_stack, StackFit, StackFitOptions, ViewModel};
+pub use point::{fit_point, PointFit, PointOptions};
+pub use stack::{read_stack, Stack, StackOptions};

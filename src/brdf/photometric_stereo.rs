@@ -51,7 +51,7 @@ fn solve(a: Matrix3<f64>, b: Vector3<f64>, n: usize) -> Option<NormalEstimate> {
     }
     let eig = a.symmetric_eigenvalues();
     let (lo, hi) = (eig.min(), eig.max());
-    if !(hi > 0.0) || lo < MIN_CONDITION * hi {
+    if hi.is_nan() || hi <= 0.0 || lo < MIN_CONDITION * hi {
         return None;
     }
     let g = a.cholesky()?.solve(&b);

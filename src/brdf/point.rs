@@ -8,8 +8,9 @@
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
+use super::ashikhmin_shirley::BrdfParams;
 use super::ashikhmin_shirley::{SampleTerms, TangentFrame};
-use super::fit::{fit_terms, BrdfFit, FitOptions, LightSample};
+use super::fit::{fit_terms, grid_solutions, same_solution, BrdfFit, FitOptions, LightSample};
 use super::joint::{refine_normal, JointScratch};
 use super::photometric_stereo::{corrected_normal, woodham_trimmed};
 
@@ -81,17 +82,46 @@ pub fn fit_point(
     }
     let mut frame = TangentFrame::from_normal(first.normal, *reference);
     fill(scratch, samples, &frame);
-    let single = FitOptions {
-        starts: 1,
-        ..opts.fit
-    };
-    let mut params = fit_terms(&scratch.terms, &scratch.values, &single, stream, None)?.params;
+    // Local solutions from the best grid starts; with normal refinement, refine the two best
+    // distinct ones jointly with the normal and keep the lower cost (a wrong Woodham normal can
+    // make a wrong basin the lowest before refinement).
+    let candidates = grid_solutions(&scratch.terms, &scratch.values, &opts.fit, 3);
+    let mut params = candidates.first()?.0;
     if opts.refine_normal {
+        let mut best: Option<(Vector3<f64>, BrdfParams, f64)> = None;
+        for (start, _) in candidates.iter().take(2) {
+            let (normal, p, cost) = refine_normal(
+                samples,
+                &frame.normal,
+                reference,
+                start,
+                &opts.fit,
+                &mut scratch.joint,
+            );
+            if normal.dot(&mean_view) > 0.0 && best.as_ref().is_none_or(|b| cost < b.2) {
+                best = Some((normal, p, cost));
+            }
+        }
+        if let Some((normal, p, _)) = best {
+            frame = TangentFrame::from_normal(normal, *reference);
+            params = p;
+            fill(scratch, samples, &frame);
+        }
+    }
+    let mut fit = fit_terms(
+        &scratch.terms,
+        &scratch.values,
+        &opts.fit,
+        stream,
+        Some(&params),
+    )?;
+    if opts.refine_normal && !same_solution(&fit.params, &params) {
+        // A random start found a better basin than the refined one: refine the normal there.
         let (normal, p, _) = refine_normal(
             samples,
             &frame.normal,
             reference,
-            &params,
+            &fit.params,
             &opts.fit,
             &mut scratch.joint,
         );
@@ -99,16 +129,16 @@ pub fn fit_point(
             frame = TangentFrame::from_normal(normal, *reference);
             params = p;
             fill(scratch, samples, &frame);
+            fit = fit_terms(
+                &scratch.terms,
+                &scratch.values,
+                &opts.fit,
+                stream,
+                Some(&params),
+            )?;
         }
     }
-    let albedo = corrected_normal(samples, &frame, &params).map_or(first.albedo, |e| e.albedo);
-    let fit = fit_terms(
-        &scratch.terms,
-        &scratch.values,
-        &opts.fit,
-        stream,
-        Some(&params),
-    )?;
+    let albedo = corrected_normal(samples, &frame, &fit.params).map_or(first.albedo, |e| e.albedo);
     Some(PointFit {
         normal: frame.normal,
         albedo,
@@ -119,7 +149,7 @@ pub fn fit_point(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::brdf::ashikhmin_shirley::{pixel_value, BrdfParams};
+    use crate::brdf::ashikhmin_shirley::pixel_value;
 
     #[test]
     fn recovers_normal_and_parameters_of_a_tilted_glossy_point() {

@@ -505,12 +505,13 @@ pub fn write_png16(path: &Path, width: usize, height: usize, values: &[f32]) -> 
     let mut bytes = Vec::with_capacity(values.len() * 2);
     for v in values {
         let q = (v.clamp(0.0, 1.0) * 65535.0).round() as u16;
-        bytes.extend_from_slice(&q.to_be_bytes());
+        bytes.extend_from_slice(&q.to_ne_bytes());
     }
     write_png_bytes(path, &bytes, width, height, ColorType::L16)
 }
 
-/// Encode raw PNG samples (16-bit samples big-endian, as PNG stores them) and write atomically.
+/// Encode raw PNG samples (16-bit samples in native byte order, as the encoder takes them) and
+/// write atomically.
 pub fn write_png_bytes(
     path: &Path,
     data: &[u8],

@@ -3,7 +3,8 @@
 //! procedural surface textures per surface type, and sensor noise. [`scene`] reads the structure
 //! files and answers ray, nearest-point, class and area queries (world frame, metres);
 //! [`material`] and [`texture`] give the reflectance; [`render`] makes frames; [`view`] places
-//! cameras (ROS optical frame); [`truth`] writes `truth.json`.
+//! cameras (ROS optical frame); [`truth`] writes `truth.json`. [`stack`] renders the light stacks
+//! of paper 2 (an analytic sample under a 42-LED hemisphere, its own self-contained renderer).
 //!
 //! ```no_run
 //! use surfmap::sim::{self, render::RenderOptions, scene::Scene};
@@ -20,6 +21,7 @@ pub mod material;
 pub mod render;
 pub mod rng;
 pub mod scene;
+pub mod stack;
 pub mod texture;
 pub mod truth;
 pub mod view;
