@@ -1,271 +1,285 @@
-//! The HTML report opened in a real browser (headless Chromium, Debian's `chromium` package, which
-//! `.ci/run` installs): no console errors, the WebGL canvas is drawn (non-blank pixels), the area
-//! table shows exactly the report's values; a screenshot is kept under the target directory. A
-//! second test builds the report of a 1-million-surfel map and measures file size, load time and
-//! orbit frame time (printed; run with `--nocapture` to see them).
+//! The HTML report of a real map file, written by the real binary and opened in a real browser
+//! (headless Chromium, Debian's `chromium` package, which `.ci/run` installs): no console errors,
+//! the WebGL canvas is drawn (non-blank pixels), a click on a point opens its posteriors, and the
+//! area table is exactly `surfmap export --report`'s JSON; a screenshot is kept under the target
+//! directory. A second test does the same for a map of a million surfels and measures file size,
+//! load time and orbit frame time (printed; `cargo test --test report_browser -- --nocapture`).
 //!
 //! If Chromium is missing these tests FAIL (they never pass silently): install it with
 //! `apt-get install chromium`, or point `SURFMAP_CHROMIUM` at a Chromium binary.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use surfmap::report::{
-    self, ClassArea, ClassInfo, DisplayPoint, DisplayPoints, LightInfo, ModelInfo, Picture,
-    PlannedView, Provenance, RegionSurfel, ReportData, Run, Summary,
+use nalgebra::{Isometry3, Point3};
+use surfmap::map::{
+    Contribution, FrameId, FrameRecord, FrameStats, MapConfig, ReflectanceSample, RunInfo,
+    SurfelMap, VoxelKey,
 };
 
 const CLASSES: [&str; 4] = ["painted", "timber", "rusted", "blasted"];
-const THRESHOLD: f64 = 0.6;
 
-/// A synthetic surfel map of an I-beam (web and two flanges, 4 m long) under a timber deck, on a
-/// square grid chosen so that there are about `n` surfels: painted steel with rust patches and a
-/// grit-blasted stretch, lower confidence near class boundaries.
-struct SyntheticMap {
-    points: DisplayPoints,
-    areas_m2: Vec<f64>,
-    cell_m: f64,
+fn bin() -> &'static str {
+    env!("CARGO_BIN_EXE_surfmap")
 }
 
-fn synthetic_map(n: usize) -> SyntheticMap {
+/// A deterministic xorshift stream in [0, 1).
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// One surfel of the synthetic structure.
+struct TrueSurfel {
+    key: u64,
+    centre: [f64; 3],
+    normal: [f32; 3],
+    posteriors: [f64; 4],
+    kd: [f32; 3],
+}
+
+/// The surfels of an I-beam (web and two flanges, 4 m long) under a timber deck on a grid of
+/// `cell` metres: painted steel with two rust patches and a grit-blasted stretch of the flanges,
+/// confidence lower near class borders and in a dark corner.
+fn structure(cell: f64) -> Vec<TrueSurfel> {
     let length = 4.0f64;
-    let total_area = length * (0.4 + 2.0 * 0.2 + 1.0);
-    let s = (total_area / n as f64).sqrt();
-    let mut pts = DisplayPoints::new(4, ["R_s", "R_d", "n_x", "n_y"].map(String::from).to_vec());
-    let mut areas = Vec::new();
-    let mut hash = 0x1234_5678_9abc_def0u64;
-    let mut rnd = move || {
-        hash ^= hash << 13;
-        hash ^= hash >> 7;
-        hash ^= hash << 17;
-        (hash >> 11) as f64 / (1u64 << 53) as f64
-    };
-    // (plane, u extent, v extent): web (x,z) at y=0, flanges (x,y) at z=±0.2, deck (x,y) at z=0.25
-    let planes: [(u8, f64, f64); 4] = [
-        (0, length, 0.4),
-        (1, length, 0.2),
-        (2, length, 0.2),
-        (3, length, 1.0),
-    ];
-    for (plane, ue, ve) in planes {
-        let nu = (ue / s).floor() as usize;
-        let nv = (ve / s).floor() as usize;
+    let mut rng = Rng(0x1234_5678_9abc_def0);
+    let mut out: BTreeMap<u64, TrueSurfel> = BTreeMap::new();
+    // (plane, v extent): web (x,z) at y=0, flanges (x,y) at z=±0.2, deck (x,y) at z=0.26
+    for (plane, ve) in [(0u8, 0.4f64), (1, 0.2), (2, 0.2), (3, 1.0)] {
+        let snap = |x: f64| (x / cell).round() * cell;
+        let nu = (length / cell).floor() as i64;
+        let nv = (ve / cell).floor() as i64;
         for i in 0..nu {
             for j in 0..nv {
-                let u = (i as f64 + 0.5) * s;
-                let v = (j as f64 + 0.5) * s - ve / 2.0;
-                let (p, nrm) = match plane {
+                // on the voxel grid (centres at integer multiples of the cell): no gaps, no doubles
+                let u = i as f64 * cell;
+                let v = (j - nv / 2) as f64 * cell;
+                let (p, normal) = match plane {
                     0 => ([u, 0.0, v], [0.0, -1.0, 0.0]),
-                    1 => ([u, v, 0.2], [0.0, 0.0, 1.0]),
-                    2 => ([u, v, -0.2], [0.0, 0.0, -1.0]),
-                    _ => ([u, v, 0.26], [0.0, 0.0, -1.0]),
+                    1 => ([u, v, snap(0.2)], [0.0, 0.0, 1.0]),
+                    2 => ([u, v, snap(-0.2)], [0.0, 0.0, -1.0]),
+                    _ => ([u, v, snap(0.26)], [0.0, 0.0, -1.0]),
                 };
-                // class layout and distance to the nearest class boundary (metres)
                 let (class, edge) = match plane {
-                    3 => (1u8, 1.0),
-                    1 | 2 if (1.2..2.0).contains(&u) => (3u8, (u - 1.2).min(2.0 - u)),
-                    1 | 2 => (0u8, (u - 1.2).abs().min((u - 2.0).abs())),
+                    3 => (1usize, 1.0),
+                    1 | 2 if (1.2..2.0).contains(&u) => (3, (u - 1.2).min(2.0 - u)),
+                    1 | 2 => (0, (u - 1.2).abs().min((u - 2.0).abs())),
                     _ => {
                         let d1 = ((u - 0.8).powi(2) + v.powi(2)).sqrt() - 0.12;
                         let d2 = ((u - 2.9).powi(2) + (v - 0.05).powi(2)).sqrt() - 0.09;
                         let d = d1.min(d2);
-                        (if d < 0.0 { 2u8 } else { 0u8 }, d.abs())
+                        (if d < 0.0 { 2 } else { 0 }, d.abs())
                     }
                 };
                 let dark_corner = plane == 0 && u > 3.6 && v < -0.1;
                 let confidence = if edge < 0.03 || dark_corner {
-                    0.38 + 0.2 * rnd()
+                    0.38 + 0.3 * rng.next()
                 } else {
-                    0.85 + 0.14 * rnd()
+                    0.93 + 0.065 * rng.next()
                 };
-                let mut post = [0.0f32; 4];
-                let rest = 1.0 - confidence;
-                let mut shares = [rnd() + 0.05, rnd() + 0.05, rnd() + 0.05];
+                let mut shares = [rng.next() + 0.05, rng.next() + 0.05, rng.next() + 0.05];
                 let total: f64 = shares.iter().sum();
-                shares.iter_mut().for_each(|x| *x *= rest / total);
+                shares
+                    .iter_mut()
+                    .for_each(|x| *x *= (1.0 - confidence) / total);
+                let mut posteriors = [0.0; 4];
                 let mut k = 0;
-                for (c, slot) in post.iter_mut().enumerate() {
-                    if c as u8 == class {
-                        *slot = confidence as f32;
+                for (c, slot) in posteriors.iter_mut().enumerate() {
+                    if c == class {
+                        *slot = confidence;
                     } else {
-                        *slot = shares[k] as f32;
+                        *slot = shares[k];
                         k += 1;
                     }
                 }
-                let observations = 1 + (rnd() * 40.0) as u32;
-                let reflectance = (observations >= 8).then(|| {
-                    let rd = [0.35f32, 0.45, 0.3, 0.5][class as usize];
-                    vec![
-                        0.05 + 0.1 * rnd() as f32,
-                        rd,
-                        10.0 + 90.0 * rnd() as f32,
-                        10.0 + 90.0 * rnd() as f32,
-                    ]
+                let base = [
+                    [0.2f32, 0.25, 0.45],
+                    [0.45, 0.3, 0.2],
+                    [0.5, 0.3, 0.1],
+                    [0.4, 0.4, 0.42],
+                ][class];
+                let key = VoxelKey::of(&Point3::from(p), cell).unwrap();
+                let c = key.centre(cell);
+                out.entry(key.pack()).or_insert(TrueSurfel {
+                    key: key.pack(),
+                    centre: [c.x, c.y, c.z],
+                    normal,
+                    posteriors,
+                    kd: base.map(|b| b * (0.9 + 0.2 * rng.next() as f32)),
                 });
-                pts.push(&DisplayPoint {
-                    position_m: p.map(|x| x as f32),
-                    normal: nrm,
-                    class,
-                    confidence: confidence as f32,
-                    posteriors: post.to_vec(),
-                    observations,
-                    reflectance,
-                })
-                .unwrap();
-                areas.push(s * s);
             }
         }
     }
-    SyntheticMap {
-        points: pts,
-        areas_m2: areas,
-        cell_m: s,
-    }
+    out.into_values().collect()
 }
 
-/// The per-class area rows of a map, computed the way `export --report` defines them.
-fn area_rows(map: &SyntheticMap) -> (Vec<ClassArea>, f64) {
-    let total: f64 = map.areas_m2.iter().sum();
-    let rows = CLASSES
+/// A map of the synthetic structure with about `n` surfels, fused from two runs of `frames / 2`
+/// frames each: every frame sees a pseudo-random 60 % of the surfels (each surfel at least once) and
+/// brings an equal share of its log-posterior, so the fused posterior is the designed one.
+fn synthetic_map(n: usize, frames: usize) -> SurfelMap {
+    let cell = (4.0 * (0.4 + 2.0 * 0.2 + 1.0) / n as f64).sqrt();
+    let surfels = structure(cell);
+    let config = MapConfig {
+        cell_size_m: cell,
+        ..MapConfig::default()
+    };
+    let mut map = SurfelMap::new(config, CLASSES.map(String::from).to_vec()).unwrap();
+    let mut rng = Rng(99);
+    let seen: Vec<Vec<bool>> = surfels
         .iter()
-        .enumerate()
-        .map(|(c, name)| {
-            let idx: Vec<usize> = (0..map.points.len())
-                .filter(|&i| map.points.class[i] as usize == c)
-                .collect();
-            let area: f64 = idx.iter().map(|&i| map.areas_m2[i]).sum();
-            let conf: f64 = idx
-                .iter()
-                .map(|&i| map.points.confidence[i] as f64)
-                .sum::<f64>()
-                / idx.len().max(1) as f64;
-            let unc: f64 = idx
-                .iter()
-                .filter(|&&i| (map.points.confidence[i] as f64) < THRESHOLD)
-                .map(|&i| map.areas_m2[i])
-                .sum();
-            ClassArea {
-                class: name.to_string(),
-                area_m2: area,
-                share: area / total,
-                mean_confidence: conf,
-                uncertain_area_m2: unc,
+        .map(|_| {
+            let mut s: Vec<bool> = (0..frames).map(|_| rng.next() < 0.6).collect();
+            if !s.iter().any(|&b| b) {
+                s[(rng.next() * frames as f64) as usize] = true;
             }
+            s
         })
         .collect();
-    (rows, total)
-}
-
-/// A front view (looking along +y) of the map coloured by class, as a PNG.
-fn front_picture(map: &SyntheticMap, colours: &[[u8; 3]]) -> Vec<u8> {
-    let (w, h) = (480u32, 120u32);
-    let mut img = image::RgbImage::from_pixel(w, h, image::Rgb([255, 255, 255]));
-    for i in 0..map.points.len() {
-        let p = map.points.positions_m[i];
-        if p[1].abs() > 0.01 && p[2] < 0.25 {
-            continue; // flanges are seen edge-on from the front
+    for f in 0..frames {
+        let run = if f < 3 {
+            "sweep_a.mcap"
+        } else {
+            "sweep_b.mcap"
+        };
+        let mut rec = FrameRecord {
+            id: FrameId::new(run, 1_000_000_000 * f as i64),
+            camera_to_base: Isometry3::identity(),
+            stats: FrameStats {
+                pixels_total: 307_200,
+                pixels_classified: 300_000,
+                pixels_fused: 290_000,
+            },
+            keys: Vec::new(),
+            contributions: Vec::new(),
+            log_likelihood: Vec::new(),
+        };
+        for (s, seen_by) in surfels.iter().zip(&seen) {
+            if !seen_by[f] {
+                continue;
+            }
+            let share = seen_by.iter().filter(|&&b| b).count() as f64;
+            rec.keys.push(s.key);
+            rec.contributions.push(Contribution {
+                weight: 1.0,
+                pixels: 4,
+                position: s.centre.map(|x| x as f32),
+                normal: s.normal,
+                kd: s.kd,
+                kd_weight: 1.0,
+                best_cos_incidence: 0.9,
+                best_distance_m: 0.6,
+                sample: ReflectanceSample {
+                    light_dir: [0.0, 0.0, -1.0],
+                    view_dir: [0.0, 0.0, -1.0],
+                    light_distance_m: 0.6,
+                    intensity: s.kd,
+                    hash: s.key ^ f as u64,
+                },
+            });
+            rec.log_likelihood
+                .extend(s.posteriors.iter().map(|p| (p.ln() / share) as f32));
         }
-        let x = (p[0] / 4.0 * w as f32) as i64;
-        let y = ((0.3 - p[2]) / 0.6 * h as f32) as i64;
-        if (0..w as i64).contains(&x) && (0..h as i64).contains(&y) {
-            img.put_pixel(
-                x as u32,
-                y as u32,
-                image::Rgb(colours[map.points.class[i] as usize]),
-            );
-        }
+        map.add_frame(rec).unwrap();
     }
-    let mut png = Vec::new();
-    img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
-        .unwrap();
-    png
-}
-
-fn report_data(n: usize) -> ReportData {
-    let map = synthetic_map(n);
-    let (rows, total) = area_rows(&map);
-    let colours = report::palette::class_colours(&CLASSES);
-    let region_input: Vec<RegionSurfel> = (0..map.points.len())
-        .map(|i| RegionSurfel {
-            position_m: map.points.positions_m[i].map(|x| x as f64),
-            area_m2: map.areas_m2[i],
-            class: map.points.class[i],
-            confidence: map.points.confidence[i] as f64,
-        })
+    for (run, date, dropped) in [
+        ("sweep_a.mcap", "2026-12-01T09:14:00Z", 2u32),
+        ("sweep_b.mcap", "2026-12-02T10:02:00Z", 0),
+    ] {
+        let provenance: BTreeMap<String, String> = [
+            ("date", date.to_string()),
+            ("model_feature", "kd".to_string()),
+            ("training_accuracy", "0.962".to_string()),
+            ("light_position_m", "[0.05, -0.02, 0.0]".to_string()),
+            ("command", format!("surfmap fuse --log {run} --robot ur5e.urdf --camera-frame camera_optical --model model.json --light light.json --out {run}.map")),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
         .collect();
-    let regions = report::uncertain_regions(&region_input, map.cell_m * 1.01, THRESHOLD);
-    let picture = front_picture(&map, &colours);
-    let shown = report::display_order(map.points.len(), report::DEFAULT_MAX_DISPLAY_POINTS);
-    ReportData {
-        summary: Summary {
-            structure: "synthetic I-beam under a timber deck".into(),
-            runs: vec![
-                Run {
-                    log: "sweep_a.mcap".into(),
-                    date: Some("2026-12-01T09:14:00Z".into()),
-                    frames_used: 28,
-                    frames_dropped: 2,
-                },
-                Run {
-                    log: "sweep_b.mcap".into(),
-                    date: Some("2026-12-02T10:02:00Z".into()),
-                    frames_used: 30,
-                    frames_dropped: 0,
-                },
-            ],
-            surfel_count: map.points.len() as u64,
-            observed_area_m2: total,
-            cell_size_m: map.cell_m,
-            uncertain_threshold: THRESHOLD,
-        },
-        classes: CLASSES
-            .iter()
-            .zip(&colours)
-            .map(|(n, c)| ClassInfo {
-                name: n.to_string(),
-                colour: *c,
-            })
-            .collect(),
-        area_rows: rows,
-        reflectance_summary: report::reflectance_summary(&map.points, &CLASSES.map(String::from)),
-        points: map.points.select(&shown),
-        pictures: vec![Picture {
-            title: "front — by class".into(),
-            png: picture,
-        }],
-        regions,
-        planned_views: vec![PlannedView {
-            joint_positions: [("shoulder".to_string(), 0.4), ("elbow".to_string(), -1.1)]
-                .into_iter()
-                .collect(),
-            camera_position_m: [3.8, -0.8, -0.05],
-            // optical z along +y (towards the web), optical y down (−z): rotation x by −90°
-            camera_quaternion_xyzw: [
-                -std::f64::consts::FRAC_1_SQRT_2,
-                0.0,
-                0.0,
-                std::f64::consts::FRAC_1_SQRT_2,
-            ],
-            expected_gain: 41.5,
-            visible_surfels: 5230,
-        }],
-        provenance: Provenance {
-            surfmap_version: env!("CARGO_PKG_VERSION").into(),
-            model: Some(ModelInfo {
-                feature_kind: "kd".into(),
-                classes: CLASSES.map(String::from).to_vec(),
-                training_accuracy: Some(0.962),
-            }),
-            light: Some(LightInfo {
-                position_m: [0.05, -0.02, 0.0],
-                note: Some("RMS residual 1.8 mm".into()),
-            }),
-            command_lines: vec!["surfmap report --map synthetic.map --out report.html".into()],
-            extra: vec![],
-        },
+        map.set_run_info(RunInfo {
+            source: run.into(),
+            frames_used: (frames / 2) as u32,
+            frames_dropped: if dropped > 0 {
+                [("no depth".to_string(), dropped)].into()
+            } else {
+                BTreeMap::new()
+            },
+            provenance,
+        });
     }
+    map
 }
+
+fn run_ok(args: &[&str]) -> String {
+    let out = Command::new(bin()).args(args).output().unwrap();
+    assert!(
+        out.status.success(),
+        "surfmap {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// Write the map, `export --report` it and `report` it; returns (html, export JSON, report stdout).
+fn map_report(
+    dir: &Path,
+    name: &str,
+    n: usize,
+    frames: usize,
+    views: bool,
+) -> (PathBuf, serde_json::Value, String) {
+    let map_path = dir.join(format!("{name}.map"));
+    let t = Instant::now();
+    let map = synthetic_map(n, frames);
+    map.write(&map_path).unwrap();
+    println!(
+        "{name}: {} surfels, map written in {:.2} s",
+        map.len(),
+        t.elapsed().as_secs_f64()
+    );
+    let json = dir.join(format!("{name}_areas.json"));
+    run_ok(&[
+        "export",
+        "--map",
+        map_path.to_str().unwrap(),
+        "--report",
+        json.to_str().unwrap(),
+    ]);
+    let export: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let html = dir.join(format!("{name}.html"));
+    let mut args = vec![
+        "report",
+        "--map",
+        map_path.to_str().unwrap(),
+        "--out",
+        html.to_str().unwrap(),
+    ];
+    let views_path = dir.join(format!("{name}_views.json"));
+    if views {
+        std::fs::write(&views_path, VIEWS).unwrap();
+        args.extend(["--views", views_path.to_str().unwrap()]);
+    }
+    let stdout = run_ok(&args);
+    (html, export, stdout)
+}
+
+/// Two planned views in the planner's format: cameras 0.8 m in front of the web looking at it.
+const VIEWS: &str = r#"[
+ {"joint_positions":{"shoulder_pan":0.4,"shoulder_lift":-1.1,"elbow":1.6},
+  "camera_pose":{"position":[3.75,-0.8,-0.05],"quaternion_xyzw":[-0.7071067811865476,0,0,0.7071067811865476]},
+  "expected_gain":41.5,"visible_surfels":5230},
+ {"joint_positions":{"shoulder_pan":0.1,"shoulder_lift":-1.0,"elbow":1.5},
+  "camera_pose":{"position":[0.8,-0.8,0.0],"quaternion_xyzw":[-0.7071067811865476,0,0,0.7071067811865476]},
+  "expected_gain":17.25,"visible_surfels":4810}
+]"#;
 
 /// The Chromium binary: `SURFMAP_CHROMIUM`, else `chromium` on the PATH. Panics (fails the test)
 /// when there is none: CI installs it, so a missing browser is an error, never a skip.
@@ -426,38 +440,43 @@ fn screenshot(html: &Path, png: &Path, height: u32) {
     println!("screenshot: {}", png.display());
 }
 
-#[test]
-fn report_renders_in_chromium_without_errors_and_shows_the_exact_table() {
-    let data = report_data(40_000);
-    let dir = artifact_dir();
-    let html = dir.join("report.html");
-    report::write_report(&html, &data).unwrap();
-    let (check, _) = open_and_check(&html, false);
-
-    // The table, as the page shows it, is exactly the report's rows (bit-equal f64).
+/// The page's table equals the export's JSON exactly (f64 equality; JavaScript writes −0 as 0).
+fn assert_table_matches_export(check: &serde_json::Value, export: &serde_json::Value) {
     let table = check["table"].as_array().unwrap();
-    assert_eq!(table.len(), data.area_rows.len());
-    for (shown, row) in table.iter().zip(&data.area_rows) {
-        assert_eq!(shown["class"], row.class.as_str());
-        for (key, exact) in [
-            ("area_m2", row.area_m2),
-            ("share", row.share),
-            ("mean_confidence", row.mean_confidence),
-            ("uncertain_area_m2", row.uncertain_area_m2),
-        ] {
-            let v = shown[key]
+    let classes = export["classes"].as_array().unwrap();
+    assert_eq!(table.len(), classes.len());
+    for (shown, row) in table.iter().zip(classes) {
+        assert_eq!(shown["class"], row["class"]);
+        for key in ["area_m2", "share", "mean_confidence", "uncertain_area_m2"] {
+            let page = shown[key]
                 .as_f64()
-                .unwrap_or_else(|| panic!("{key} missing for {}", row.class));
-            // exact equality (0.0 == -0.0: JavaScript writes -0 as 0)
+                .unwrap_or_else(|| panic!("{key} missing on the page"));
+            let json = row[key].as_f64().unwrap();
             assert!(
-                v == exact,
-                "{} {key}: page {v} vs report {exact}",
-                row.class
+                page == json,
+                "{} {key}: page {page} vs export {json}",
+                row["class"]
             );
         }
     }
-    assert!(check["observed_area_m2"].as_f64().unwrap() == data.summary.observed_area_m2);
-    assert_eq!(check["points_displayed"], data.points.len());
+    assert!(
+        check["observed_area_m2"].as_f64().unwrap() == export["observed_area_m2"].as_f64().unwrap()
+    );
+}
+
+#[test]
+fn report_of_a_map_renders_in_chromium_and_shows_the_export_table_exactly() {
+    let dir = artifact_dir();
+    let (html, export, stdout) = map_report(&dir, "report", 40_000, 6, true);
+    println!("{stdout}");
+    let (check, _) = open_and_check(&html, false);
+    assert_table_matches_export(&check, &export);
+    let total = export["surfels"].as_u64().unwrap();
+    assert_eq!(check["points_total"].as_u64().unwrap(), total);
+    assert_eq!(
+        check["points_displayed"].as_u64().unwrap(),
+        total.min(200_000)
+    );
     // A click on a drawn point opens its details: one posterior bar per class.
     assert!(
         check["pick"]["picked"].as_i64().unwrap() >= 0,
@@ -466,37 +485,39 @@ fn report_renders_in_chromium_without_errors_and_shows_the_exact_table() {
     );
     assert_eq!(check["pick"]["info_shown"], true);
     assert_eq!(check["pick"]["posterior_bars"], CLASSES.len());
-
-    screenshot(&html, &dir.join("report.png"), 2900);
+    // The page lists the planned views and the uncertain regions.
+    let text = std::fs::read_to_string(&html).unwrap();
+    assert!(text.contains("id=\"views-table\"") && text.contains("data-view=\"1\""));
+    assert!(text.contains("id=\"regions-table\"") && text.contains("data-region=\"0\""));
+    assert!(
+        !text.contains("src=\"http") && !text.contains("href=\"http"),
+        "the page must not load anything"
+    );
+    screenshot(&html, &dir.join("report.png"), 3400);
 }
 
 #[test]
 fn million_surfel_map_opens_decimated_and_orbits() {
-    let t = Instant::now();
-    let data = report_data(1_000_000);
-    assert!(
-        data.summary.surfel_count >= 990_000,
-        "{}",
-        data.summary.surfel_count
-    );
-    assert_eq!(data.points.len(), report::DEFAULT_MAX_DISPLAY_POINTS);
     let dir = artifact_dir();
-    let html = dir.join("report_1m.html");
-    report::write_report(&html, &data).unwrap();
-    let build = t.elapsed();
+    let t = Instant::now();
+    let (html, export, stdout) = map_report(&dir, "report_1m", 1_060_000, 2, false);
+    println!("{stdout}");
+    let surfels = export["surfels"].as_u64().unwrap();
+    assert!(surfels >= 1_000_000, "{surfels}");
     let size = std::fs::metadata(&html).unwrap().len();
     let (check, run) = open_and_check(&html, true);
+    assert_table_matches_export(&check, &export);
+    assert_eq!(check["points_displayed"], 200_000);
     let load_ms = check["load_ms"].as_f64().unwrap();
     let orbit_ms = check["orbit_ms_per_frame"].as_f64().unwrap();
     let interactive_ms = check["orbit_interactive_ms_per_frame"].as_f64().unwrap();
     println!(
-        "1M-surfel report: {} surfels, {} displayed, file {:.1} MB, build+write {:.2} s, \
-         page load to first frame {:.0} ms (decode {:.0} ms), orbit {:.1} ms/frame drawing all (SwiftShader, CPU), \
-         {:.1} ms/frame while dragging ({} points), chromium wall {:.2} s",
-        data.summary.surfel_count,
+        "1M-surfel report: {surfels} surfels, {} drawn, file {:.1} MB, map+export+report {:.1} s, \
+         page load to first frame {:.0} ms (decode {:.0} ms), orbit {:.1} ms/frame drawing all \
+         (SwiftShader, CPU), {:.1} ms/frame while dragging ({} points), chromium wall {:.2} s",
         check["points_displayed"],
         size as f64 / 1e6,
-        build.as_secs_f64(),
+        t.elapsed().as_secs_f64(),
         load_ms,
         check["decode_ms"].as_f64().unwrap(),
         orbit_ms,
@@ -504,9 +525,6 @@ fn million_surfel_map_opens_decimated_and_orbits() {
         check["orbit_interactive_points"],
         run.wall.as_secs_f64()
     );
-    // The table still covers every surfel, not the displayed subset.
-    let sum: f64 = data.area_rows.iter().map(|r| r.area_m2).sum();
-    assert!((sum - data.summary.observed_area_m2).abs() < 1e-9 * sum);
     assert!(
         size < 16_000_000,
         "report of a 1M-surfel map is {size} bytes"

@@ -3,8 +3,7 @@
 //! colour. Pure text output; no script needed to see it.
 
 use super::data::{ClassArea, ClassInfo};
-use super::html::escape;
-use super::palette::hex;
+use super::html::{escape, hex};
 
 /// The SVG element (as text) of the area chart.
 pub fn area_chart_svg(rows: &[ClassArea], classes: &[ClassInfo]) -> String {

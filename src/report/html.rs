@@ -12,7 +12,6 @@ use serde_json::json;
 use super::chart::{area_chart_svg, format_percent, format_sig};
 use super::data::{ReportData, UncertainRegion};
 use super::encode;
-use super::palette::hex;
 
 const STYLE: &str = include_str!("style.css");
 const VIEWER_JS: &str = include_str!("viewer.js");
@@ -21,6 +20,11 @@ const ERROR_CAPTURE_JS: &str = include_str!("error_capture.js");
 
 /// How many uncertain regions the page lists.
 pub const MAX_REGIONS_LISTED: usize = 25;
+
+/// `#rrggbb` of an sRGB colour.
+pub fn hex(c: [u8; 3]) -> String {
+    format!("#{:02x}{:02x}{:02x}", c[0], c[1], c[2])
+}
 
 /// Escape text for HTML element content and double-quoted attributes.
 pub fn escape(s: &str) -> String {
@@ -186,7 +190,7 @@ fn viewer_section(data: &ReportData) -> String {
          <button data-mode=\"class\" class=\"on\">class</button>\
          <button data-mode=\"confidence\">confidence</button>\
          <button data-mode=\"uncertain\">uncertain</button></div>\
-         <label for=\"point-size\">point size</label><input type=\"range\" id=\"point-size\" min=\"0.5\" max=\"4\" step=\"0.1\" value=\"1.8\">\
+         <label for=\"point-size\">point size</label><input type=\"range\" id=\"point-size\" min=\"0.5\" max=\"4\" step=\"0.1\" value=\"2\">\
          <button class=\"plain\" id=\"reset-view\">reset view</button>\
          <span class=\"muted\">drag: orbit · right-drag or shift-drag: pan · wheel: zoom · click a point: details</span></div>\
          <div class=\"viewer\"><canvas id=\"gl\" width=\"1200\" height=\"560\"></canvas>\
@@ -485,6 +489,11 @@ pub fn render_html(data: &ReportData) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn hex_colours() {
+        assert_eq!(hex([31, 94, 222]), "#1f5ede");
+    }
 
     #[test]
     fn escapes_markup() {

@@ -10,8 +10,8 @@ pub mod chart;
 pub mod data;
 pub mod decimate;
 pub mod encode;
+pub mod from_map;
 pub mod html;
-pub mod palette;
 pub mod reflectance;
 pub mod regions;
 pub mod views;
@@ -23,6 +23,7 @@ pub use data::{
     Provenance, ReflectanceStats, ReportData, Run, Summary, UncertainRegion,
 };
 pub use decimate::{display_indices, display_order, DEFAULT_MAX_DISPLAY_POINTS};
+pub use from_map::{report_from_map, MapReportOptions};
 pub use html::render_html;
 pub use reflectance::reflectance_summary;
 pub use regions::{uncertain_regions, RegionSurfel};

@@ -1,7 +1,8 @@
 //! "Where to look next": the uncertain surfels (confidence = max posterior below a threshold)
 //! grouped into connected regions on the map's voxel grid (26-neighbourhood: two uncertain surfels
 //! belong to one region when their cells touch by a face, edge or corner), ranked by area, largest
-//! first. Positions in metres in the map frame; the grid is `floor(p / cell_size)`.
+//! first. Positions in metres in the map frame; the grid is the map's own (cell index
+//! `floor(p / cell_size + 1/2)`, as [`crate::map::VoxelKey::of`]).
 
 use std::collections::HashMap;
 
@@ -67,7 +68,7 @@ pub fn uncertain_regions(
     if uncertain.is_empty() || cell_size_m.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
         return Vec::new();
     }
-    let cell = |p: &[f64; 3]| -> [i64; 3] { p.map(|x| (x / cell_size_m).floor() as i64) };
+    let cell = |p: &[f64; 3]| -> [i64; 3] { p.map(|x| (x / cell_size_m + 0.5).floor() as i64) };
     let mut by_cell: HashMap<[i64; 3], usize> = HashMap::with_capacity(uncertain.len());
     let mut sets = DisjointSets::new(uncertain.len());
     for (i, s) in uncertain.iter().enumerate() {
