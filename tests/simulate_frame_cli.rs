@@ -154,3 +154,86 @@ fn bad_arguments_exit_2() {
     assert_eq!(o.status.code(), Some(2));
     assert!(!out.exists());
 }
+
+#[test]
+fn material_matte_uniform_and_explicit_camera() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("rust");
+    let o = simulate(&maps("plane.json"), &out, &["--material", "rusted"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let f = Frame::read(&out).unwrap();
+    assert!(f.labels.unwrap().data.iter().all(|&l| l == 2));
+    let t = FrameTruth::read(&out.join("truth.json")).unwrap();
+    assert_eq!(t.pixels_per_class, [0, 0, 160 * 120, 0]);
+
+    // glossy paint saturates at 0.5 m, the matte uniform paint does not and is smooth
+    let glossy = dir.path().join("glossy");
+    let matte = dir.path().join("matte");
+    let o = simulate(&maps("plane.json"), &glossy, &["--no-noise"]);
+    assert!(o.status.success());
+    let o = simulate(
+        &maps("plane.json"),
+        &matte,
+        &["--no-noise", "--matte", "--uniform"],
+    );
+    assert!(o.status.success());
+    let g = Frame::read(&glossy).unwrap();
+    let m = Frame::read(&matte).unwrap();
+    assert!(g.rgb.data.contains(&255));
+    assert!(!m.rgb.data.contains(&255));
+    // neighbouring pixels of a uniform matte plane differ by at most 1 DN (rounding)
+    for v in 0..120 {
+        for u in 1..160 {
+            let (a, b) = (m.rgb.get(u - 1, v), m.rgb.get(u, v));
+            for c in 0..3 {
+                assert!((a[c] as i32 - b[c] as i32).abs() <= 1, "({u},{v})");
+            }
+        }
+    }
+    let t = FrameTruth::read(&matte.join("truth.json")).unwrap();
+    assert_eq!(t.scene.materials["painted"].specular, Some(0.0));
+    assert!(!t.rgb_noise && !t.depth_noise);
+
+    // explicit camera: 0.8 m in front of the plane, looking at a point on it
+    let cam = dir.path().join("cam");
+    let o = simulate(
+        &maps("plane.json"),
+        &cam,
+        &[
+            "--camera-position",
+            "0.1,-0.8,0.2",
+            "--look-at",
+            "0.1,0,0.2",
+            "--no-noise",
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let f = Frame::read(&cam).unwrap();
+    assert!(f.depth.data.iter().all(|&z| (z - 0.8).abs() < 1e-6));
+    let t = FrameTruth::read(&cam.join("truth.json")).unwrap();
+    assert_eq!(t.camera_to_world.position, [0.1, -0.8, 0.2]);
+    // light 60 mm right, 40 mm up of the camera: world (0.16, -0.8, 0.24)
+    let lw = t.light_position_world_m;
+    assert!(
+        (lw[0] - 0.16).abs() < 1e-12 && (lw[1] + 0.8).abs() < 1e-12 && (lw[2] - 0.24).abs() < 1e-12
+    );
+}
+
+#[test]
+fn absurd_image_size_is_refused() {
+    // (the 8-Mpixel render cap is tested in the library: an unchecked binary would allocate GBs)
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o");
+    let o = bin()
+        .args(["simulate", "frame", "--scene"])
+        .arg(maps("plane.json"))
+        .arg("--out")
+        .arg(&out)
+        .args(["--width", "20000", "--height", "2"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--width") && err.contains("20000"), "{err}");
+    assert!(!out.exists());
+}

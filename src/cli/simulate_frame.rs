@@ -113,9 +113,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         scene.override_material(c, &o)?;
     }
     let camera = CameraIntrinsics::centred(args.width, args.height, args.focal_px);
-    camera
-        .validate()
-        .map_err(|m| anyhow::anyhow!("--width/--height/--focal-px: {m}"))?;
+    sim::render::check_render_size(&camera).context("--width/--height/--focal-px")?;
     let pose = match args.camera_position {
         Some(p) => {
             let from = Point3::from(p);

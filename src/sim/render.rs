@@ -25,6 +25,23 @@ pub const DEFAULT_EXPOSURE: f64 = 90.0;
 /// Default light offset in the camera optical frame, metres (7.2 cm off the optical axis).
 pub const DEFAULT_LIGHT_OFFSET_M: [f64; 3] = [0.06, -0.04, 0.0];
 
+/// Largest image (pixels) the command line renders: a render holds about 150 bytes per pixel.
+pub const MAX_RENDER_PIXELS: usize = 8 << 20;
+
+/// Check that `camera` is valid and small enough to render (≤ [`MAX_RENDER_PIXELS`]).
+pub fn check_render_size(camera: &CameraIntrinsics) -> crate::Result<()> {
+    camera
+        .validate()
+        .map_err(|m| crate::Error::InvalidInput(format!("camera: {m}")))?;
+    if camera.pixel_count() > MAX_RENDER_PIXELS {
+        return Err(crate::Error::InvalidInput(format!(
+            "camera: {}x{} is more than {MAX_RENDER_PIXELS} pixels to render",
+            camera.width, camera.height
+        )));
+    }
+    Ok(())
+}
+
 /// How a frame is rendered.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RenderOptions {
@@ -128,7 +145,8 @@ struct PixelHit {
     uv: [f64; 2],
 }
 
-/// Render one frame of `scene` from `camera_to_world` with `light` (optical frame).
+/// Render one frame of `scene` from `camera_to_world` with `light` (optical frame). Memory is
+/// about 150 bytes per pixel; check untrusted sizes with [`check_render_size`] first.
 pub fn render(
     scene: &Scene,
     camera: &CameraIntrinsics,
@@ -339,4 +357,30 @@ fn is_depth_edge(hits: &[Option<PixelHit>], w: usize, h: usize, i: usize, z: f64
         }
     }
     false
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn render_size_is_capped() {
+        assert!(check_render_size(&CameraIntrinsics::centred(640, 480, 525.0)).is_ok());
+        let e = check_render_size(&CameraIntrinsics::centred(4000, 4000, 525.0)).unwrap_err();
+        assert!(e.to_string().contains("4000x4000"), "{e}");
+        let mut c = CameraIntrinsics::centred(64, 48, 50.0);
+        c.fx = -1.0;
+        assert!(check_render_size(&c)
+            .unwrap_err()
+            .to_string()
+            .contains("fx"));
+    }
+
+    #[test]
+    fn quantisation_matches_the_png_reader() {
+        // what DepthImage::read_png gives back for 1234 mm
+        assert_eq!(quantise_mm(1.2341), 1234u16 as f32 * 1e-3);
+        assert_eq!(quantise_mm(0.0002), 0.0);
+        assert_eq!(quantise_mm(70.0), 0.0);
+    }
 }

@@ -954,6 +954,40 @@ mod tests {
         assert!((h.distance - 4.0).abs() < 1e-9, "{}", h.distance);
     }
 
+    fn bridge() -> Scene {
+        let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("maps/bridge_channel.json");
+        Scene::load(&p).unwrap()
+    }
+
+    #[test]
+    fn scene_is_send_and_sync() {
+        fn check<T: Send + Sync>() {}
+        check::<Scene>();
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::test_runner::Config::with_cases(256))]
+        /// A hit lies on the surface, carries the class found there, faces the ray, and nothing
+        /// is in between.
+        #[test]
+        fn hits_are_consistent(ox in 0.2f64..0.7, oy in -1.0f64..1.0, oz in 0.0f64..0.7,
+                               dx in 0.2f64..1.0, dy in -0.5f64..0.5, dz in -0.5f64..0.5) {
+            let s = bridge();
+            let o = Point3::new(ox, oy, oz);
+            let d = Vector3::new(dx, dy, dz);
+            if let Some(h) = s.cast_ray(&o, &d) {
+                proptest::prop_assert!(s.distance_to_surface(&h.point) < 1e-6);
+                proptest::prop_assert!(h.normal.dot(&d) <= 0.0);
+                proptest::prop_assert!((h.point - o).norm() - h.distance < 1e-9);
+                proptest::prop_assert!(!s.occluded(&o, &h.point, 1e-4));
+                let f = &s.faces()[h.surface];
+                proptest::prop_assert_eq!(h.class, f.class_at_uv(h.uv[0], h.uv[1]));
+                proptest::prop_assert!(h.uv[0] > -1e-6 && h.uv[0] < f.size[0] + 1e-6);
+                proptest::prop_assert!(h.uv[1] > -1e-6 && h.uv[1] < f.size[1] + 1e-6);
+            }
+        }
+    }
+
     #[test]
     fn bad_descriptions_say_what() {
         let bad = plane_json().replace("\"rusted\", \"rect\"", "\"rust\", \"rect\"");
