@@ -1,29 +1,15 @@
-//! Class and confidence colours. Classes follow the first paper's figures: blue painted steel,
-//! teal timber, yellow rusted steel, red grit-blasted steel; other class names get distinct
-//! colours from a fixed palette. Confidence uses a perceptually ordered dark-blue → yellow ramp
+//! Class and confidence colours. Classes follow the first paper's figures (blue painted steel,
+//! teal timber, yellow rusted steel, red grit-blasted steel; others distinct), from the shared
+//! `classify::palette`. Confidence uses a perceptually ordered dark-blue → yellow ramp
 //! (viridis anchors).
 
-/// Colour of a class by name (the paper's scheme) or, for other names, by its index.
-pub fn class_colour(name: &str, index: usize) -> [u8; 3] {
-    match name {
-        "painted" => [30, 80, 220],
-        "timber" => [0, 150, 150],
-        "rusted" => [235, 200, 20],
-        "blasted" => [210, 30, 30],
-        _ => {
-            const PALETTE: [[u8; 3]; 8] = [
-                [150, 60, 190],
-                [60, 170, 60],
-                [240, 120, 20],
-                [120, 120, 120],
-                [230, 100, 170],
-                [110, 70, 30],
-                [0, 200, 255],
-                [160, 200, 40],
-            ];
-            PALETTE[index % PALETTE.len()]
-        }
-    }
+/// Colour of class `index` of `classes`: the paper's colour for its four names, distinct others
+/// for the rest (the same colours as `surfmap classify`'s pictures, `classify::palette`).
+pub fn class_colour(classes: &[String], index: usize) -> [u8; 3] {
+    crate::classify::palette::class_colours(classes)
+        .get(index)
+        .copied()
+        .unwrap_or([0, 0, 0])
 }
 
 /// Colour of a value in [0, 1] on the viridis ramp (clamped).
@@ -56,11 +42,15 @@ mod tests {
 
     #[test]
     fn paper_colours_and_ramp_ends() {
-        let b = class_colour("painted", 0);
+        let names: Vec<String> = ["painted", "timber", "rusted", "blasted", "x", "y"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        let b = class_colour(&names, 0);
         assert!(b[2] > b[0] && b[2] > b[1]);
-        let r = class_colour("blasted", 3);
+        let r = class_colour(&names, 3);
         assert!(r[0] > r[1] && r[0] > r[2]);
-        assert_ne!(class_colour("x", 0), class_colour("y", 1));
+        assert_ne!(class_colour(&names, 4), class_colour(&names, 5));
         assert_eq!(ramp(0.0), [68, 1, 84]);
         assert_eq!(ramp(1.0), [253, 231, 37]);
         assert_eq!(ramp(f64::NAN), [68, 1, 84]);

@@ -124,10 +124,7 @@ pub fn render(
     let k = classes.len().max(1);
     for (r, &(u, v, near)) in rows.iter().zip(&proj) {
         let colour = match colouring {
-            Colouring::Class => class_colour(
-                classes.get(r.label as usize).map_or("", |s| s.as_str()),
-                r.label as usize,
-            ),
+            Colouring::Class => class_colour(classes, r.label as usize),
             Colouring::Confidence => {
                 let lo = 1.0 / k as f64;
                 ramp((r.confidence - lo) / (1.0 - lo).max(1e-9))
@@ -164,7 +161,7 @@ pub fn render(
                     y + 1,
                     box_s - 2,
                     box_s - 2,
-                    class_colour(name, c),
+                    class_colour(classes, c),
                 );
                 draw_text(&mut img, x + box_s + 6, y + 1, name, scale_text, BLACK);
             }
@@ -248,8 +245,8 @@ mod tests {
                 .filter(|&i| img.data[3 * i..3 * i + 3] == c)
                 .count()
         };
-        let blue = class_colour("painted", 0);
-        let yellow = class_colour("rusted", 1);
+        let blue = class_colour(&classes, 0);
+        let yellow = class_colour(&classes, 1);
         let legend_box = (GLYPH.1 * 2) * (GLYPH.1 * 2);
         // one visible splat of each colour plus its legend box: the hidden rusted one adds nothing
         assert!(

@@ -8,7 +8,6 @@
 
 use std::path::Path;
 
-use super::colour::class_colour;
 use super::table::SurfelRow;
 use crate::error::{Error, Result};
 
@@ -69,13 +68,12 @@ enum Value {
     U(u32),
 }
 
-fn values(r: &SurfelRow, classes: &[String], out: &mut Vec<Value>) {
+fn values(r: &SurfelRow, colours: &[[u8; 3]], out: &mut Vec<Value>) {
     out.clear();
     for v in r.position.iter().chain(&r.normal) {
         out.push(Value::F(*v as f32));
     }
-    let name = classes.get(r.label as usize).map_or("", |s| s.as_str());
-    for c in class_colour(name, r.label as usize) {
+    for c in colours.get(r.label as usize).copied().unwrap_or([0, 0, 0]) {
         out.push(Value::B(c));
     }
     out.push(Value::B(r.label));
@@ -94,6 +92,7 @@ fn values(r: &SurfelRow, classes: &[String], out: &mut Vec<Value>) {
 /// Write the table as a PLY file, atomically.
 pub fn write(path: &Path, rows: &[SurfelRow], classes: &[String], format: PlyFormat) -> Result<()> {
     let props = schema(classes);
+    let colours = crate::classify::palette::class_colours(classes);
     crate::atomic::write_with(path, |w| {
         let fmt = match format {
             PlyFormat::BinaryLittleEndian => "binary_little_endian",
@@ -119,7 +118,7 @@ pub fn write(path: &Path, rows: &[SurfelRow], classes: &[String], format: PlyFor
         let mut vals = Vec::with_capacity(props.len());
         let mut line = String::new();
         for r in rows {
-            values(r, classes, &mut vals);
+            values(r, &colours, &mut vals);
             match format {
                 PlyFormat::BinaryLittleEndian => {
                     for v in &vals {

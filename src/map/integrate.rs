@@ -30,10 +30,11 @@ pub struct Observation<'a> {
     pub id: &'a FrameId,
     /// Camera optical frame → URDF root frame.
     pub camera_to_base: Isometry3<f64>,
-    /// Points per pixel, optical frame, metres.
-    pub points: &'a [[f32; 3]],
-    /// Unit normals per pixel, optical frame, oriented towards the camera.
-    pub normals: &'a [[f32; 3]],
+    /// Points per pixel, optical frame, metres (as `geometry::OrganizedCloud::points`).
+    pub points: &'a [Point3<f32>],
+    /// Unit normals per pixel, optical frame, oriented towards the camera (as
+    /// `geometry::NormalImage::normals`).
+    pub normals: &'a [Vector3<f32>],
     /// Class posteriors per pixel.
     pub posteriors: &'a PosteriorImage,
     /// K_d per pixel (3 channels), if computed.

@@ -13,6 +13,7 @@
 //! ```
 
 pub mod belief;
+pub mod evaluate;
 pub mod file;
 pub mod integrate;
 pub mod merge;

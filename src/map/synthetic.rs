@@ -51,9 +51,9 @@ pub struct SyntheticFrame {
     /// Camera optical frame → root frame.
     pub camera_to_base: Isometry3<f64>,
     /// Points, optical frame.
-    pub points: Vec<[f32; 3]>,
+    pub points: Vec<Point3<f32>>,
     /// Normals, optical frame.
-    pub normals: Vec<[f32; 3]>,
+    pub normals: Vec<Vector3<f32>>,
     /// Posteriors.
     pub posteriors: PosteriorImage,
     /// K_d.
@@ -125,8 +125,8 @@ impl SyntheticView {
         let pose = look_at(self.eye, self.target);
         let rot = pose.rotation;
         let normal_opt = rot.inverse() * Vector3::z();
-        let mut points = vec![[f32::NAN; 3]; w * h];
-        let mut normals = vec![[f32::NAN; 3]; w * h];
+        let mut points = vec![Point3::new(f32::NAN, f32::NAN, f32::NAN); w * h];
+        let mut normals = vec![Vector3::new(f32::NAN, f32::NAN, f32::NAN); w * h];
         let mut post = PosteriorImage::unclassified(w, h, k);
         let mut kd = FeatureImage::nan(w, h, 3);
         let mut rgb = RgbImage::new(w, h);
@@ -147,12 +147,8 @@ impl SyntheticView {
                 let noise = (unit_noise(seed, i as u64) * 2.0 - 1.0) * self.depth_noise;
                 let z = t * (1.0 + noise);
                 let p = ray * z;
-                points[i] = [p.x as f32, p.y as f32, p.z as f32];
-                normals[i] = [
-                    normal_opt.x as f32,
-                    normal_opt.y as f32,
-                    normal_opt.z as f32,
-                ];
+                points[i] = Point3::new(p.x as f32, p.y as f32, p.z as f32);
+                normals[i] = normal_opt.cast::<f32>();
                 let block = ((v / 4) * w.div_ceil(4) + u / 4) as u64;
                 let named = match self.wrong_everywhere {
                     Some((shift, _)) => (class + shift) % k,
