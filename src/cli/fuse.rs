@@ -1,10 +1,217 @@
-//! `surfmap fuse` (not written yet).
+//! `surfmap fuse --log LOG.mcap --robot ROBOT.urdf --camera-frame LINK --model model.json
+//! --light light.json --out MAP`: fuse a logged inspection run into a surface-type map (or into an
+//! existing one with `--into`), with a progress bar, per-frame statistics and a summary.
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Context};
+use indicatif::{ProgressBar, ProgressStyle};
+use surfmap::classify::{Classifier, SurfaceModel};
+use surfmap::log::{SyncOptions, Topics};
+use surfmap::map::fuse::{fuse_log, FuseInputs, FuseOptions};
+use surfmap::map::{FusionRule, MapConfig, SurfelMap};
+use surfmap::robot::RobotModel;
+use surfmap::LightSource;
 
 /// Arguments of `surfmap fuse`.
 #[derive(clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// The ROS 2 MCAP log.
+    #[arg(long)]
+    log: PathBuf,
+    /// The robot's URDF.
+    #[arg(long)]
+    robot: PathBuf,
+    /// The camera's optical-frame link in the URDF.
+    #[arg(long)]
+    camera_frame: String,
+    /// The classifier (`surfmap train`).
+    #[arg(long)]
+    model: PathBuf,
+    /// The light calibration (`surfmap calibrate`).
+    #[arg(long)]
+    light: PathBuf,
+    /// The map to write.
+    #[arg(long)]
+    out: PathBuf,
+    /// Add the log to this existing map instead of starting an empty one.
+    #[arg(long)]
+    into: Option<PathBuf>,
+    /// Per-frame statistics and the summary as JSON.
+    #[arg(long)]
+    stats: Option<PathBuf>,
+    /// Name of the run in the map (default: the log's file name).
+    #[arg(long)]
+    run_name: Option<String>,
+    /// Voxel edge of a new map, metres.
+    #[arg(long, default_value_t = 0.01)]
+    cell_size_m: f64,
+    /// Reflectance samples kept per surfel (new map).
+    #[arg(long, default_value_t = 16)]
+    max_samples: u32,
+    /// Probabilities are clamped to [ε, 1 − ε] before the log (new map).
+    #[arg(long, default_value_t = FusionRule::default().clamp_epsilon)]
+    clamp_epsilon: f32,
+    /// Correlation of a frame's pixels inside one surfel, 0–1 (new map).
+    #[arg(long, default_value_t = FusionRule::default().neighbour_correlation)]
+    neighbour_correlation: f32,
+    /// Pixels seen at a larger incidence (degrees) are not fused (new map).
+    #[arg(long, default_value_t = FusionRule::default().max_incidence_deg)]
+    max_incidence_deg: f32,
+    /// Colour image topic.
+    #[arg(long, default_value_t = Topics::default().color)]
+    color_topic: String,
+    /// Depth image topic.
+    #[arg(long, default_value_t = Topics::default().depth)]
+    depth_topic: String,
+    /// Camera info topic.
+    #[arg(long, default_value_t = Topics::default().camera_info)]
+    camera_info_topic: String,
+    /// Joint state topic.
+    #[arg(long, default_value_t = Topics::default().joint_states)]
+    joint_states_topic: String,
+    /// Label image topic (ground truth of simulated logs, for the single-view accuracy).
+    #[arg(long, default_value_t = Topics::default().labels)]
+    labels_topic: String,
+    /// Largest |t_depth − t_colour|, ms.
+    #[arg(long, default_value_t = 20.0)]
+    depth_tolerance_ms: f64,
+    /// Fastest joint speed at which an image is fused, rad/s.
+    #[arg(long, default_value_t = SyncOptions::default().max_joint_speed)]
+    max_joint_speed: f64,
+    /// Fuse in this tf frame (the structure's) instead of the URDF root, using the base's pose
+    /// from /tf; the URDF root link must be in tf.
+    #[arg(long)]
+    world_frame: Option<String>,
+}
 
 /// Run the command.
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("'surfmap fuse' is not implemented yet")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    if !(args.depth_tolerance_ms.is_finite() && args.depth_tolerance_ms >= 0.0) {
+        bail!(
+            "--depth-tolerance-ms {} must be ≥ 0",
+            args.depth_tolerance_ms
+        );
+    }
+    let robot = RobotModel::from_file(&args.robot)?;
+    if !robot.has_link(&args.camera_frame) {
+        bail!(
+            "{}: no link named '{}' (--camera-frame)",
+            args.robot.display(),
+            args.camera_frame
+        );
+    }
+    let model = SurfaceModel::read(&args.model)?;
+    let light = LightSource::read(&args.light)?;
+    let mut map = match &args.into {
+        Some(p) => SurfelMap::read(p)?,
+        None => SurfelMap::new(
+            MapConfig {
+                cell_size_m: args.cell_size_m,
+                max_samples: args.max_samples,
+                rule: FusionRule {
+                    clamp_epsilon: args.clamp_epsilon,
+                    neighbour_correlation: args.neighbour_correlation,
+                    max_incidence_deg: args.max_incidence_deg,
+                    ..FusionRule::default()
+                },
+            },
+            model.classes.clone(),
+        )?,
+    };
+    if model.classes != map.classes() {
+        bail!(
+            "{}: the model's classes {:?} differ from the map's {:?} ({})",
+            args.model.display(),
+            model.classes,
+            map.classes(),
+            args.into
+                .as_ref()
+                .map_or("new map".into(), |p| p.display().to_string())
+        );
+    }
+    let classifier = Classifier::new(model);
+    let root = Some(robot.root.clone());
+    let options = FuseOptions {
+        topics: Topics {
+            color: args.color_topic.clone(),
+            depth: args.depth_topic.clone(),
+            camera_info: args.camera_info_topic.clone(),
+            joint_states: args.joint_states_topic.clone(),
+            labels: args.labels_topic.clone(),
+            ..Topics::default()
+        },
+        sync: SyncOptions {
+            depth_tolerance_ns: (args.depth_tolerance_ms * 1e6) as i64,
+            max_joint_speed: args.max_joint_speed,
+            world_frame: args.world_frame.clone().unwrap_or_else(|| "world".into()),
+            base_frame: args.world_frame.as_ref().and(root),
+            ..SyncOptions::default()
+        },
+        run_name: args.run_name.clone(),
+    };
+    let inputs = FuseInputs {
+        robot: &robot,
+        camera_frame: &args.camera_frame,
+        classifier: &classifier,
+        light: &light,
+    };
+    let bar = ProgressBar::new(0);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} frames {elapsed_precise} eta {eta}")
+            .expect("valid template"),
+    );
+    let report = fuse_log(&mut map, &args.log, &inputs, &options, |f, total| {
+        bar.set_length(total as u64);
+        bar.inc(1);
+        let acc = f
+            .single_view_accuracy
+            .map_or(String::new(), |a| format!(", single-view accuracy {:.1} %", 100.0 * a));
+        bar.println(format!(
+            "frame {:>4} @ {} ns: {} px fused into {} surfels, mean pixel confidence {:.3}{acc}, {:.0} ms",
+            f.index, f.stamp_ns, f.pixels_fused, f.surfels, f.mean_pixel_confidence, f.millis
+        ));
+    })
+    .with_context(|| format!("fusing {}", args.log.display()))?;
+    bar.finish_and_clear();
+    map.write(&args.out)?;
+    let dropped: usize = report.frames_dropped.values().sum();
+    let reasons: Vec<String> = report
+        .frames_dropped
+        .iter()
+        .map(|(k, v)| format!("{k} {v}"))
+        .collect();
+    println!(
+        "run {}: {} colour images, {} frames used, {} dropped{}",
+        report.run,
+        report.color_images,
+        report.frames_used,
+        dropped,
+        if reasons.is_empty() {
+            String::new()
+        } else {
+            format!(" ({})", reasons.join(", "))
+        }
+    );
+    if let Some(a) = report.mean_single_view_accuracy {
+        println!(
+            "mean single-view accuracy of the fused frames: {:.2} %",
+            100.0 * a
+        );
+    }
+    let s = &report.summary;
+    println!(
+        "{}: {} frames, {} surfels, observed area {:.3} m², mean entropy {:.3} nats ({:.1} s)",
+        args.out.display(),
+        s.frames,
+        s.surfels,
+        s.observed_area_m2,
+        s.mean_entropy_nats,
+        report.seconds
+    );
+    if let Some(p) = &args.stats {
+        surfmap::atomic::write_json(p, &report)?;
+        println!("{}", p.display());
+    }
+    Ok(())
 }

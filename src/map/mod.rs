@@ -15,6 +15,7 @@
 pub mod belief;
 pub mod evaluate;
 pub mod file;
+pub mod fuse;
 pub mod integrate;
 pub mod merge;
 pub mod record;

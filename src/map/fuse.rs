@@ -1,0 +1,265 @@
+//! Fusing a logged inspection run into a map: the log's synchronised frames (colour, registered
+//! depth, joint states at the image stamp), the camera pose by forward kinematics from the URDF
+//! root to the camera link (`camera_to_base`; composed with the base's tf pose when a world frame
+//! is asked for), the single-view core unchanged (`single_view::analyse`: points, PCA normals,
+//! K_d, SVM posteriors) and [`integrate`](super::integrate::integrate) per frame. Frames run one
+//! after the other; each is parallel inside (rayon).
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::Instant;
+
+use serde::Serialize;
+
+use super::integrate::{integrate, Observation};
+use super::record::FrameId;
+use super::{MapSummary, RunInfo, SurfelMap};
+use crate::classify::Classifier;
+use crate::error::{Error, Result};
+use crate::frame::IGNORE_LABEL;
+use crate::log::{InspectionLog, SyncOptions, Topics};
+use crate::reflectance::LightSource;
+use crate::robot::RobotModel;
+
+/// How to read and fuse a log.
+#[derive(Debug, Clone)]
+pub struct FuseOptions {
+    /// Topic names.
+    pub topics: Topics,
+    /// Synchronisation tolerances (the chain's joints are added to the required joints).
+    pub sync: SyncOptions,
+    /// Name of the run (frame sources); default: the log's file name.
+    pub run_name: Option<String>,
+}
+
+impl Default for FuseOptions {
+    fn default() -> Self {
+        FuseOptions {
+            topics: Topics::default(),
+            sync: SyncOptions::default(),
+            run_name: None,
+        }
+    }
+}
+
+/// Statistics of one fused frame.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FrameReport {
+    /// Position in the log's synchronised frames.
+    pub index: usize,
+    /// Colour stamp, ns.
+    pub stamp_ns: i64,
+    /// Pixels with a posterior.
+    pub pixels_classified: u32,
+    /// Pixels fused.
+    pub pixels_fused: u32,
+    /// Surfels the frame touched.
+    pub surfels: usize,
+    /// Mean max posterior of the classified pixels.
+    pub mean_pixel_confidence: f64,
+    /// Single-view accuracy against the log's label images, when it has them.
+    pub single_view_accuracy: Option<f64>,
+    /// Time to analyse and integrate the frame, ms.
+    pub millis: f64,
+}
+
+/// What fusing one log did.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FuseReport {
+    /// The run name.
+    pub run: String,
+    /// Colour images in the log.
+    pub color_images: usize,
+    /// Frames fused.
+    pub frames_used: usize,
+    /// Images not fused, by reason (the log's synchronisation reasons, and
+    /// `nothing_classified` for frames without a single fused pixel).
+    pub frames_dropped: BTreeMap<String, usize>,
+    /// Per fused frame.
+    pub frames: Vec<FrameReport>,
+    /// Mean single-view accuracy over the frames with labels.
+    pub mean_single_view_accuracy: Option<f64>,
+    /// The map afterwards.
+    pub summary: MapSummary,
+    /// Wall time, s.
+    pub seconds: f64,
+}
+
+/// Everything that does not change from frame to frame.
+pub struct FuseInputs<'a> {
+    /// The robot.
+    pub robot: &'a RobotModel,
+    /// The camera's optical-frame link in the URDF.
+    pub camera_frame: &'a str,
+    /// The classifier.
+    pub classifier: &'a Classifier,
+    /// The light, optical frame.
+    pub light: &'a LightSource,
+}
+
+/// Fuse every usable frame of the log at `path` into `map`. `on_frame(report, total)` is called
+/// after each frame. Fails (leaving `map` unchanged) when the model's classes are not the map's,
+/// or when the log has no usable frame.
+pub fn fuse_log(
+    map: &mut SurfelMap,
+    path: &Path,
+    inputs: &FuseInputs<'_>,
+    options: &FuseOptions,
+    mut on_frame: impl FnMut(&FrameReport, usize),
+) -> Result<FuseReport> {
+    let start = Instant::now();
+    let model = inputs.classifier.model();
+    if model.classes != map.classes() {
+        return Err(Error::Model(format!(
+            "the model's classes {:?} differ from the map's {:?}",
+            model.classes,
+            map.classes()
+        )));
+    }
+    let chain = inputs.robot.chain(inputs.camera_frame)?;
+    let run = options.run_name.clone().unwrap_or_else(|| {
+        path.file_name().map_or_else(
+            || path.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        )
+    });
+    let log = InspectionLog::open(path, &options.topics)?;
+    let mut sync = options.sync.clone();
+    let mut needed: Vec<String> = sync.joints.take().unwrap_or_default();
+    needed.extend(chain.variable_names().iter().cloned());
+    needed.sort();
+    needed.dedup();
+    sync.joints = Some(needed);
+    let plan = log.synchronise(&sync)?;
+    let sync_report = plan.report();
+    let mut dropped: BTreeMap<String, usize> = sync_report.dropped_by_reason.clone();
+    let total = plan.frames.len();
+    let no_usable = |dropped: &BTreeMap<String, usize>| {
+        let why: Vec<String> = dropped.iter().map(|(k, v)| format!("{k} {v}")).collect();
+        Error::Log {
+            path: path.to_path_buf(),
+            message: format!(
+                "no usable frame ({} colour images; dropped: {})",
+                sync_report.color_images,
+                if why.is_empty() {
+                    "none".to_string()
+                } else {
+                    why.join(", ")
+                }
+            ),
+        }
+    };
+    if total == 0 {
+        return Err(no_usable(&dropped));
+    }
+    let mut work = map.clone();
+    let mut reports = Vec::with_capacity(total);
+    for synced in log.frames(&plan)? {
+        let synced = synced?;
+        let t0 = Instant::now();
+        let mut camera_to_base = chain.forward(&synced.joints)?;
+        if let Some(b) = synced.base_to_world {
+            camera_to_base = b * camera_to_base;
+        }
+        let view =
+            crate::single_view::analyse(&synced.frame, Some(inputs.light), inputs.classifier)?;
+        let id = FrameId::new(run.clone(), synced.stamp_ns);
+        let s = &view.samples;
+        let obs = Observation {
+            id: &id,
+            camera_to_base,
+            points: &s.cloud.points,
+            normals: &s.normals.normals,
+            posteriors: &view.posteriors,
+            kd: s.kd.as_ref(),
+            rgb: &synced.frame.rgb,
+            light: *inputs.light,
+            pixel_quality: None,
+        };
+        let record = integrate(
+            &obs,
+            work.config().cell_size_m,
+            work.class_count(),
+            &work.config().rule,
+        )?;
+        let (mut conf, mut n, mut right, mut labelled) = (0.0, 0usize, 0usize, 0usize);
+        for i in 0..view.posteriors.width * view.posteriors.height {
+            if let Some((c, p)) = view.posteriors.argmax(i) {
+                conf += p as f64;
+                n += 1;
+                if let Some(l) = &synced.frame.labels {
+                    if l.data[i] != IGNORE_LABEL {
+                        labelled += 1;
+                        right += (l.data[i] as usize == c) as usize;
+                    }
+                }
+            }
+        }
+        let report = FrameReport {
+            index: synced.index,
+            stamp_ns: synced.stamp_ns,
+            pixels_classified: record.stats.pixels_classified,
+            pixels_fused: record.stats.pixels_fused,
+            surfels: record.len(),
+            mean_pixel_confidence: if n > 0 { conf / n as f64 } else { 0.0 },
+            single_view_accuracy: (labelled > 0).then(|| right as f64 / labelled as f64),
+            millis: t0.elapsed().as_secs_f64() * 1e3,
+        };
+        if record.is_empty() {
+            *dropped.entry("nothing_classified".into()).or_default() += 1;
+        } else {
+            work.add_frame(record)?;
+            reports.push(report.clone());
+        }
+        on_frame(&report, total);
+    }
+    if reports.is_empty() {
+        return Err(no_usable(&dropped));
+    }
+    let accuracies: Vec<f64> = reports
+        .iter()
+        .filter_map(|r| r.single_view_accuracy)
+        .collect();
+    let mut info = work
+        .runs()
+        .iter()
+        .find(|r| r.source == run)
+        .cloned()
+        .unwrap_or_else(|| RunInfo {
+            source: run.clone(),
+            ..Default::default()
+        });
+    info.frames_used += reports.len() as u32;
+    for (k, v) in &dropped {
+        *info.frames_dropped.entry(k.clone()).or_default() += *v as u32;
+    }
+    info.provenance
+        .insert("log".into(), path.display().to_string());
+    info.provenance
+        .insert("feature".into(), model.feature.to_string());
+    info.provenance
+        .insert("camera_frame".into(), inputs.camera_frame.to_string());
+    info.provenance.insert(
+        "light_position_m".into(),
+        format!("{:?}", inputs.light.position_m.as_slice()),
+    );
+    info.provenance
+        .insert("surfmap_version".into(), env!("CARGO_PKG_VERSION").into());
+    if let Ok(t) = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH) {
+        info.provenance
+            .insert("fused_at_unix_s".into(), t.as_secs().to_string());
+    }
+    work.set_run_info(info);
+    *map = work;
+    Ok(FuseReport {
+        run,
+        color_images: sync_report.color_images,
+        frames_used: reports.len(),
+        frames_dropped: dropped,
+        mean_single_view_accuracy: (!accuracies.is_empty())
+            .then(|| accuracies.iter().sum::<f64>() / accuracies.len() as f64),
+        frames: reports,
+        summary: map.summary(),
+        seconds: start.elapsed().as_secs_f64(),
+    })
+}
