@@ -1,6 +1,7 @@
 //! Fusion benchmarks: integrating one 640×480 frame whose posteriors are already computed (goal
 //! ≤ 20 ms), and the map's memory per surfel and per frame contribution (printed).
 //! `cargo bench --bench fusion -- --warm-up-time 1 --measurement-time 3`
+#![allow(missing_docs)] // criterion_group! generates an undocumented function
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::Point3;

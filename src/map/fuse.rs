@@ -22,7 +22,7 @@ use crate::reflectance::LightSource;
 use crate::robot::RobotModel;
 
 /// How to read and fuse a log.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct FuseOptions {
     /// Topic names.
     pub topics: Topics,
@@ -30,16 +30,6 @@ pub struct FuseOptions {
     pub sync: SyncOptions,
     /// Name of the run (frame sources); default: the log's file name.
     pub run_name: Option<String>,
-}
-
-impl Default for FuseOptions {
-    fn default() -> Self {
-        FuseOptions {
-            topics: Topics::default(),
-            sync: SyncOptions::default(),
-            run_name: None,
-        }
-    }
 }
 
 /// Statistics of one fused frame.
