@@ -1,10 +1,418 @@
-//! `surfmap simulate inspect` (not written yet).
+//! `surfmap simulate inspect`: the closed inspection loop in the simulator for the policies nbv,
+//! sweep and random — plan, render, classify, fuse, score, repeat — with the per-view table
+//! (JSON + CSV) and a PNG plot of accuracy, confident coverage and mean entropy. With
+//! `--measure-model OUT` it instead measures the planner's observation model (the classifier's
+//! confusion against distance and incidence) from simulator frames.
 
-/// Arguments of `surfmap simulate inspect`.
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{bail, Context};
+use surfmap::classify::{Classifier, SurfaceModel};
+use surfmap::plan::inspect::{self, InspectOptions, InspectWorld, Policy, StepResult};
+use surfmap::plan::measure::ConfusionCounter;
+use surfmap::plan::plot::{self, Chart, Panel, Series};
+use surfmap::plan::reach::ArmReach;
+use surfmap::plan::sweep::SweepOptions;
+use surfmap::plan::{ObservationModel, Sensor, VisibilityRules, WorkingRange};
+use surfmap::robot::RobotModel;
+use surfmap::sim::Scene;
+use surfmap::{CameraIntrinsics, LightSource};
+
+/// Arguments of `surfmap simulate inspect` (boxed: the options are many, the command enum small).
 #[derive(clap::Args)]
-pub struct Args {}
+pub struct Args {
+    #[command(flatten)]
+    inner: Box<InspectArgs>,
+}
+
+/// The options of `surfmap simulate inspect`.
+#[derive(clap::Args)]
+pub struct InspectArgs {
+    /// Policies to run, comma separated: nbv, sweep, random.
+    #[arg(long, value_delimiter = ',', default_value = "nbv,sweep,random")]
+    pub policy: Vec<String>,
+    /// Views per policy.
+    #[arg(long, default_value_t = 30)]
+    pub views: usize,
+    /// The structure (a scene under maps/).
+    #[arg(long, default_value = "maps/bridge_channel.json")]
+    pub structure: PathBuf,
+    /// The arm.
+    #[arg(long, default_value = "robots/ur5e_camera.urdf")]
+    pub robot: PathBuf,
+    /// The camera's optical-frame link in the URDF.
+    #[arg(long, default_value = "camera_color_optical_frame")]
+    pub camera_frame: String,
+    /// Classifier model (model.json of `surfmap train`, K_d); default: train one on the
+    /// simulator's plane at 500 mm, 0° (paper 1's protocol) and save it in --out.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// The scene the default classifier is trained on.
+    #[arg(long, default_value = "maps/plane.json")]
+    pub training_scene: PathBuf,
+    /// Calibrated light (light.json); default: the URDF's light_link under the camera frame.
+    #[arg(long)]
+    pub light: Option<PathBuf>,
+    /// The planner's observation model.
+    #[arg(long, default_value = "datasets/observation_model.json")]
+    pub observation_model: PathBuf,
+    /// Measure the observation model into this file instead of running the policies.
+    #[arg(long)]
+    pub measure_model: Option<PathBuf>,
+    /// Frames rendered to measure the observation model.
+    #[arg(long, default_value_t = 40)]
+    pub measure_frames: usize,
+    /// Output folder for inspect.json, inspect.csv, inspect.png (and model.json when trained).
+    #[arg(long, default_value = "inspect_out")]
+    pub out: PathBuf,
+    /// Candidate views proposed per NBV step.
+    #[arg(long, default_value_t = 500)]
+    pub candidates: usize,
+    /// Grid of the structure surfels planned over and scored, metres.
+    #[arg(long, default_value_t = 0.02)]
+    pub cell: f64,
+    /// Probability at which a surfel counts as confident.
+    #[arg(long, default_value_t = 0.9)]
+    pub confident: f64,
+    /// Coverage target reported (views needed to reach it).
+    #[arg(long, default_value_t = 0.95)]
+    pub target: f64,
+    /// Candidate poses proposed to find the inspectable surfels.
+    #[arg(long, default_value_t = 1500)]
+    pub pool: usize,
+    /// Seed of sampling and sensor noise.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Nearest working distance, metres.
+    #[arg(long, default_value_t = 0.5)]
+    pub min_distance: f64,
+    /// Farthest working distance, metres.
+    #[arg(long, default_value_t = 1.0)]
+    pub max_distance: f64,
+    /// Largest view incidence, degrees.
+    #[arg(long, default_value_t = 45.0)]
+    pub max_incidence: f64,
+    /// Sweep standoff, metres.
+    #[arg(long, default_value_t = 0.75)]
+    pub standoff: f64,
+    /// Sweep overlap between neighbouring views (0–0.9).
+    #[arg(long, default_value_t = 0.2)]
+    pub overlap: f64,
+}
+
+/// The light in the optical frame from the URDF's `light_link`, if the mount has one.
+pub fn light_from_urdf(robot: &RobotModel, camera_frame: &str) -> anyhow::Result<LightSource> {
+    let chain = robot
+        .chain_between(camera_frame, "light_link")
+        .with_context(|| {
+            format!("the URDF has no light_link under {camera_frame}; give --light light.json")
+        })?;
+    let t = chain.forward_vec(&[]).translation.vector;
+    Ok(LightSource::at(t.x, t.y, t.z))
+}
+
+fn write_table(
+    out: &std::path::Path,
+    steps: &[StepResult],
+    summary: &serde_json::Value,
+) -> anyhow::Result<()> {
+    let json = serde_json::json!({ "summary": summary, "steps": steps });
+    surfmap::atomic::write_json(&out.join("inspect.json"), &json)?;
+    let mut csv = String::from(
+        "policy,view,accuracy,confident_coverage,mean_entropy_bits,observed,expected_gain_bits,travel_rad,camera_x,camera_y,camera_z\n",
+    );
+    for s in steps {
+        csv.push_str(&format!(
+            "{},{},{:.5},{:.5},{:.5},{:.5},{},{:.4},{:.4},{:.4},{:.4}\n",
+            s.policy.name(),
+            s.view,
+            s.accuracy,
+            s.confident_coverage,
+            s.mean_entropy_bits,
+            s.observed,
+            s.expected_gain_bits
+                .map_or(String::new(), |g| format!("{g:.2}")),
+            s.travel_rad,
+            s.camera_position[0],
+            s.camera_position[1],
+            s.camera_position[2]
+        ));
+    }
+    surfmap::atomic::write_bytes(&out.join("inspect.csv"), csv.as_bytes())?;
+    Ok(())
+}
+
+fn chart(runs: &[(Policy, Vec<StepResult>)], views: usize, target: f64, log_k: f64) -> Chart {
+    let colour = |p: Policy| match p {
+        Policy::Nbv => [214, 39, 40],
+        Policy::Sweep => [31, 119, 180],
+        Policy::Random => [44, 160, 44],
+    };
+    let series = |f: &dyn Fn(&StepResult) -> f64| -> Vec<Series> {
+        runs.iter()
+            .map(|(p, steps)| Series {
+                name: p.name().to_string(),
+                colour: colour(*p),
+                points: std::iter::once((
+                    0.0,
+                    f(&StepResult {
+                        policy: *p,
+                        view: 0,
+                        accuracy: f64::NAN,
+                        confident_coverage: 0.0,
+                        mean_entropy_bits: log_k,
+                        observed: 0.0,
+                        expected_gain_bits: None,
+                        travel_rad: 0.0,
+                        camera_position: [0.0; 3],
+                    }),
+                ))
+                .filter(|(_, y)| y.is_finite())
+                .chain(steps.iter().map(|s| (s.view as f64, f(s))))
+                .collect(),
+            })
+            .collect()
+    };
+    Chart {
+        x_label: "views".into(),
+        x_range: (0.0, views.max(1) as f64),
+        panels: vec![
+            Panel {
+                title: "confident and correct coverage (%)".into(),
+                y_range: (0.0, 100.0),
+                series: series(&|s| s.confident_coverage * 100.0),
+                references: vec![(target * 100.0, format!("{:.0} %", target * 100.0))],
+            },
+            Panel {
+                title: "accuracy of observed surfels (%)".into(),
+                y_range: (0.0, 100.0),
+                series: series(&|s| s.accuracy * 100.0),
+                references: vec![],
+            },
+            Panel {
+                title: "mean class entropy (bits)".into(),
+                y_range: (0.0, log_k),
+                series: series(&|s| s.mean_entropy_bits),
+                references: vec![],
+            },
+        ],
+    }
+}
 
 /// Run the command.
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("'surfmap simulate inspect' is not implemented yet")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let args = *args.inner;
+    let t0 = Instant::now();
+    let policies: Vec<Policy> = args
+        .policy
+        .iter()
+        .map(|p| {
+            Policy::parse(p.trim())
+                .with_context(|| format!("--policy '{p}' is not one of nbv, sweep, random"))
+        })
+        .collect::<anyhow::Result<_>>()?;
+    if args.views == 0 {
+        bail!("--views must be at least 1");
+    }
+    if !(args.confident > 0.0 && args.confident < 1.0) {
+        bail!("--confident {} must be between 0 and 1", args.confident);
+    }
+    let range = WorkingRange {
+        min_distance_m: args.min_distance,
+        max_distance_m: args.max_distance,
+        max_incidence_deg: args.max_incidence,
+        ..Default::default()
+    };
+    range
+        .validate()
+        .map_err(|m| anyhow::anyhow!("working range: {m}"))?;
+    let scene = Scene::load(&args.structure)?;
+    let robot = RobotModel::from_file(&args.robot)?;
+    let chain = robot.chain(&args.camera_frame)?;
+    let render_light =
+        light_from_urdf(&robot, &args.camera_frame).or_else(|e| match &args.light {
+            Some(p) => Ok(LightSource::read(p)?),
+            None => Err(e),
+        })?;
+    let light = match &args.light {
+        Some(p) => LightSource::read(p)?,
+        None => render_light,
+    };
+    let camera = CameraIntrinsics::centred(640, 480, 525.0);
+    let sensor = Sensor {
+        camera,
+        light,
+        border_px: 4.0,
+    };
+    let classes = scene.class_names().to_vec();
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    let model = match &args.model {
+        Some(p) => SurfaceModel::read(p)?,
+        None => {
+            eprintln!(
+                "training the K_d classifier on {} (500 mm, 0°) ...",
+                args.training_scene.display()
+            );
+            let m = inspect::train_reference_classifier(
+                &args.training_scene,
+                &classes,
+                &camera,
+                &light,
+                10,
+                args.seed,
+            )?;
+            let path = args.out.join("model.json");
+            m.write(&path)?;
+            eprintln!(
+                "  wrote {} ({:.1} s)",
+                path.display(),
+                t0.elapsed().as_secs_f64()
+            );
+            m
+        }
+    };
+    if model.classes != classes {
+        bail!(
+            "the model's classes {:?} differ from the structure's {:?}",
+            model.classes,
+            classes
+        );
+    }
+    let classifier = Classifier::new(model);
+    let rules = VisibilityRules {
+        range,
+        ..Default::default()
+    };
+    let sweep_options = SweepOptions {
+        standoff_m: args.standoff,
+        overlap: args.overlap,
+        ..Default::default()
+    };
+    let world = InspectWorld::new(
+        scene,
+        ArmReach::new(chain),
+        sensor,
+        render_light,
+        rules,
+        args.cell,
+        args.pool,
+        &sweep_options,
+        args.seed,
+    )?;
+    eprintln!(
+        "{}: {} surfels on a {} m grid, {} inspectable; sweep of {} views ({} dropped as infeasible) [{:.1} s]",
+        args.structure.display(),
+        world.prior.surfels.len(),
+        args.cell,
+        world.inspectable_count(),
+        world.sweep.len(),
+        world.sweep_dropped,
+        t0.elapsed().as_secs_f64()
+    );
+    let options = InspectOptions {
+        views: args.views,
+        candidates: args.candidates,
+        confident: args.confident,
+        seed: args.seed,
+        ..Default::default()
+    };
+    if let Some(path) = &args.measure_model {
+        let mut counter = ConfusionCounter::new(
+            classes.clone(),
+            vec![0.5, 0.6, 0.7, 0.8, 0.9, 1.0],
+            vec![0.0, 10.0, 20.0, 30.0, 40.0, 45.0],
+        );
+        world.measure_model(
+            &classifier,
+            &mut counter,
+            args.measure_frames,
+            &options,
+            &mut |l| eprintln!("[{:6.1} s] {l}", t0.elapsed().as_secs_f64()),
+        )?;
+        let command = format!(
+            "surfmap simulate inspect --structure {} --robot {} --measure-model {} --measure-frames {} --cell {} --seed {}{}",
+            args.structure.display(),
+            args.robot.display(),
+            path.display(),
+            args.measure_frames,
+            args.cell,
+            args.seed,
+            args.model.as_ref().map_or(String::new(), |m| format!(" --model {}", m.display()))
+        );
+        let accuracy = counter.accuracy();
+        let total = counter.total();
+        let file = counter.into_file(
+            "a structure surfel (grid of --cell) after one frame fused into an empty map: its most probable class",
+            &command,
+        );
+        ObservationModel::from_file(&file).map_err(|m| anyhow::anyhow!("measured model: {m}"))?;
+        surfmap::atomic::write_json(path, &file)?;
+        println!(
+            "observation model: {total} samples, accuracy {:.2} %, written to {}",
+            accuracy * 100.0,
+            path.display()
+        );
+        return Ok(());
+    }
+    let obs_model = ObservationModel::read(&args.observation_model).with_context(|| {
+        "the planner needs a measured observation model: run `surfmap simulate inspect --measure-model datasets/observation_model.json`"
+    })?;
+    let mut runs = Vec::new();
+    for &policy in &policies {
+        let steps = world.run(policy, &classifier, &obs_model, &options, &mut |s| {
+            println!(
+                "{:6} view {:3}: accuracy {:6.2} %  confident coverage {:6.2} %  mean entropy {:.3} bits  observed {:6.2} %{}  [{:.0} s]",
+                s.policy.name(),
+                s.view,
+                s.accuracy * 100.0,
+                s.confident_coverage * 100.0,
+                s.mean_entropy_bits,
+                s.observed * 100.0,
+                s.expected_gain_bits.map_or(String::new(), |g| format!("  expected gain {g:.1} bits")),
+                t0.elapsed().as_secs_f64()
+            );
+        })?;
+        runs.push((policy, steps));
+    }
+    let mut summary = serde_json::Map::new();
+    summary.insert(
+        "structure".into(),
+        args.structure.display().to_string().into(),
+    );
+    summary.insert(
+        "inspectable_surfels".into(),
+        world.inspectable_count().into(),
+    );
+    summary.insert("sweep_views".into(), world.sweep.len().into());
+    summary.insert("confident".into(), args.confident.into());
+    summary.insert("target".into(), args.target.into());
+    for (p, steps) in &runs {
+        let n = inspect::views_to_reach(steps, args.target);
+        summary.insert(format!("{}_views_to_target", p.name()), n.into());
+        println!(
+            "{}: {} to reach {:.0} % confident coverage (final {:.2} % after {} views)",
+            p.name(),
+            n.map_or("not enough views".to_string(), |n| format!("{n} views")),
+            args.target * 100.0,
+            steps.last().map_or(0.0, |s| s.confident_coverage * 100.0),
+            steps.len()
+        );
+    }
+    let all: Vec<StepResult> = runs.iter().flat_map(|(_, s)| s.iter().cloned()).collect();
+    write_table(&args.out, &all, &serde_json::Value::Object(summary))?;
+    let log_k = (classes.len() as f64).log2();
+    plot::write_png(
+        &chart(&runs, args.views, args.target, log_k),
+        900,
+        900,
+        &args.out.join("inspect.png"),
+    )?;
+    println!(
+        "wrote {0}/inspect.json, {0}/inspect.csv, {0}/inspect.png [{1:.1} s]",
+        args.out.display(),
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
 }

@@ -49,6 +49,15 @@ impl ConfusionCounter {
         )
     }
 
+    /// An empty counter with the same classes and edges.
+    pub fn clone_empty(&self) -> Self {
+        ConfusionCounter::new(
+            self.classes.clone(),
+            self.distance_edges_m.clone(),
+            self.incidence_edges_deg.clone(),
+        )
+    }
+
     /// Count one sample; samples outside the table's edges are counted apart and not used.
     pub fn add(&mut self, distance_m: f64, incidence_deg: f64, truth: usize, label: usize) {
         let k = self.classes.len();

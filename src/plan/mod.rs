@@ -13,10 +13,13 @@
 
 pub mod belief;
 pub mod candidates;
+pub mod from_map;
 pub mod greedy;
+pub mod inspect;
 pub mod measure;
 pub mod model;
 pub mod output;
+pub mod planner;
 pub mod plot;
 pub mod prior;
 pub mod reach;

@@ -1,0 +1,628 @@
+//! The closed inspection loop in the simulator (`surfmap simulate inspect`): choose a view by a
+//! policy, render it, classify it with the single-view core, fuse it into the surface map, score
+//! the map against the structure's true classes, and repeat.
+//!
+//! Policies: **nbv** proposes candidate views at the current map's uncertain and unseen surfels
+//! and takes the one with the best expected information gain per joint travel
+//! ([`super::greedy`]); **sweep** visits the fixed boustrophedon sweep of the structure
+//! ([`super::sweep`], each view tilted towards the structure's open side in 10° steps up to 40°
+//! until it is feasible), starting again when it runs out; **random** takes a feasible view of a
+//! uniformly drawn structure surfel from a random distance and direction inside the working range.
+//!
+//! Scoring is over the *inspectable* structure surfels: the prior surfels (a grid of `cell_m` on
+//! every face) that at least one feasible view of a large candidate pool or of the sweep sees
+//! (the sweep is planned over the surfels the pool sees) —
+//! the back of the web or the far ends of a 2.5 m channel are out of any view of the arm, and no
+//! policy is blamed for them. After each view: accuracy (observed inspectable surfels whose most
+//! probable class is the true one / observed), confident coverage (surfels whose most probable
+//! class is true with probability ≥ `confident` / inspectable surfels), and mean class entropy in
+//! bits (log2 K for an unobserved surfel). The true classes are used only for scoring.
+
+use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
+use serde::Serialize;
+
+use super::candidates::{feasible_candidates, propose_poses, Candidate, CandidateOptions};
+use super::from_map::{matching_surfel, update_from_map};
+use super::greedy::{select_greedy, GreedyOptions};
+use super::measure::ConfusionCounter;
+use super::model::ObservationModel;
+use super::prior::{occluder_of, prior_from_scene, PriorStructure};
+use super::reach::{ArmReach, JointValues, Reachability, Reached};
+use super::rng::SplitMix64;
+use super::sweep::{plan_sweep, SweepOptions};
+use super::view::Sensor;
+use super::visibility::{camera_is_clear, visible_surfels, MeshOccluder, VisibilityRules};
+use crate::classify::Classifier;
+use crate::error::{Error, Result};
+use crate::map::{integrate, FrameId, MapConfig, Observation, SurfelMap};
+use crate::reflectance::LightSource;
+use crate::sim::{render::RenderOptions, Scene};
+
+/// A view-choosing policy.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Policy {
+    /// Next best view by expected information gain.
+    Nbv,
+    /// The fixed boustrophedon sweep.
+    Sweep,
+    /// Random feasible views.
+    Random,
+}
+
+impl Policy {
+    /// The policy's name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Policy::Nbv => "nbv",
+            Policy::Sweep => "sweep",
+            Policy::Random => "random",
+        }
+    }
+
+    /// Parse `nbv`, `sweep` or `random`.
+    pub fn parse(s: &str) -> Option<Policy> {
+        match s {
+            "nbv" => Some(Policy::Nbv),
+            "sweep" => Some(Policy::Sweep),
+            "random" => Some(Policy::Random),
+            _ => None,
+        }
+    }
+}
+
+/// Everything the loop needs that does not change between views.
+pub struct InspectWorld {
+    /// The structure (rendering and truth).
+    pub scene: Scene,
+    /// Its surfels on a grid, with true classes.
+    pub prior: PriorStructure,
+    /// Its mesh for occlusion and collision.
+    pub occluder: MeshOccluder,
+    /// The arm.
+    pub arm: ArmReach,
+    /// Camera and the light as the classifier knows it (calibrated).
+    pub sensor: Sensor,
+    /// The light as the simulator renders it.
+    pub render_light: LightSource,
+    /// Visibility rules (working range, camera body).
+    pub rules: VisibilityRules,
+    /// Which prior surfels some feasible view sees.
+    pub inspectable: Vec<bool>,
+    /// The fixed sweep, feasible views in visiting order.
+    pub sweep: Vec<Reached>,
+    /// Sweep views dropped as infeasible at every tilt.
+    pub sweep_dropped: usize,
+}
+
+/// Options of the loop.
+#[derive(Debug, Clone)]
+pub struct InspectOptions {
+    /// Views per policy.
+    pub views: usize,
+    /// Candidate poses proposed per NBV step.
+    pub candidates: usize,
+    /// Probability of the most probable class at which a surfel counts as confident.
+    pub confident: f64,
+    /// Seed of candidate sampling, the random policy and the sensor noise.
+    pub seed: u64,
+    /// Joint travel that halves an NBV candidate's score, radians.
+    pub travel_scale_rad: f64,
+    /// Map settings.
+    pub map: MapConfig,
+}
+
+impl Default for InspectOptions {
+    fn default() -> Self {
+        InspectOptions {
+            views: 30,
+            candidates: 500,
+            confident: 0.9,
+            seed: 1,
+            travel_scale_rad: 1.0,
+            map: MapConfig::default(),
+        }
+    }
+}
+
+/// The state after one view.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StepResult {
+    /// The policy.
+    pub policy: Policy,
+    /// Views made so far (1-based).
+    pub view: usize,
+    /// Observed inspectable surfels with the right most probable class / observed ones.
+    pub accuracy: f64,
+    /// Confident and correct inspectable surfels / inspectable surfels.
+    pub confident_coverage: f64,
+    /// Mean class entropy over the inspectable surfels, bits.
+    pub mean_entropy_bits: f64,
+    /// Observed inspectable surfels / inspectable surfels.
+    pub observed: f64,
+    /// The planner's expected gain of the view (NBV only), bits.
+    pub expected_gain_bits: Option<f64>,
+    /// Largest joint change from the previous view, radians.
+    pub travel_rad: f64,
+    /// Camera position of the view, base frame, metres.
+    pub camera_position: [f64; 3],
+}
+
+/// The scores of a map (see the module doc): (accuracy, confident coverage, mean entropy, observed).
+pub fn score(world: &InspectWorld, map: &SurfelMap, confident: f64) -> (f64, f64, f64, f64) {
+    use rayon::prelude::*;
+    let k = map.class_count();
+    let log_k = (k as f64).log2();
+    let (n, seen, right, sure, entropy) = world
+        .prior
+        .surfels
+        .surfels
+        .par_iter()
+        .zip(world.prior.truth.par_iter())
+        .zip(world.inspectable.par_iter())
+        .filter(|(_, &ins)| ins)
+        .map(
+            |((s, &truth), _)| match matching_surfel(map, &s.position, &s.normal) {
+                Some(i) => {
+                    let p = map.posterior_vec(i);
+                    let (best, pmax) = p
+                        .iter()
+                        .cloned()
+                        .enumerate()
+                        .fold((0, f64::MIN), |a, (c, v)| if v > a.1 { (c, v) } else { a });
+                    let ok = best == truth as usize;
+                    (
+                        1u64,
+                        1u64,
+                        ok as u64,
+                        (ok && pmax >= confident) as u64,
+                        super::belief::entropy_bits(&p),
+                    )
+                }
+                None => (1, 0, 0, 0, log_k),
+            },
+        )
+        .reduce(
+            || (0, 0, 0, 0, 0.0),
+            |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2, a.3 + b.3, a.4 + b.4),
+        );
+    let n = n.max(1) as f64;
+    (
+        right as f64 / seen.max(1) as f64,
+        sure as f64 / n,
+        entropy / n,
+        seen as f64 / n,
+    )
+}
+
+impl InspectWorld {
+    /// Set up the world: prior surfels at `cell_m`, the occluder, the sweep, and the inspectable
+    /// surfels (seen by a feasible view among `pool` proposals or the sweep).
+    pub fn new(
+        scene: Scene,
+        arm: ArmReach,
+        sensor: Sensor,
+        render_light: LightSource,
+        rules: VisibilityRules,
+        cell_m: f64,
+        pool: usize,
+        sweep_options: &SweepOptions,
+        seed: u64,
+    ) -> Result<Self> {
+        let prior = prior_from_scene(&scene, cell_m)?;
+        let occluder = occluder_of(&scene);
+        let mut world = InspectWorld {
+            scene,
+            prior,
+            occluder,
+            arm,
+            sensor,
+            render_light,
+            rules,
+            inspectable: Vec::new(),
+            sweep: Vec::new(),
+            sweep_dropped: 0,
+        };
+        let surfels = &world.prior.surfels.surfels;
+        let mut inspectable = vec![false; surfels.len()];
+        let poses = propose_poses(
+            surfels,
+            &world.rules,
+            &CandidateOptions {
+                proposals: pool,
+                seed: seed ^ 0x9001,
+                cone_fraction: 1.0,
+            },
+        );
+        let (pool_views, _) = feasible_candidates(
+            &poses,
+            surfels,
+            &world.sensor,
+            &world.occluder,
+            &world.rules,
+            &world.arm,
+        );
+        for c in &pool_views {
+            for v in &c.seen {
+                inspectable[v.surfel] = true;
+            }
+        }
+        // The sweep over the part of the structure the arm can inspect: each planned view,
+        // tilted towards the open side until feasible.
+        let open = Vector3::from(world.scene.view().normal).normalize();
+        let reachable_part: Vec<_> = surfels
+            .iter()
+            .zip(&inspectable)
+            .filter(|(_, &i)| i)
+            .map(|(s, _)| s.clone())
+            .collect();
+        let planned = plan_sweep(&reachable_part, &world.sensor, sweep_options);
+        let mut sweep = Vec::new();
+        let mut dropped = 0;
+        let mut seed_joints: Option<JointValues> = None;
+        for pose in &planned {
+            match world.realise_tilted(pose, &open, sweep_options.standoff_m, seed_joints.as_ref())
+            {
+                Some(c) => {
+                    seed_joints = Some(c.reached.joints.clone());
+                    for v in &c.seen {
+                        inspectable[v.surfel] = true;
+                    }
+                    sweep.push(c.reached);
+                }
+                None => dropped += 1,
+            }
+        }
+        world.inspectable = inspectable;
+        world.sweep = sweep;
+        world.sweep_dropped = dropped;
+        if !world.inspectable.iter().any(|&x| x) {
+            return Err(Error::InvalidInput(
+                "no surfel of the structure is visible from any reachable view: is the structure within the arm's reach?"
+                    .into(),
+            ));
+        }
+        Ok(world)
+    }
+
+    /// Number of inspectable surfels.
+    pub fn inspectable_count(&self) -> usize {
+        self.inspectable.iter().filter(|&&x| x).count()
+    }
+
+    /// The sweep view `pose`, or the same target seen from directions tilted towards `open` by
+    /// 10°, 20°, 30°, 40°: the first that is clear, reachable and sees something.
+    fn realise_tilted(
+        &self,
+        pose: &Isometry3<f64>,
+        open: &Vector3<f64>,
+        standoff: f64,
+        seed: Option<&JointValues>,
+    ) -> Option<Candidate> {
+        let eye = Point3::from(pose.translation.vector);
+        let axis = pose.rotation * Vector3::z();
+        let target = eye + axis * standoff;
+        let back = -axis; // from target to camera
+        let side = open - back * open.dot(&back);
+        for tilt_deg in [0.0f64, 10.0, 20.0, 30.0, 40.0] {
+            let rot = if tilt_deg == 0.0 {
+                UnitQuaternion::identity()
+            } else {
+                let Some(ax) = back.cross(&side).try_normalize(1e-9) else {
+                    break;
+                };
+                UnitQuaternion::from_axis_angle(
+                    &nalgebra::Unit::new_unchecked(ax),
+                    tilt_deg.to_radians(),
+                )
+            };
+            let dir = rot * back;
+            let new_eye = target + dir * standoff;
+            let down = pose.rotation * Vector3::y();
+            let Some(p) = super::view::look_at(&new_eye, &target, &down, 0.0) else {
+                continue;
+            };
+            if let Some(c) = self.feasible(&p, seed) {
+                return Some(c);
+            }
+        }
+        None
+    }
+
+    /// A feasible candidate at `pose`: clear, reachable, seeing at least one surfel.
+    pub fn feasible(&self, pose: &Isometry3<f64>, seed: Option<&JointValues>) -> Option<Candidate> {
+        if !camera_is_clear(pose, &self.occluder, &self.rules) {
+            return None;
+        }
+        let reached = self.arm.reach(pose, seed)?;
+        if !camera_is_clear(&reached.camera_to_base, &self.occluder, &self.rules) {
+            return None;
+        }
+        let seen = visible_surfels(
+            &reached.camera_to_base,
+            &self.prior.surfels.surfels,
+            &self.sensor,
+            &self.occluder,
+            &self.rules,
+        );
+        (!seen.is_empty()).then_some(Candidate { reached, seen })
+    }
+
+    /// A random feasible view: a uniformly drawn inspectable surfel seen from a random distance
+    /// and direction in the working range (up to 100 tries).
+    pub fn random_view(
+        &self,
+        rng: &mut SplitMix64,
+        seed: Option<&JointValues>,
+    ) -> Option<Candidate> {
+        let ids: Vec<usize> = (0..self.inspectable.len())
+            .filter(|&i| self.inspectable[i])
+            .collect();
+        for _ in 0..100 {
+            let i = ids[rng.below(ids.len())];
+            let one = std::slice::from_ref(&self.prior.surfels.surfels[i]);
+            let poses = propose_poses(
+                one,
+                &self.rules,
+                &CandidateOptions {
+                    proposals: 1,
+                    seed: rng.next_u64(),
+                    cone_fraction: 1.0,
+                },
+            );
+            if let Some(c) = poses.first().and_then(|p| self.feasible(p, seed)) {
+                return Some(c);
+            }
+        }
+        None
+    }
+
+    /// Render the view from `camera_to_base`, classify it and fuse it into `map`.
+    pub fn observe_into(
+        &self,
+        map: &mut SurfelMap,
+        classifier: &Classifier,
+        camera_to_base: &Isometry3<f64>,
+        id: FrameId,
+        noise_seed: u64,
+    ) -> Result<()> {
+        let options = RenderOptions::default().with_seed(noise_seed);
+        let out = crate::sim::render(
+            &self.scene,
+            &self.sensor.camera,
+            camera_to_base,
+            &self.render_light,
+            &options,
+        );
+        let view = crate::single_view::analyse(&out.frame, Some(&self.sensor.light), classifier)?;
+        let points: Vec<[f32; 3]> = view
+            .samples
+            .cloud
+            .points
+            .iter()
+            .map(|p| [p.x, p.y, p.z])
+            .collect();
+        let normals: Vec<[f32; 3]> = view
+            .samples
+            .normals
+            .normals
+            .iter()
+            .map(|n| [n.x, n.y, n.z])
+            .collect();
+        let obs = Observation {
+            id: &id,
+            camera_to_base: *camera_to_base,
+            points: &points,
+            normals: &normals,
+            posteriors: &view.posteriors,
+            kd: view.samples.kd.as_ref(),
+            rgb: &out.frame.rgb,
+            light: self.sensor.light,
+            pixel_quality: None,
+        };
+        let config = *map.config();
+        let record = integrate(&obs, config.cell_size_m, map.class_count(), &config.rule)?;
+        map.add_frame(record)
+    }
+
+    /// Measure the observation model: `frames` random feasible views, each fused alone into an
+    /// empty map; every inspectable surfel the view sees (by the geometry) and the map observed
+    /// is one sample (distance, incidence, true class, most probable class).
+    pub fn measure_model(
+        &self,
+        classifier: &Classifier,
+        counter: &mut ConfusionCounter,
+        frames: usize,
+        options: &InspectOptions,
+        progress: &mut dyn FnMut(&str),
+    ) -> Result<()> {
+        let mut rng = SplitMix64::new(options.seed ^ 0x0b5e_7e11);
+        for f in 0..frames {
+            let Some(c) = self.random_view(&mut rng, None) else {
+                return Err(Error::InvalidInput("no feasible view found".into()));
+            };
+            let mut map = SurfelMap::new(options.map, self.scene.class_names().to_vec())?;
+            self.observe_into(
+                &mut map,
+                classifier,
+                &c.reached.camera_to_base,
+                FrameId::new("measure", f as i64),
+                options.seed.wrapping_mul(1000) + f as u64,
+            )?;
+            let mut local = counter.clone_empty();
+            for v in &c.seen {
+                if !self.inspectable[v.surfel] {
+                    continue;
+                }
+                let s = &self.prior.surfels.surfels[v.surfel];
+                if let Some(i) = matching_surfel(&map, &s.position, &s.normal) {
+                    let label = crate::classify::argmax(&map.posterior_vec(i));
+                    local.add(
+                        v.distance_m,
+                        v.incidence_deg,
+                        self.prior.truth[v.surfel] as usize,
+                        label,
+                    );
+                }
+            }
+            counter.absorb(&local);
+            progress(&format!(
+                "frame {}/{frames}: {} samples, accuracy so far {:.1} %",
+                f + 1,
+                local.total(),
+                counter.accuracy() * 100.0
+            ));
+        }
+        Ok(())
+    }
+
+    /// Run one policy for `options.views` views; `progress` gets each step.
+    pub fn run(
+        &self,
+        policy: Policy,
+        classifier: &Classifier,
+        model: &ObservationModel,
+        options: &InspectOptions,
+        progress: &mut dyn FnMut(&StepResult),
+    ) -> Result<Vec<StepResult>> {
+        let mut map = SurfelMap::new(options.map, self.scene.class_names().to_vec())?;
+        let mut rng = SplitMix64::new(options.seed ^ 0x5a17);
+        let mut planning = self.prior.surfels.clone();
+        let mut previous: Option<JointValues> = None;
+        let mut out = Vec::new();
+        for step in 0..options.views {
+            let (chosen, gain) = match policy {
+                Policy::Sweep => {
+                    if self.sweep.is_empty() {
+                        break;
+                    }
+                    (self.sweep[step % self.sweep.len()].clone(), None)
+                }
+                Policy::Random => match self.random_view(&mut rng, previous.as_ref()) {
+                    Some(c) => (c.reached, None),
+                    None => break,
+                },
+                Policy::Nbv => {
+                    update_from_map(&mut planning, &map);
+                    let poses = propose_poses(
+                        &planning.surfels,
+                        &self.rules,
+                        &CandidateOptions {
+                            proposals: options.candidates,
+                            seed: rng.next_u64(),
+                            ..Default::default()
+                        },
+                    );
+                    let cands: Vec<Candidate> = {
+                        use rayon::prelude::*;
+                        poses
+                            .par_iter()
+                            .filter_map(|p| self.feasible(p, previous.as_ref()))
+                            .collect()
+                    };
+                    let sel = select_greedy(
+                        &cands,
+                        &planning.surfels,
+                        model,
+                        &GreedyOptions {
+                            views: 1,
+                            travel_scale_rad: options.travel_scale_rad,
+                            start: previous.clone(),
+                            ..Default::default()
+                        },
+                    );
+                    match sel.first() {
+                        Some(s) => (
+                            cands[s.candidate].reached.clone(),
+                            Some(s.expected_gain_bits),
+                        ),
+                        None => break,
+                    }
+                }
+            };
+            self.observe_into(
+                &mut map,
+                classifier,
+                &chosen.camera_to_base,
+                FrameId::new(format!("inspect-{}", policy.name()), step as i64),
+                options.seed.wrapping_mul(7919) + step as u64,
+            )?;
+            let travel = previous
+                .as_ref()
+                .map_or(0.0, |p| p.travel_to(&chosen.joints));
+            let (accuracy, coverage, entropy, observed) = score(self, &map, options.confident);
+            let t = chosen.camera_to_base.translation.vector;
+            let r = StepResult {
+                policy,
+                view: step + 1,
+                accuracy,
+                confident_coverage: coverage,
+                mean_entropy_bits: entropy,
+                observed,
+                expected_gain_bits: gain,
+                travel_rad: travel,
+                camera_position: [t.x, t.y, t.z],
+            };
+            progress(&r);
+            out.push(r);
+            previous = Some(chosen.joints);
+        }
+        Ok(out)
+    }
+}
+
+/// Views a run needed to reach `coverage` confident-and-correct coverage, if it did.
+pub fn views_to_reach(steps: &[StepResult], coverage: f64) -> Option<usize> {
+    steps
+        .iter()
+        .find(|s| s.confident_coverage >= coverage)
+        .map(|s| s.view)
+}
+
+/// Train the K_d classifier the closed loop uses when no model is given, the way paper 1 (and
+/// `surfmap experiment`, Experiment 1) trains it: one single-surface frame per class of the plane
+/// scene `plane` at 500 mm and 0° incidence, every `stride`-th pixel, RBF SVM with cross-validated
+/// C and γ.
+pub fn train_reference_classifier(
+    plane: &std::path::Path,
+    classes: &[String],
+    camera: &crate::frame::CameraIntrinsics,
+    light: &LightSource,
+    stride: usize,
+    seed: u64,
+) -> Result<crate::classify::SurfaceModel> {
+    use crate::classify::{train, PixelClasses, TrainOptions, TrainingSet};
+    use crate::features::{FeatureKind, FeatureParams};
+    let kind = FeatureKind::Kd;
+    let mut set = TrainingSet::new(kind.channels());
+    for c in 0..classes.len() {
+        let mut scene = Scene::load(plane)?;
+        if scene.class_names() != classes {
+            return Err(Error::invalid_file(
+                plane,
+                format!(
+                    "classes {:?} differ from the structure's {classes:?}",
+                    scene.class_names()
+                ),
+            ));
+        }
+        scene.set_single_class(c as u8)?;
+        let pose = crate::sim::camera_at_view(scene.view(), 0.5, 0.0)?;
+        let options = RenderOptions::default().with_seed(seed + c as u64);
+        let frame = crate::sim::render(&scene, camera, &pose, light, &options).frame;
+        let obs =
+            crate::single_view::observe(&frame, Some(light), kind, &FeatureParams::default())?;
+        set.add_frame(&obs.features, PixelClasses::All(c), classes.len(), stride);
+    }
+    let opts = TrainOptions {
+        stride,
+        frames: classes
+            .iter()
+            .map(|c| format!("sim:{}:{c}:500mm:0deg", plane.display()))
+            .collect(),
+        ..Default::default()
+    };
+    let mut model = train(&set, kind, classes, &opts)?;
+    model.image_size = Some([camera.width, camera.height]);
+    Ok(model)
+}

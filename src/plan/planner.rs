@@ -1,0 +1,86 @@
+//! The whole next-best-view planning step as one call (what `surfmap plan` runs): propose
+//! candidate views at the uncertain and unseen surfels, keep the feasible ones (IK, collision,
+//! ray-cast visibility), choose N greedily by expected information gain with diminishing returns
+//! and a joint-travel cost, and report them as [`PlannedView`]s whose camera pose is the forward
+//! kinematics of their joints.
+
+use super::candidates::{feasible_candidates, propose_poses, CandidateOptions, CandidateStats};
+use super::greedy::{select_greedy, GreedyOptions};
+use super::model::ObservationModel;
+use super::output::{PlannedView, PoseJson};
+use super::reach::ArmReach;
+use super::reach::Reachability;
+use super::surfels::PlanningSurfels;
+use super::view::Sensor;
+use super::visibility::{Occluder, VisibilityRules};
+use crate::error::{Error, Result};
+
+/// Options of one planning call.
+#[derive(Debug, Clone)]
+pub struct PlanOptions {
+    /// Views to return.
+    pub views: usize,
+    /// Candidate sampling.
+    pub candidates: CandidateOptions,
+    /// Greedy selection (its `views` is overridden by `views`).
+    pub greedy: GreedyOptions,
+}
+
+/// The planned views and how the candidates fared.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    /// The views in visiting order.
+    pub views: Vec<PlannedView>,
+    /// What happened to the proposed candidates.
+    pub stats: CandidateStats,
+}
+
+/// Plan `options.views` next views over `surfels` (see the module doc).
+pub fn plan_views(
+    surfels: &PlanningSurfels,
+    occluder: &dyn Occluder,
+    sensor: &Sensor,
+    rules: &VisibilityRules,
+    arm: &ArmReach,
+    model: &ObservationModel,
+    options: &PlanOptions,
+) -> Result<Plan> {
+    if surfels.is_empty() {
+        return Err(Error::InvalidInput(
+            "there is no surfel to plan over".into(),
+        ));
+    }
+    if model.classes().len() != surfels.classes() {
+        return Err(Error::Model(format!(
+            "the observation model has {} classes, the surfels {}",
+            model.classes().len(),
+            surfels.classes()
+        )));
+    }
+    let poses = propose_poses(&surfels.surfels, rules, &options.candidates);
+    let (cands, stats) =
+        feasible_candidates(&poses, &surfels.surfels, sensor, occluder, rules, arm);
+    let greedy = GreedyOptions {
+        views: options.views,
+        ..options.greedy.clone()
+    };
+    let picks = select_greedy(&cands, &surfels.surfels, model, &greedy);
+    let views = picks
+        .iter()
+        .map(|s| {
+            let c = &cands[s.candidate];
+            let camera_to_base = arm.forward(&c.reached.joints);
+            PlannedView {
+                joint_positions: arm
+                    .positions(&c.reached.joints)
+                    .iter()
+                    .map(|(n, v)| (n.to_string(), v))
+                    .collect(),
+                camera_pose: PoseJson::from_isometry(&camera_to_base),
+                expected_gain: s.expected_gain_bits,
+                visible_surfels: s.visible_surfels,
+            }
+        })
+        .collect();
+    Ok(Plan { views, stats })
+}
