@@ -14,6 +14,42 @@ use super::scaling::FeatureScaling;
 /// Largest feature dimension a model may have.
 pub const MAX_DIMS: usize = 3;
 
+/// `exp(x)` for the RBF kernel, written so that the compiler vectorises it over the support
+/// vectors: Cody–Waite reduction `x = n ln 2 + r`, |r| ≤ ln 2 / 2, Taylor polynomial to r¹³
+/// (truncation < 2e-16 relative), `2ⁿ` built from the exponent bits. Relative error below 1e-15
+/// over [−700, 0] (tested against `f64::exp`); `x < −700` gives 0, far below any tolerance here.
+#[inline(always)]
+pub fn kernel_exp(x: f64) -> f64 {
+    const LOG2E: f64 = std::f64::consts::LOG2_E;
+    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000); // ln 2, high bits
+    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76); // ln 2 − LN2_HI
+    const SHIFTER: f64 = 6_755_399_441_055_744.0; // 1.5 · 2^52: round to nearest integer
+    let x = x.max(-700.0);
+    let t = x * LOG2E + SHIFTER;
+    let n_bits = t.to_bits();
+    let n = t - SHIFTER;
+    let r = (x - n * LN2_HI) - n * LN2_LO;
+    // Horner for Σ r^k / k!, k = 0..13
+    let mut p = 1.0 / 6_227_020_800.0;
+    p = p * r + 1.0 / 479_001_600.0;
+    p = p * r + 1.0 / 39_916_800.0;
+    p = p * r + 1.0 / 3_628_800.0;
+    p = p * r + 1.0 / 362_880.0;
+    p = p * r + 1.0 / 40_320.0;
+    p = p * r + 1.0 / 5_040.0;
+    p = p * r + 1.0 / 720.0;
+    p = p * r + 1.0 / 120.0;
+    p = p * r + 1.0 / 24.0;
+    p = p * r + 1.0 / 6.0;
+    p = p * r + 0.5;
+    p = p * r + 1.0;
+    p = p * r + 1.0;
+    // n is in the low bits of t's mantissa (two's complement offset by 2^51)
+    let n_int = (n_bits.wrapping_sub(SHIFTER.to_bits())) as i64;
+    let scale = f64::from_bits(((n_int + 1023) as u64) << 52);
+    p * scale
+}
+
 /// One binary classifier (i, j) of the one-versus-one scheme.
 #[derive(Debug, Clone)]
 struct Pair {
@@ -41,6 +77,8 @@ pub struct ExactSvm {
     classes: usize,
     kernel: Kernel,
     sv: Vec<[f64; MAX_DIMS]>,
+    /// Support vector coordinates per channel (structure of arrays, for vectorised kernels).
+    sv_axis: [Vec<f64>; MAX_DIMS],
     pairs: Vec<Pair>,
     prob_a: Vec<f64>,
     prob_b: Vec<f64>,
@@ -116,10 +154,12 @@ impl ExactSvm {
                 gamma: svm.param.gamma,
             },
         };
+        let sv_axis = [0, 1, 2].map(|d| sv.iter().map(|s| s[d]).collect::<Vec<f64>>());
         ExactSvm {
             dims,
             classes: k,
             kernel,
+            sv_axis,
             sv,
             pairs,
             prob_a: svm.prob_a.clone(),
@@ -202,11 +242,14 @@ impl ExactSvm {
                 }
             }
             Kernel::Rbf { gamma } => {
-                for (kv, s) in scratch.kvalue.iter_mut().zip(&self.sv) {
-                    let d0 = x[0] - s[0];
-                    let d1 = x[1] - s[1];
-                    let d2 = x[2] - s[2];
-                    *kv = (-gamma * (d0 * d0 + d1 * d1 + d2 * d2)).exp();
+                let [a0, a1, a2] = &self.sv_axis;
+                let n = scratch.kvalue.len();
+                let (kv, a0, a1, a2) = (&mut scratch.kvalue[..n], &a0[..n], &a1[..n], &a2[..n]);
+                for i in 0..n {
+                    let d0 = x[0] - a0[i];
+                    let d1 = x[1] - a1[i];
+                    let d2 = x[2] - a2[i];
+                    kv[i] = kernel_exp(-gamma * (d0 * d0 + d1 * d1 + d2 * d2));
                 }
                 let kvalue = &scratch.kvalue;
                 for (out, pair) in scratch.decision.iter_mut().zip(&self.pairs) {
@@ -250,5 +293,24 @@ impl ExactSvm {
     pub fn posterior(&self, raw: &[f32], scratch: &mut ExactScratch, out: &mut [f64]) -> usize {
         let x = self.scale(raw);
         self.posterior_scaled(&x, scratch, out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::kernel_exp;
+
+    #[test]
+    fn kernel_exp_matches_std_exp() {
+        let mut worst = 0.0f64;
+        let mut x = 0.0;
+        while x > -700.0 {
+            let rel = (kernel_exp(x) - x.exp()).abs() / x.exp();
+            worst = worst.max(rel);
+            x -= 0.013_7;
+        }
+        assert!(worst < 1e-15, "relative error {worst}");
+        assert_eq!(kernel_exp(0.0), 1.0);
+        assert!(kernel_exp(-800.0) < 1e-300);
     }
 }

@@ -1,15 +1,17 @@
 //! Fast per-pixel posteriors: a lazily filled lookup grid over the (scaled) 2–3-D feature space.
-//! The space is cut into cubes of edge `h`; the first time a pixel falls into a cube, the exact
-//! posteriors ([`super::exact`]) are computed at its 2^D corners and at its centre. A cube is used
-//! for multilinear interpolation of the posterior vector only if (a) the interpolated centre
-//! agrees with the exact centre to `check_tolerance` in every class and (b) LIBSVM's coupling
-//! took the same number of iterations at all those points (its stopping rule makes the exact
-//! posterior jump where that count changes); otherwise every pixel in that cube is evaluated
-//! exactly. The multilinear error of a C² function is largest near the cube centre to leading
-//! order (`Σ_d h²/8 ∂²f/∂x_d²`), so the centre check is an estimate of the cube's worst error, not
-//! a proof: the largest deviation from the exact posteriors is measured on real frames (tests,
-//! `benches/README.md`). Interpolated posteriors are convex combinations of exact ones, so they
-//! still sum to 1. Filled cubes persist across frames (the cache of one model).
+//! The space is cut into cubes of edge `h`. When a cube is filled, the exact posteriors
+//! ([`super::exact`]) are computed at its 2^D corners and at check points inside (the centre and
+//! the 2^D octant centres). A cube is used for multilinear interpolation of the posterior vector
+//! only if (a) the interpolation agrees with the exact posteriors at every check point to
+//! `check_tolerance` in every class and (b) LIBSVM's coupling took the same number of iterations
+//! at all those points (its stopping rule makes the exact posterior jump by up to ~6e-4 where
+//! that count changes); otherwise the cube is split into 2^D cubes of half the edge (when many
+//! pixels fall into it, down to 5 levels) or all its pixels are evaluated exactly. The check is
+//! an estimate of the cube's worst error, not a proof: the largest deviation from the exact
+//! posteriors is measured on real frames (`tests/posterior_lookup.rs`, `benches/README.md`).
+//! Interpolated posteriors are convex combinations of exact ones, so they still sum to 1. A cube
+//! is filled only after 24 pixels (over all frames) have fallen into it, since filling costs about
+//! 2^(D+1) + 1 exact evaluations; filled cubes persist across frames (the cache of one model).
 //!
 //! The cube edge is `κ / √γ` for the RBF kernel (the kernel's length scale) and `κ / max |w|`
 //! for the linear kernel (the distance over which a decision value changes by κ).
@@ -57,6 +59,9 @@ const LEVEL_SHIFT: u32 = 60;
 const DONE: u64 = u64::MAX;
 /// Largest number of cubes kept; the cache is emptied when it grows beyond.
 const MAX_CUBES: usize = 4_000_000;
+/// Pixels that must have fallen into a cube (over all frames) before it is filled: filling
+/// costs about 2^D + 2^D + 1 exact evaluations.
+const FILL_AFTER_HITS: usize = 24;
 /// Deepest refinement level (cube edge / 2^level).
 pub const MAX_LEVEL: u32 = 5;
 
@@ -104,6 +109,8 @@ struct Corner {
 struct Cache {
     cubes: KeyMap<Cube>,
     corners: KeyMap<Corner>,
+    /// Pixels seen so far in cubes not filled yet (filling pays off only for busy cubes).
+    hits: KeyMap<usize>,
 }
 
 /// The lazily filled lookup grid of one model.
@@ -256,10 +263,13 @@ impl LookupGrid {
         // u64::MAX - 1 marks "not visited yet"
         let mut pending = vec![DONE - 1; n];
         let mut stats = GridStats::default();
-        for _round in 0..=MAX_LEVEL + 1 {
+        // cubes whose pixels this call evaluates exactly because too few pixels have hit them
+        let mut deferred: KeyMap<()> = KeyMap::default();
+        for _round in 0..=MAX_LEVEL + 2 {
             let counts: (usize, usize) = {
                 let cache = self.cache.read().unwrap_or_else(|e| e.into_inner());
                 let cubes = &cache.cubes;
+                let deferred = &deferred;
                 post.data
                     .par_chunks_mut(k)
                     .zip(pending.par_iter_mut())
@@ -281,6 +291,14 @@ impl LookupGrid {
                                     (1, 0)
                                 }
                                 Walk::Exact => {
+                                    exact.posterior_scaled(&x, scratch, p);
+                                    for (o, v) in out.iter_mut().zip(p.iter()) {
+                                        *o = *v as f32;
+                                    }
+                                    *pend = DONE;
+                                    (0, 1)
+                                }
+                                Walk::Missing(key) if deferred.contains_key(&key) => {
                                     exact.posterior_scaled(&x, scratch, p);
                                     for (o, v) in out.iter_mut().zip(p.iter()) {
                                         *o = *v as f32;
@@ -319,7 +337,26 @@ impl LookupGrid {
                     pixels.push(1usize);
                 }
             }
-            self.fill(exact, &keys, &pixels, &mut stats);
+            // fill a cube only once enough pixels (this call and earlier ones) have hit it
+            let (mut fill_keys, mut fill_pixels) = (Vec::new(), Vec::new());
+            {
+                let mut cache = self.cache.write().unwrap_or_else(|e| e.into_inner());
+                for (key, n) in keys.into_iter().zip(pixels) {
+                    let seen = cache.hits.entry(key).or_insert(0);
+                    *seen += n;
+                    if *seen >= FILL_AFTER_HITS {
+                        let total = *seen;
+                        cache.hits.remove(&key);
+                        fill_keys.push(key);
+                        fill_pixels.push(total);
+                    } else {
+                        deferred.insert(key, ());
+                    }
+                }
+            }
+            if !fill_keys.is_empty() {
+                self.fill(exact, &fill_keys, &fill_pixels, &mut stats);
+            }
         }
         (post, stats)
     }
@@ -354,7 +391,7 @@ impl LookupGrid {
                 },
             )
             .collect();
-        stats.fill_evaluations += need.len() + keys.len();
+        stats.fill_evaluations += need.len() + keys.len() * (corners + 1);
         let mut cache = self.cache.write().unwrap_or_else(|e| e.into_inner());
         if cache.cubes.len() + keys.len() > MAX_CUBES {
             cache.cubes.clear();
@@ -381,23 +418,31 @@ impl LookupGrid {
                         same_iters &= *iters.get_or_insert(corner.iterations) == corner.iterations;
                         values[c * k..(c + 1) * k].copy_from_slice(&corner.posterior);
                     }
-                    let mut centre = self.corner_position(self.corner_key(key, 0));
+                    let origin = self.corner_position(self.corner_key(key, 0));
                     let edge = self.edge / (1u64 << Self::key_level(key)) as f64;
-                    for xd in centre.iter_mut().take(self.dims) {
-                        *xd += 0.5 * edge;
+                    // check at the centre and at the 2^D octant centres (t = 1/4 or 3/4 per axis)
+                    let mut err = 0.0f64;
+                    for probe in 0..=corners {
+                        let mut t = [0.5; MAX_DIMS];
+                        if probe < corners {
+                            for (d, td) in t.iter_mut().enumerate().take(self.dims) {
+                                *td = if probe >> d & 1 == 1 { 0.75 } else { 0.25 };
+                            }
+                        }
+                        let mut x = origin;
+                        for d in 0..self.dims {
+                            x[d] += t[d] * edge;
+                        }
+                        let it = exact.posterior_scaled(&x, scratch, p);
+                        same_iters &= iters == Some(it);
+                        self.interpolate(&values, &t, interp);
+                        for (a, b) in interp.iter().zip(p.iter()) {
+                            err = err.max((*a as f64 - b).abs());
+                        }
                     }
-                    let it = exact.posterior_scaled(&centre, scratch, p);
-                    same_iters &= iters == Some(it);
-                    self.interpolate(&values, &[0.5; MAX_DIMS], interp);
-                    let err = interp
-                        .iter()
-                        .zip(p.iter())
-                        .map(|(a, b)| (*a as f64 - b).abs())
-                        .fold(0.0, f64::max);
-
                     if same_iters && err <= self.check_tolerance {
                         Cube::Interpolate(values)
-                    } else if Self::key_level(key) < MAX_LEVEL && n > corners * (corners + 1) {
+                    } else if Self::key_level(key) < MAX_LEVEL && n > 2 * FILL_AFTER_HITS {
                         // splitting pays off only when more pixels wait than the next level costs
                         Cube::Refined
                     } else {

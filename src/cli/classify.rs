@@ -28,6 +28,9 @@ pub struct Args {
     /// Output folder (created if missing).
     #[arg(long)]
     pub out: PathBuf,
+    /// Expected feature kind (kd, rgb, ab); an error if the model is for another.
+    #[arg(long)]
+    pub features: Option<surfmap::FeatureKind>,
     /// Evaluate every pixel through the full SVM instead of the lookup grid.
     #[arg(long)]
     pub exact: bool,
@@ -36,6 +39,14 @@ pub struct Args {
 /// Run the command.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let model = SurfaceModel::read(&args.model)?;
+    if let Some(kind) = args.features {
+        anyhow::ensure!(
+            kind == model.feature,
+            "{}: the model is for feature '{}' but --features {kind} was asked for",
+            args.model.display(),
+            model.feature
+        );
+    }
     let light = args.light.as_deref().map(LightSource::read).transpose()?;
     let frame = Frame::read(&args.frame)?;
     let classes = model.classes.clone();

@@ -1,0 +1,121 @@
+//! Classifying one 640×480 frame: features (points, PCA normals, K_d) + SVM posteriors for every
+//! pixel, through the lookup grid (warm cache, the steady state of a run over one structure) and
+//! exactly. Before the timings it prints, for several grid settings, the share of interpolated
+//! pixels, the cold (first-frame) and warm times and the largest posterior deviation from the
+//! exact SVM on real simulated frames.
+// criterion_group! generates an undocumented pub fn
+#![allow(missing_docs)]
+
+use std::time::Instant;
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use surfmap::classify::{
+    max_posterior_deviation, train, Classifier, PixelClasses, PredictionMode, TrainOptions,
+    TrainingSet,
+};
+use surfmap::features::{FeatureKind, FeatureParams};
+use surfmap::sim::{self, render::RenderOptions, scene::Scene};
+use surfmap::single_view::{analyse_with, observe};
+use surfmap::{CameraIntrinsics, Frame, LightSource};
+
+fn frame(scene: &Scene, d: f64, t: f64, seed: u64) -> Frame {
+    let cam = CameraIntrinsics::centred(640, 480, 525.0);
+    let pose = sim::camera_at_view(scene.view(), d, t).unwrap();
+    let light = LightSource::at(0.06, -0.04, 0.0);
+    sim::render(
+        scene,
+        &cam,
+        &pose,
+        &light,
+        &RenderOptions::default().with_seed(seed),
+    )
+    .frame
+}
+
+fn bench(c: &mut Criterion) {
+    let maps = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("maps");
+    let light = LightSource::at(0.06, -0.04, 0.0);
+    let params = FeatureParams::default();
+    let classes: Vec<String> = ["painted", "timber", "rusted", "blasted"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let mut set = TrainingSet::new(3);
+    for class in 0..4 {
+        let mut scene = Scene::load(&maps.join("plane.json")).unwrap();
+        scene.set_single_class(class as u8).unwrap();
+        let f = frame(&scene, 0.5, 0.0, class as u64 + 1);
+        let obs = observe(&f, Some(&light), FeatureKind::Kd, &params).unwrap();
+        set.add_frame(&obs.features, PixelClasses::All(class), 4, 10);
+    }
+    let model = train(&set, FeatureKind::Kd, &classes, &TrainOptions::default()).unwrap();
+    println!(
+        "kd model: C = {}, gamma = {:.3}, {} support vectors, {} training pixels",
+        model.hyper.c,
+        model.hyper.gamma,
+        model.svm.sv.len(),
+        set.len()
+    );
+    let multi = Scene::load(&maps.join("multi_planes.json")).unwrap();
+    let mut painted = Scene::load(&maps.join("plane.json")).unwrap();
+    painted.set_single_class(0).unwrap();
+    let frames = [
+        ("multi_planes 900 mm 10°", frame(&multi, 0.9, 10.0, 1000)),
+        ("multi_planes 1000 mm 30°", frame(&multi, 1.0, 30.0, 1002)),
+        ("painted 1000 mm 45°", frame(&painted, 1.0, 45.0, 103)),
+    ];
+    let exact_clf = Classifier::new(model.clone());
+    let exact: Vec<_> = frames
+        .iter()
+        .map(|(_, f)| {
+            analyse_with(f, Some(&light), &exact_clf, &params, PredictionMode::Exact)
+                .unwrap()
+                .0
+                .posteriors
+        })
+        .collect();
+    println!("| κ | check tol | frame | interpolated | cold ms | warm ms | max deviation |");
+    println!("|---|---|---|---|---|---|---|");
+    for (kappa, tol) in [(0.1, 1e-4), (0.25, 1e-4), (0.25, 3e-4), (0.5, 1e-4)] {
+        let clf = Classifier::with_grid(model.clone(), kappa, tol);
+        for ((name, f), ex) in frames.iter().zip(&exact) {
+            let t0 = Instant::now();
+            let (v, s) =
+                analyse_with(f, Some(&light), &clf, &params, PredictionMode::Lookup).unwrap();
+            let cold = t0.elapsed().as_secs_f64() * 1e3;
+            let mut warm = vec![];
+            for _ in 0..3 {
+                let t0 = Instant::now();
+                analyse_with(f, Some(&light), &clf, &params, PredictionMode::Lookup).unwrap();
+                warm.push(t0.elapsed().as_secs_f64() * 1e3);
+            }
+            warm.sort_by(f64::total_cmp);
+            let s = s.unwrap();
+            let (dev, mismatch) = max_posterior_deviation(ex, &v.posteriors);
+            assert_eq!(mismatch, 0);
+            println!(
+                "| {kappa} | {tol:e} | {name} | {:.1} % | {cold:.0} | {:.0} | {dev:.2e} |",
+                100.0 * s.interpolated as f64 / (s.interpolated + s.exact).max(1) as f64,
+                warm[1]
+            );
+        }
+    }
+    let f = &frames[0].1;
+    let clf = Classifier::new(model);
+    analyse_with(f, Some(&light), &clf, &params, PredictionMode::Lookup).unwrap();
+    let mut g = c.benchmark_group("classify_frame_640x480");
+    g.sample_size(10);
+    g.bench_function("features_only_kd", |b| {
+        b.iter(|| observe(f, Some(&light), FeatureKind::Kd, &params).unwrap())
+    });
+    g.bench_function("features_and_posteriors_lookup_warm", |b| {
+        b.iter(|| analyse_with(f, Some(&light), &clf, &params, PredictionMode::Lookup).unwrap())
+    });
+    g.bench_function("features_and_posteriors_exact", |b| {
+        b.iter(|| analyse_with(f, Some(&light), &clf, &params, PredictionMode::Exact).unwrap())
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -1,0 +1,91 @@
+//! The lookup grid's posteriors against the exact SVM's on real simulated frames (K_d model
+//! trained as in Experiment 1): the largest deviation must stay ≤ 1e-3, every classified pixel's
+//! posteriors sum to 1, and both paths classify the same pixels.
+
+use surfmap::classify::{
+    max_posterior_deviation, train, Classifier, PixelClasses, PredictionMode, TrainOptions,
+    TrainingSet,
+};
+use surfmap::features::{FeatureKind, FeatureParams};
+use surfmap::sim::{self, render::RenderOptions, scene::Scene};
+use surfmap::single_view::{analyse_with, observe};
+use surfmap::{CameraIntrinsics, Frame, LightSource};
+
+fn maps() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("maps")
+}
+
+fn frame(scene: &Scene, d: f64, t: f64, seed: u64) -> Frame {
+    let cam = CameraIntrinsics::centred(320, 240, 262.5);
+    let pose = sim::camera_at_view(scene.view(), d, t).unwrap();
+    let light = LightSource::at(0.06, -0.04, 0.0);
+    sim::render(
+        scene,
+        &cam,
+        &pose,
+        &light,
+        &RenderOptions::default().with_seed(seed),
+    )
+    .frame
+}
+
+#[test]
+fn lookup_grid_within_1e_3_of_exact_on_simulated_frames() {
+    let light = LightSource::at(0.06, -0.04, 0.0);
+    let params = FeatureParams::default();
+    let classes: Vec<String> = ["painted", "timber", "rusted", "blasted"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let mut set = TrainingSet::new(3);
+    for class in 0..4 {
+        let mut scene = Scene::load(&maps().join("plane.json")).unwrap();
+        scene.set_single_class(class as u8).unwrap();
+        let f = frame(&scene, 0.5, 0.0, class as u64 + 1);
+        let obs = observe(&f, Some(&light), FeatureKind::Kd, &params).unwrap();
+        set.add_frame(&obs.features, PixelClasses::All(class), 4, 5);
+    }
+    // C and γ as the grid search picks them for these frames (Experiment 1), fixed for speed
+    let opts = TrainOptions {
+        c: Some(8.0),
+        gamma: Some(58.4),
+        ..Default::default()
+    };
+    let model = train(&set, FeatureKind::Kd, &classes, &opts).unwrap();
+    let clf = Classifier::new(model);
+    let multi = Scene::load(&maps().join("multi_planes.json")).unwrap();
+    let mut painted = Scene::load(&maps().join("plane.json")).unwrap();
+    painted.set_single_class(0).unwrap();
+    let frames = [
+        frame(&multi, 0.9, 10.0, 1000),
+        frame(&multi, 1.0, 30.0, 1001),
+        frame(&painted, 1.0, 45.0, 7),
+    ];
+    let mut worst = 0.0f64;
+    let mut interpolated = 0;
+    // twice over the frames: the second pass runs on the filled cache
+    for pass in 0..2 {
+        for f in &frames {
+            let (exact, _) =
+                analyse_with(f, Some(&light), &clf, &params, PredictionMode::Exact).unwrap();
+            let (fast, stats) =
+                analyse_with(f, Some(&light), &clf, &params, PredictionMode::Lookup).unwrap();
+            let (dev, mismatch) = max_posterior_deviation(&exact.posteriors, &fast.posteriors);
+            assert_eq!(mismatch, 0, "both paths classify the same pixels");
+            worst = worst.max(dev);
+            if pass == 1 {
+                interpolated += stats.unwrap().interpolated;
+            }
+            let p = &fast.posteriors;
+            for i in 0..p.width * p.height {
+                if let Some(q) = p.get(i) {
+                    let s: f32 = q.iter().sum();
+                    assert!((s - 1.0).abs() < 1e-5, "pixel {i} sums to {s}");
+                }
+            }
+        }
+    }
+    println!("largest posterior deviation lookup vs exact: {worst:.3e}; {interpolated} pixels interpolated in the warm pass");
+    assert!(interpolated > 0, "the warm pass interpolated nothing");
+    assert!(worst <= 1e-3, "lookup deviates from exact by {worst}");
+}
