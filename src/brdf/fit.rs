@@ -373,7 +373,7 @@ pub(crate) fn projected_lm<const N: usize>(
                 jtr = rn;
                 lambda = (lambda * 0.3).max(1e-9);
                 improved = true;
-                if decrease <= 1e-12 * cost.max(1e-12 * scale) || moved < 1e-10 {
+                if decrease <= 1e-9 * cost.max(1e-12 * scale) || moved < 1e-8 {
                     return (x, cost);
                 }
                 break;

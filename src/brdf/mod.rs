@@ -2,7 +2,7 @@
 //! photometric-stereo normals ([`photometric_stereo`]), the anisotropic Phong (Ashikhmin–Shirley)
 //! model ([`ashikhmin_shirley`]) fitted per point by bounded nonlinear least squares ([`fit`],
 //! [`joint`], [`point`]) — per pixel of a stack ([`image_fit`]) or per surfel of a map
-//! ([`fit_samples`]) — K-means reflectance classes ([`kmeans`], [`classes`]), the output folder
+//! ([`surfel`], on [`fit_samples`]) — K-means reflectance classes ([`kmeans`], [`classes`]), the output folder
 //! of `surfmap brdf` ([`outputs`]) and the comparison with simulated truth ([`truth`]).
 
 pub mod ashikhmin_shirley;
@@ -16,6 +16,7 @@ pub mod photometric_stereo;
 pub mod point;
 pub mod rng;
 pub mod stack;
+pub mod surfel;
 pub mod truth;
 
 pub use ashikhmin_shirley::{BrdfParams, SampleTerms, TangentFrame};
