@@ -379,7 +379,7 @@ mod tests {
     #[test]
     fn quantisation_matches_the_png_reader() {
         // what DepthImage::read_png gives back for 1234 mm
-        assert_eq!(quantise_mm(1.2341), 1234u16 as f32 * 1e-3);
+        assert_eq!(quantise_mm(1.2341), 1234_f32 * 1e-3);
         assert_eq!(quantise_mm(0.0002), 0.0);
         assert_eq!(quantise_mm(70.0), 0.0);
     }
