@@ -100,8 +100,12 @@ mod tests {
         let mut normals = Vec::new();
         for v in 0..h {
             for u in 0..w {
-                points.push([(u as f32 - 10.0) * 0.002, (v as f32 - 10.0) * 0.002, 0.7]);
-                normals.push([0.0, 0.0, -1.0]);
+                points.push(nalgebra::Point3::new(
+                    (u as f32 - 10.0) * 0.002,
+                    (v as f32 - 10.0) * 0.002,
+                    0.7,
+                ));
+                normals.push(nalgebra::Vector3::new(0.0f32, 0.0, -1.0));
             }
         }
         let mut post = PosteriorImage::unclassified(w, h, 2);

@@ -395,25 +395,11 @@ impl InspectWorld {
             &options,
         );
         let view = crate::single_view::analyse(&out.frame, Some(&self.sensor.light), classifier)?;
-        let points: Vec<[f32; 3]> = view
-            .samples
-            .cloud
-            .points
-            .iter()
-            .map(|p| [p.x, p.y, p.z])
-            .collect();
-        let normals: Vec<[f32; 3]> = view
-            .samples
-            .normals
-            .normals
-            .iter()
-            .map(|n| [n.x, n.y, n.z])
-            .collect();
         let obs = Observation {
             id: &id,
             camera_to_base: *camera_to_base,
-            points: &points,
-            normals: &normals,
+            points: &view.samples.cloud.points,
+            normals: &view.samples.normals.normals,
             posteriors: &view.posteriors,
             kd: view.samples.kd.as_ref(),
             rgb: &out.frame.rgb,

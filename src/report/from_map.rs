@@ -194,7 +194,7 @@ pub fn report_from_map(map: &SurfelMap, opts: &MapReportOptions) -> Result<Repor
         .enumerate()
         .map(|(i, n)| ClassInfo {
             name: n.clone(),
-            colour: colour::class_colour(n, i),
+            colour: colour::class_colour(map.classes(), i),
         })
         .collect();
     let all = all_points(&rows, map.class_count())?;
