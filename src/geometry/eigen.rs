@@ -1,7 +1,13 @@
 //! A closed-form eigen solver for symmetric 3×3 matrices (covariances of point neighbourhoods):
 //! eigenvalues by the trigonometric solution of the characteristic cubic (Smith 1961), the
 //! eigenvector of the smallest eigenvalue — the PCA surface normal of paper 1, ref. [19] — from the
-//! largest cross product of two rows of `A − λI`. No iteration, no allocation, f64 throughout.
+//! largest cross product of two rows of `A − λI`. No allocation, f64 throughout.
+//!
+//! [`SymMat3::normal_and_variation`] is the per-pixel fast path: the smallest eigenvector of a
+//! positive semi-definite `A` is the dominant eigenvector of its adjugate `adj A` (eigenvalues
+//! λ1λ2 ≥ λ0λ2 ≥ λ0λ1), so the largest column of `adj A` (the cross product of two rows of `A`)
+//! followed by four power steps converges by a factor (λ0/λ1)⁵; the surface variation is then
+//! the Rayleigh quotient over the trace. No trigonometry, no square roots but one.
 
 use nalgebra::Vector3;
 
@@ -119,6 +125,65 @@ impl SymMat3 {
     }
 }
 
+impl SymMat3 {
+    /// The adjugate (transpose of the cofactor matrix; symmetric for symmetric `self`).
+    #[inline]
+    pub fn adjugate(&self) -> SymMat3 {
+        SymMat3 {
+            xx: self.yy * self.zz - self.yz * self.yz,
+            xy: self.xz * self.yz - self.xy * self.zz,
+            xz: self.xy * self.yz - self.xz * self.yy,
+            yy: self.xx * self.zz - self.xz * self.xz,
+            yz: self.xy * self.xz - self.xx * self.yz,
+            zz: self.xx * self.yy - self.xy * self.xy,
+        }
+    }
+
+    /// `self · v`.
+    #[inline]
+    pub fn mul_vec(&self, v: &Vector3<f64>) -> Vector3<f64> {
+        Vector3::new(
+            self.xx * v.x + self.xy * v.y + self.xz * v.z,
+            self.xy * v.x + self.yy * v.y + self.yz * v.z,
+            self.xz * v.x + self.yz * v.y + self.zz * v.z,
+        )
+    }
+
+    /// Unit eigenvector of the smallest eigenvalue and the surface variation
+    /// `λ0 / (λ0 + λ1 + λ2)` of a covariance matrix (positive semi-definite), by power steps on
+    /// the adjugate; falls back to [`SymMat3::smallest_eigen`] when the adjugate vanishes (rank
+    /// ≤ 1: points on a line).
+    #[inline]
+    pub fn normal_and_variation(&self) -> (Vector3<f64>, f64) {
+        let adj = self.adjugate();
+        let c0 = Vector3::new(adj.xx, adj.xy, adj.xz);
+        let c1 = Vector3::new(adj.xy, adj.yy, adj.yz);
+        let c2 = Vector3::new(adj.xz, adj.yz, adj.zz);
+        let (n0, n1, n2) = (c0.norm_squared(), c1.norm_squared(), c2.norm_squared());
+        let (mut v, best) = if n0 >= n1 && n0 >= n2 {
+            (c0, n0)
+        } else if n1 >= n2 {
+            (c1, n1)
+        } else {
+            (c2, n2)
+        };
+        let trace = self.xx + self.yy + self.zz;
+        if !(best > 0.0 && best.is_finite()) || trace <= 0.0 {
+            let e = self.smallest_eigen();
+            return (e.vector, e.surface_variation());
+        }
+        for _ in 0..4 {
+            v = adj.mul_vec(&v);
+            // keep the magnitude bounded (the direction is all that matters)
+            let m = v.x.abs().max(v.y.abs()).max(v.z.abs());
+            v *= 1.0 / m;
+        }
+        let v = v.normalize();
+        let lambda0 = v.dot(&self.mul_vec(&v)).max(0.0);
+        (v, (lambda0 / trace).clamp(0.0, 1.0 / 3.0))
+    }
+}
+
 /// A unit vector orthogonal to unit vector `v`.
 fn any_orthogonal(v: &Vector3<f64>) -> Vector3<f64> {
     let a = if v.x.abs() < 0.9 {
@@ -190,6 +255,30 @@ mod tests {
         }
         .smallest_eigen();
         assert!(line.vector.x.abs() < 1e-12 && (line.vector.norm() - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn fast_normal_matches_exact_on_plane_like_covariances() {
+        // λ0/λ1 up to 0.1 (noisy plane windows have 0.02–0.03): the fast path agrees with the
+        // exact eigenvector within 0.05°; at 0.3 within 0.5°
+        for (k, ratio) in [0.0, 1e-6, 0.01, 0.1, 0.3].iter().enumerate() {
+            let r = Rotation3::from_euler_angles(0.2 * k as f64, -0.5, 0.9 + k as f64);
+            let d = Matrix3::from_diagonal(&Vector3::new(ratio * 4e-5, 4e-5, 9e-5));
+            let m = from_matrix(&(r.matrix() * d * r.matrix().transpose()));
+            let exact = m.smallest_eigen();
+            let (n, var) = m.normal_and_variation();
+            let angle = n.dot(&exact.vector).abs().min(1.0).acos().to_degrees();
+            let limit = if *ratio <= 0.1 { 0.05 } else { 0.5 };
+            assert!(angle < limit, "ratio {ratio}: {angle}°");
+            assert!((var - exact.surface_variation()).abs() < 1e-3 * (1.0 + var));
+        }
+        // rank 1 falls back to the exact solver
+        let line = SymMat3 {
+            xx: 1.0,
+            ..Default::default()
+        };
+        let (n, _) = line.normal_and_variation();
+        assert!(n.x.abs() < 1e-12 && (n.norm() - 1.0).abs() < 1e-12);
     }
 
     proptest! {

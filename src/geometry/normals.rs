@@ -98,12 +98,13 @@ pub struct NormalEstimator {
 /// Whether neighbouring valid points `p` and `q` lie on one surface (see the module docs).
 #[inline]
 pub fn same_surface(p: &Point3<f32>, q: &Point3<f32>, params: &NormalParams) -> bool {
-    let (rpx, rpy) = (p.x / p.z, p.y / p.z);
-    let (rqx, rqy) = (q.x / q.z, q.y / q.z);
-    let dray = ((rqx - rpx).powi(2) + (rqy - rpy).powi(2)).sqrt();
-    let zmin = p.z.min(q.z);
+    // min(z) · |ray_q − ray_p| = |(q.xy · p.z − p.xy · q.z)| / max(z), without four divisions
+    let ex = q.x * p.z - p.x * q.z;
+    let ey = q.y * p.z - p.y * q.z;
     let zmax = p.z.max(q.z);
-    (zmax - zmin) <= params.max_slope * zmin * dray + params.depth_noise * zmax * zmax
+    let dz = (q.z - p.z).abs();
+    dz * zmax
+        <= params.max_slope * (ex * ex + ey * ey).sqrt() + params.depth_noise * zmax * zmax * zmax
 }
 
 impl NormalEstimator {
@@ -352,18 +353,17 @@ fn box_sum(
 /// Normal (unoriented) and surface variation from window moments.
 #[inline]
 fn normal_from_moments(s: &Moments) -> (Vector3<f64>, f64) {
-    let n = s[0];
-    let (mx, my, mz) = (s[1] / n, s[2] / n, s[3] / n);
+    let inv = 1.0 / s[0];
+    let (mx, my, mz) = (s[1] * inv, s[2] * inv, s[3] * inv);
     let cov = SymMat3 {
-        xx: s[4] / n - mx * mx,
-        xy: s[5] / n - mx * my,
-        xz: s[6] / n - mx * mz,
-        yy: s[7] / n - my * my,
-        yz: s[8] / n - my * mz,
-        zz: s[9] / n - mz * mz,
+        xx: s[4] * inv - mx * mx,
+        xy: s[5] * inv - mx * my,
+        xz: s[6] * inv - mx * mz,
+        yy: s[7] * inv - my * my,
+        yz: s[8] * inv - my * mz,
+        zz: s[9] * inv - mz * mz,
     };
-    let e = cov.smallest_eigen();
-    (e.vector, e.surface_variation())
+    cov.normal_and_variation()
 }
 
 /// Exact covariance over the `exact_radius` window from the neighbours on the centre's surface.

@@ -1,0 +1,71 @@
+//! The per-frame single-view geometry and reflectance: back-projected points, integral-image PCA
+//! normals (25×25 window, radius 12) with curvature, and K_d (paper 1, eqs. 10–12) for one 640×480
+//! frame. The frame is synthesised here: a plane at 0.75 m tilted by 30°, Lambertian shading
+//! under a light 7 cm off the axis, Kinect-like depth noise with 1 mm quantisation.
+// criterion_group! generates an undocumented pub fn
+#![allow(missing_docs)]
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use nalgebra::Vector3;
+
+use surfmap::features::{FeatureParams, SurfaceSampler, SurfaceSamples};
+use surfmap::frame::{CameraIntrinsics, DepthImage, RgbImage};
+use surfmap::{Frame, LightSource};
+
+/// A deterministic noisy plane frame (SplitMix64 + Box–Muller noise).
+fn synthetic_frame() -> Frame {
+    let camera = CameraIntrinsics::centred(640, 480, 525.0);
+    let t = 30f64.to_radians();
+    let normal = Vector3::new(t.sin(), 0.0, -t.cos());
+    let centre = Vector3::new(0.0, 0.0, 0.75);
+    let light = Vector3::new(0.07, 0.0, 0.0);
+    let mut state = 42u64;
+    let mut uniform = move || {
+        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        (((z ^ (z >> 31)) >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+    };
+    let mut rgb = RgbImage::new(640, 480);
+    let mut depth = DepthImage::new(640, 480);
+    for v in 0..480 {
+        for u in 0..640 {
+            let ray = camera.ray(u as f64, v as f64);
+            let p = ray * (normal.dot(&centre) / normal.dot(&ray));
+            let l = light - p;
+            let r2 = l.norm_squared();
+            let cos = normal.dot(&l) / r2.sqrt();
+            let i = v * 640 + u;
+            for (c, kd) in [0.08, 0.06, 0.04].iter().enumerate() {
+                rgb.data[3 * i + c] = (255.0 * kd * cos / r2).round().clamp(0.0, 255.0) as u8;
+            }
+            let g = (-2.0 * uniform().ln()).sqrt() * (2.0 * std::f64::consts::PI * uniform()).cos();
+            let z = p.z + (0.0012 + 0.0019 * (p.z - 0.4).powi(2)) * g;
+            depth.data[i] = ((z * 1e3).round() * 1e-3) as f32;
+        }
+    }
+    Frame {
+        camera,
+        rgb,
+        depth,
+        labels: None,
+    }
+}
+
+fn bench(c: &mut Criterion) {
+    let frame = synthetic_frame();
+    let light = LightSource::at(0.07, 0.0, 0.0);
+    let params = FeatureParams::default();
+    let mut sampler = SurfaceSampler::new(params);
+    let mut out = SurfaceSamples::default();
+    c.bench_function("points+normals+kd 640x480 (reused buffers)", |b| {
+        b.iter(|| sampler.sample_into(&frame, Some(&light), &mut out))
+    });
+    c.bench_function("points+normals+kd 640x480 (one-off)", |b| {
+        b.iter(|| SurfaceSamples::compute(&frame, Some(&light), &params))
+    });
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
