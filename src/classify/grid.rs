@@ -540,10 +540,28 @@ mod tests {
         assert_eq!(mismatch, 0);
         eprintln!("max deviation {dev:.2e} {stats:?}");
         assert!(dev <= 1e-3, "max deviation {dev} ({stats:?})");
-        // second pass: all from the cache, same numbers
-        let (again, stats2) = clf.posteriors_with(&img, PredictionMode::Lookup).unwrap();
-        assert_eq!(stats2.unwrap().new_cubes, 0);
-        assert_eq!(max_posterior_deviation(&fast, &again).0, 0.0);
+        // Cubes hit by too few pixels are deferred (evaluated exactly) and filled on a later
+        // call once enough pixels have hit them; every pass stays within the bound, and once no
+        // new cube is filled a further pass comes from the cache with the same numbers.
+        let mut last = fast.clone();
+        let mut settled = false;
+        for _pass in 0..8 {
+            let (again, s) = clf.posteriors_with(&img, PredictionMode::Lookup).unwrap();
+            let (d, m) = max_posterior_deviation(&exact, &again);
+            assert_eq!(m, 0);
+            assert!(d <= 1e-3, "max deviation {d} on a later pass");
+            let filled = s.unwrap().new_cubes;
+            if filled == 0 {
+                assert_eq!(max_posterior_deviation(&last, &again).0, 0.0);
+                settled = true;
+                break;
+            }
+            last = again;
+        }
+        assert!(
+            settled,
+            "the lookup cache kept filling cubes after 8 passes"
+        );
         for i in 0..w * h {
             match fast.get(i) {
                 Some(p) => {
