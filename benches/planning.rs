@@ -5,8 +5,9 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use surfmap::plan::candidates::{feasible_candidates, propose_poses};
 use surfmap::plan::greedy::{select_greedy, GreedyOptions};
 use surfmap::plan::prior::{occluder_of, prior_from_scene};
-use surfmap::plan::reach::FreeCamera;
+use surfmap::plan::reach::{ArmReach, FreeCamera};
 use surfmap::plan::{CandidateOptions, Confusion, ObservationModel, Sensor, VisibilityRules};
+use surfmap::robot::RobotModel;
 use surfmap::sim::Scene;
 use surfmap::{CameraIntrinsics, LightSource};
 
@@ -35,7 +36,27 @@ fn bench(c: &mut Criterion) {
     let t = std::time::Instant::now();
     let (cands, stats) = feasible_candidates(&poses, surfels, &sensor, &occ, &rules, &FreeCamera);
     eprintln!("{stats:?} in {:?}", t.elapsed());
+    let robot = RobotModel::from_file("robots/ur5e_camera.urdf".as_ref()).unwrap();
+    let arm = ArmReach::new(robot.chain("camera_color_optical_frame").unwrap());
+    let t = std::time::Instant::now();
+    let (arm_cands, arm_stats) = feasible_candidates(&poses, surfels, &sensor, &occ, &rules, &arm);
+    eprintln!("UR5e IK: {arm_stats:?} in {:?}", t.elapsed());
     let mut g = c.benchmark_group("planning");
+    g.bench_function("plan_500_candidates_ur5e_ik_and_greedy_10", |b| {
+        b.iter(|| {
+            let (cands, _) = feasible_candidates(&poses, surfels, &sensor, &occ, &rules, &arm);
+            select_greedy(
+                &cands,
+                surfels,
+                &model,
+                &GreedyOptions {
+                    views: 10,
+                    ..Default::default()
+                },
+            )
+        })
+    });
+    let _ = arm_cands;
     g.sample_size(10);
     g.bench_function("feasible_500_free_camera", |b| {
         b.iter(|| feasible_candidates(&poses, surfels, &sensor, &occ, &rules, &FreeCamera))
