@@ -1,10 +1,163 @@
-//! `surfmap simulate sweep` (not written yet).
+//! `surfmap simulate sweep --robot robots/<arm>.urdf --structure maps/<structure> --out
+//! datasets/<name>.mcap`: render an inspection sweep of a structure from joint configurations
+//! along a boustrophedon of views into a rosbag2 MCAP log, with the ground truth beside it
+//! (`<name>.truth.json`: structure, poses, light).
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Context;
+use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+use surfmap::robot::RobotModel;
+use surfmap::sim::render::{RenderOptions, DEFAULT_EXPOSURE};
+use surfmap::sim::scene::Scene;
+use surfmap::sim::sweep::{simulate_sweep, SweepOptions};
+use surfmap::CameraIntrinsics;
 
 /// Arguments of `surfmap simulate sweep`.
 #[derive(clap::Args)]
-pub struct Args {}
+pub struct Args {
+    #[command(flatten)]
+    inner: Box<SweepArgs>,
+}
+
+/// The options of `surfmap simulate sweep`.
+#[derive(clap::Args)]
+pub struct SweepArgs {
+    /// Robot description with the camera mount (URDF).
+    #[arg(long)]
+    pub robot: PathBuf,
+    /// Structure description (maps/*.json); its world frame is the robot base frame unless
+    /// --base-pose says otherwise.
+    #[arg(long)]
+    pub structure: PathBuf,
+    /// Output log (rosbag2 MCAP).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Ground-truth sidecar (default: the log path with .truth.json).
+    #[arg(long)]
+    pub truth: Option<PathBuf>,
+    /// Camera link of the URDF.
+    #[arg(long, default_value = "camera_color_optical_frame")]
+    pub camera_link: String,
+    /// Light link of the URDF ("none": the renderer's default offset).
+    #[arg(long, default_value = "light_link")]
+    pub light_link: String,
+    /// View columns along the structure.
+    #[arg(long, default_value_t = 15)]
+    pub columns: usize,
+    /// View rows.
+    #[arg(long, default_value_t = 2)]
+    pub rows: usize,
+    /// Extent of the columns, metres.
+    #[arg(long, default_value_t = 1.6)]
+    pub span_m: f64,
+    /// Standoffs cycled through, metres (0.5–1.0 m).
+    #[arg(long, value_delimiter = ',', default_value = "0.55,0.7,0.85,1.0")]
+    pub distances_m: Vec<f64>,
+    /// Tilts cycled through, degrees.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        default_value = "0,15,-15"
+    )]
+    pub tilts_deg: Vec<f64>,
+    /// Robot base pose in the structure frame: x,y,z (m),roll,pitch,yaw (rad).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        default_value = "0,0,0,0,0,0"
+    )]
+    pub base_pose: Vec<f64>,
+    /// Image width, pixels.
+    #[arg(long, default_value_t = 640)]
+    pub width: u32,
+    /// Image height, pixels.
+    #[arg(long, default_value_t = 480)]
+    pub height: u32,
+    /// Focal length, pixels.
+    #[arg(long, default_value_t = 525.0)]
+    pub focal_px: f64,
+    /// Joint state rate, Hz.
+    #[arg(long, default_value_t = 100.0)]
+    pub joint_rate_hz: f64,
+    /// Seed of the sensor noise (view i uses seed + i).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Render without colour noise, depth noise or depth holes.
+    #[arg(long)]
+    pub no_noise: bool,
+    /// Exposure, DN·m².
+    #[arg(long, default_value_t = DEFAULT_EXPOSURE)]
+    pub exposure: f64,
+}
 
 /// Run the command.
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("'surfmap simulate sweep' is not implemented yet")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let a = *args.inner;
+    let started = Instant::now();
+    let robot = RobotModel::from_file(&a.robot)?;
+    let scene = Scene::load(&a.structure)?;
+    if a.base_pose.len() != 6 || !a.base_pose.iter().all(|v| v.is_finite()) {
+        anyhow::bail!("--base-pose needs six finite numbers x,y,z,roll,pitch,yaw");
+    }
+    for &d in &a.distances_m {
+        if !(d.is_finite() && d > 0.0) {
+            anyhow::bail!("--distances-m: {d} is not a positive distance");
+        }
+    }
+    if !(a.joint_rate_hz.is_finite() && a.joint_rate_hz > 0.0 && a.joint_rate_hz <= 10_000.0) {
+        anyhow::bail!("--joint-rate-hz must be in (0, 10000]");
+    }
+    let p = &a.base_pose;
+    let base_to_world = Isometry3::from_parts(
+        Translation3::new(p[0], p[1], p[2]),
+        UnitQuaternion::from_euler_angles(p[3], p[4], p[5]),
+    );
+    let mut render = if a.no_noise {
+        RenderOptions::noise_free()
+    } else {
+        RenderOptions::default()
+    };
+    render.seed = a.seed;
+    render.exposure = a.exposure;
+    let options = SweepOptions {
+        columns: a.columns,
+        rows: a.rows,
+        span_m: a.span_m,
+        distances_m: a.distances_m.clone(),
+        tilts_deg: a.tilts_deg.clone(),
+        camera: CameraIntrinsics::centred(a.width, a.height, a.focal_px),
+        joint_rate_hz: a.joint_rate_hz,
+        base_to_world,
+        render,
+        camera_link: a.camera_link.clone(),
+        light_link: (a.light_link != "none").then(|| a.light_link.clone()),
+        ..SweepOptions::default()
+    };
+    if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| dir.display().to_string())?;
+    }
+    let truth = simulate_sweep(&scene, &a.structure, &robot, &a.robot, &a.out, &options)?;
+    let truth_path = a
+        .truth
+        .clone()
+        .unwrap_or_else(|| a.out.with_extension("truth.json"));
+    surfmap::atomic::write_json(&truth_path, &truth)?;
+    let span = truth.frames.last().map(|f| f.stamp_ns).unwrap_or(0)
+        - truth.frames.first().map(|f| f.stamp_ns).unwrap_or(0);
+    println!(
+        "wrote {} ({} images, {} joint states at {} Hz, {:.1} s of sweep; {} views skipped as unreachable) and {} in {:.1} s",
+        a.out.display(),
+        truth.frames.len(),
+        truth.joint_states,
+        truth.joint_rate_hz,
+        span as f64 * 1e-9,
+        truth.skipped.len(),
+        truth_path.display(),
+        started.elapsed().as_secs_f64()
+    );
+    Ok(())
 }

@@ -80,6 +80,34 @@ fn pose_error(target: &Isometry3<f64>, current: &Isometry3<f64>) -> (Vector3<f64
 }
 
 impl Chain {
+    /// Shift revolute variables by whole turns towards `seed` (within limits); FK is unchanged.
+    fn wrap_towards(&self, q: &mut [f64], seed: &[f64]) {
+        use super::chain::JointRole;
+        use super::model::JointKind;
+        let mut periodic = vec![false; self.dof()];
+        for cj in self.joints() {
+            match cj.role {
+                JointRole::Variable(i) => {
+                    periodic[i] =
+                        matches!(cj.joint.kind, JointKind::Revolute | JointKind::Continuous);
+                }
+                JointRole::Mimic { variable, .. } => periodic[variable] = false,
+                JointRole::Fixed => {}
+            }
+        }
+        let tau = std::f64::consts::TAU;
+        for i in 0..q.len() {
+            if !periodic[i] {
+                continue;
+            }
+            let (lo, hi) = self.limits()[i];
+            let v = q[i] + ((seed[i] - q[i]) / tau).round() * tau;
+            if v >= lo && v <= hi {
+                q[i] = v;
+            }
+        }
+    }
+
     fn clamp(&self, q: &mut [f64]) {
         for (v, &(lo, hi)) in q.iter_mut().zip(self.limits()) {
             *v = v.clamp(lo, hi);
@@ -144,7 +172,8 @@ impl Chain {
             Vector6::new(dp.x, dp.y, dp.z, w * dr.x, w * dr.y, w * dr.z)
         };
         let mut best = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
-        for (seed_index, mut q) in self
+        let mut found: Vec<IkSolution> = Vec::new();
+        'seeds: for (seed_index, mut q) in self
             .seeds(seed_vec.as_deref(), options)
             .into_iter()
             .enumerate()
@@ -162,14 +191,29 @@ impl Chain {
                     best = (score, pe, re);
                 }
                 if pe <= options.position_tolerance_m && re <= options.rotation_tolerance_rad {
-                    return Ok(IkSolution {
+                    if let Some(seed) = &seed_vec {
+                        self.wrap_towards(&mut q, seed);
+                    }
+                    let sol = IkSolution {
                         positions: self.positions_from(&q),
                         variables: q,
                         position_error_m: pe,
                         rotation_error_rad: re,
                         iterations: it,
                         seed_index,
-                    });
+                    };
+                    match &seed_vec {
+                        None => return Ok(sol),
+                        // From the caller's seed: done. Otherwise keep a few and take the nearest.
+                        Some(_) if seed_index == 0 => return Ok(sol),
+                        Some(_) => {
+                            found.push(sol);
+                            if found.len() >= 3 {
+                                break 'seeds;
+                            }
+                            continue 'seeds;
+                        }
+                    }
                 }
                 if it == options.max_iterations || lambda > 1e10 {
                     break;
@@ -194,7 +238,7 @@ impl Chain {
                         lambda *= 10.0;
                         continue;
                     };
-                    let scale = (0.5 / step.amax()).min(1.0); // at most 0.5 rad (or m) a step
+                    let scale = (0.2 / step.amax()).min(1.0); // at most 0.2 rad (or m) a step: stay local
                     let mut qn: Vec<f64> = q
                         .iter()
                         .zip(step.iter())
@@ -217,6 +261,20 @@ impl Chain {
                 if !accepted {
                     break; // a local minimum (often at a joint limit): next seed
                 }
+            }
+        }
+        if let Some(seed) = &seed_vec {
+            let dist = |q: &[f64]| {
+                q.iter()
+                    .zip(seed)
+                    .map(|(a, b)| (a - b).powi(2))
+                    .sum::<f64>()
+            };
+            if let Some(best) = found
+                .into_iter()
+                .min_by(|a, b| dist(&a.variables).total_cmp(&dist(&b.variables)))
+            {
+                return Ok(best);
             }
         }
         Err(Error::Robot(format!(

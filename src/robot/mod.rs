@@ -19,8 +19,10 @@ mod chain;
 mod ik;
 mod model;
 mod positions;
+mod trajectory;
 
 pub use chain::{Chain, ChainJoint, JointRole};
 pub use ik::{IkOptions, IkSolution};
 pub use model::{JointKind, JointLimits, JointModel, Mimic, RobotModel};
 pub use positions::JointPositions;
+pub use trajectory::DwellTrajectory;

@@ -22,6 +22,7 @@ pub mod render;
 pub mod rng;
 pub mod scene;
 pub mod stack;
+pub mod sweep;
 pub mod texture;
 pub mod truth;
 pub mod view;

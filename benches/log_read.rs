@@ -1,0 +1,69 @@
+//! Read and decode a 30-frame 640×480 colour + depth log (16UC1 depth, zstd chunks, joint states
+//! at 100 Hz), both passes: index, synchronise, decode every frame. Goal ≤ 0.5 s.
+//! The images are noisy (a hash per pixel), so zstd cannot shrink them much: a worst case.
+// criterion_group! generates an undocumented pub fn
+#![allow(missing_docs)]
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use surfmap::frame::{CameraIntrinsics, DepthImage, RgbImage};
+use surfmap::log::{read_frames, DepthEncoding, LogWriter, SyncOptions, Topics};
+use surfmap::robot::JointPositions;
+
+fn hash(i: u64) -> u64 {
+    let mut z = i.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+fn write_log(path: &std::path::Path) {
+    let (w, h) = (640usize, 480usize);
+    let mut wr = LogWriter::create(path, &Topics::default()).unwrap();
+    let cam = CameraIntrinsics::centred(w as u32, h as u32, 525.0);
+    let t0 = 1_700_000_000_000_000_000i64;
+    let names = ["j1", "j2", "j3", "j4", "j5", "j6"];
+    for s in 0..=3000 {
+        let q = JointPositions::from_pairs(names.iter().map(|n| (*n, 0.1)));
+        wr.write_joint_state(t0 + s * 10_000_000, &q).unwrap();
+    }
+    for k in 0..30u64 {
+        let t = t0 + k as i64 * 1_000_000_000 + 500_000_000;
+        let mut rgb = RgbImage::new(w, h);
+        for (i, b) in rgb.data.iter_mut().enumerate() {
+            // smooth gradient plus 4 bits of per-pixel noise, like a real sensor
+            let x = (i / 3) % w;
+            *b = ((x / 3) as u64 + (hash(i as u64 + k * 1_000_003) & 15)) as u8;
+        }
+        let mut depth = DepthImage::new(w, h);
+        for (i, z) in depth.data.iter_mut().enumerate() {
+            *z = (700 + (hash(i as u64 ^ (k << 40)) % 8)) as f32 * 1e-3;
+        }
+        wr.write_camera_info(t, &cam, "c").unwrap();
+        wr.write_color(t, &rgb, "c").unwrap();
+        wr.write_depth(t, &depth, DepthEncoding::Millimetres16, "c")
+            .unwrap();
+    }
+    wr.finish().unwrap();
+}
+
+fn bench(c: &mut Criterion) {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("bench.mcap");
+    write_log(&path);
+    let size = std::fs::metadata(&path).unwrap().len();
+    eprintln!("log: {} bytes", size);
+    let mut g = c.benchmark_group("log_read");
+    g.sample_size(10);
+    g.bench_function("read_decode_30_frames_640x480", |b| {
+        b.iter(|| {
+            let (frames, _) =
+                read_frames(&path, &Topics::default(), &SyncOptions::default()).unwrap();
+            assert_eq!(frames.len(), 30);
+            frames
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

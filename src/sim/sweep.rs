@@ -1,0 +1,385 @@
+//! A simulated inspection sweep written as a ROS 2 log (`surfmap simulate sweep`). Views are laid
+//! out over the structure's view target (`maps/*.json` `view`): a boustrophedon of `columns ×
+//! rows` target points on the face (along `tilt_towards`, then along `up`), each looked at from a
+//! standoff cycling through `distances_m` (0.5–1.0 m) and tilts cycling through `tilts_deg`. Each
+//! camera pose is put in the robot base frame (`base_to_world`) and solved by IK for the camera
+//! link, seeded with the previous view's joints; a view no standoff can reach is skipped and
+//! reported. The arm follows a [`DwellTrajectory`] through the solutions; joint states are written
+//! at `joint_rate_hz`, and each image (rendered from the FK pose of the logged joints, so log and
+//! truth agree exactly) in the middle of its dwell, with camera info and ground-truth labels.
+//! The truth sidecar ([`SweepTruth`]) records the structure, the poses and the light.
+
+use std::path::Path;
+
+use nalgebra::{Isometry3, Point3, Vector3};
+use serde::{Deserialize, Serialize};
+
+use super::render::{render, RenderOptions};
+use super::scene::Scene;
+use super::truth::PoseJson;
+use super::view::camera_looking_at_up;
+use crate::error::{Error, Result};
+use crate::frame::CameraIntrinsics;
+use crate::log::tf::TransformStampedMsg;
+use crate::log::{header::Time, DepthEncoding, LogWriter, Topics};
+use crate::reflectance::LightSource;
+use crate::robot::{DwellTrajectory, IkOptions, JointPositions, RobotModel};
+
+/// Settings of a sweep.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepOptions {
+    /// Target points along the face (`tilt_towards`).
+    pub columns: usize,
+    /// Rows of target points (along `up`).
+    pub rows: usize,
+    /// Extent of the columns, metres (centred on the view point).
+    pub span_m: f64,
+    /// Distance between rows, metres.
+    pub row_spacing_m: f64,
+    /// Standoffs cycled through, metres.
+    pub distances_m: Vec<f64>,
+    /// Tilts cycled through, degrees (towards `tilt_towards`).
+    pub tilts_deg: Vec<f64>,
+    /// Image size and focal length (principal point at the centre).
+    pub camera: CameraIntrinsics,
+    /// Joint state rate, Hz.
+    pub joint_rate_hz: f64,
+    /// Rest at each view, seconds.
+    pub dwell_s: f64,
+    /// Shortest move between views, seconds.
+    pub min_move_s: f64,
+    /// Fastest joint speed of the moves, rad/s.
+    pub max_joint_speed: f64,
+    /// Robot base pose in the structure's world frame.
+    pub base_to_world: Isometry3<f64>,
+    /// Renderer options (the seed of view i is `render.seed + i`).
+    pub render: RenderOptions,
+    /// Start time of the log, ns since the epoch.
+    pub start_ns: i64,
+    /// Camera link of the URDF.
+    pub camera_link: String,
+    /// Light link (its pose in the camera frame is the light position); None = the renderer's
+    /// default offset.
+    pub light_link: Option<String>,
+}
+
+impl Default for SweepOptions {
+    fn default() -> Self {
+        SweepOptions {
+            columns: 15,
+            rows: 2,
+            span_m: 1.6,
+            row_spacing_m: 0.14,
+            distances_m: vec![0.55, 0.7, 0.85, 1.0],
+            tilts_deg: vec![0.0, 15.0, -15.0],
+            camera: CameraIntrinsics::centred(640, 480, 525.0),
+            joint_rate_hz: 100.0,
+            dwell_s: 0.5,
+            min_move_s: 0.8,
+            max_joint_speed: 0.8,
+            base_to_world: Isometry3::identity(),
+            render: RenderOptions::default(),
+            start_ns: 1_750_000_000_000_000_000,
+            camera_link: "camera_color_optical_frame".into(),
+            light_link: Some("light_link".into()),
+        }
+    }
+}
+
+/// Ground truth of one image of the sweep.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SweepFrameTruth {
+    /// Image index (order in the log).
+    pub index: usize,
+    /// Stamp of the colour, depth and label images, ns.
+    pub stamp_ns: i64,
+    /// Joint positions at the stamp (as logged).
+    pub joints: JointPositions,
+    /// Camera pose in the structure's world frame (from FK of `joints`).
+    pub camera_to_world: PoseJson,
+    /// The surface point aimed at, world frame, metres.
+    pub target_m: [f64; 3],
+    /// Standoff from the target, metres.
+    pub distance_m: f64,
+    /// Tilt from the face normal, degrees.
+    pub tilt_deg: f64,
+    /// Render seed.
+    pub seed: u64,
+    /// Pixels of each class in the label image.
+    pub pixels_per_class: Vec<u64>,
+}
+
+/// A view no standoff could reach.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SkippedView {
+    /// The target point, world frame, metres.
+    pub target_m: [f64; 3],
+    /// Why.
+    pub reason: String,
+}
+
+/// The truth sidecar of a sweep log.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SweepTruth {
+    /// The log file.
+    pub log: String,
+    /// The structure file.
+    pub structure: String,
+    /// The structure description itself.
+    pub scene: super::scene::SceneFile,
+    /// The URDF.
+    pub robot: String,
+    /// Camera link.
+    pub camera_link: String,
+    /// Robot base frame (URDF root) and its pose in the world frame (also on /tf_static).
+    pub base_frame: String,
+    /// `base_to_world`.
+    pub base_to_world: PoseJson,
+    /// Light position in the camera optical frame, metres.
+    pub light_position_m: [f64; 3],
+    /// Intrinsics.
+    pub camera: CameraIntrinsics,
+    /// Class names (label value = index).
+    pub classes: Vec<String>,
+    /// Joint state rate, Hz.
+    pub joint_rate_hz: f64,
+    /// Joint state messages written.
+    pub joint_states: usize,
+    /// Render options: noise switches.
+    pub rgb_noise: bool,
+    /// Depth noise on.
+    pub depth_noise: bool,
+    /// Depth holes on.
+    pub depth_holes: bool,
+    /// The images.
+    pub frames: Vec<SweepFrameTruth>,
+    /// Views skipped as unreachable.
+    pub skipped: Vec<SkippedView>,
+}
+
+struct View {
+    target: Point3<f64>,
+    distance: f64,
+    tilt: f64,
+    joints: Vec<f64>,
+}
+
+/// Render a sweep of `scene` with `robot` into the log `out` (written atomically). Returns the
+/// truth; the caller writes it beside the log.
+pub fn simulate_sweep(
+    scene: &Scene,
+    structure_path: &Path,
+    robot: &RobotModel,
+    robot_path: &Path,
+    out: &Path,
+    options: &SweepOptions,
+) -> Result<SweepTruth> {
+    let o = options;
+    if o.columns == 0 || o.rows == 0 || o.distances_m.is_empty() || o.tilts_deg.is_empty() {
+        return Err(Error::InvalidInput(
+            "a sweep needs at least one view, distance and tilt".into(),
+        ));
+    }
+    o.camera.validate().map_err(Error::InvalidInput)?;
+    let chain = robot.chain(&o.camera_link)?;
+    let light = match &o.light_link {
+        Some(l) if robot.has_link(l) => {
+            let lc = robot.chain_between(&o.camera_link, l)?;
+            LightSource {
+                position_m: lc.forward_vec(&vec![0.0; lc.dof()]).translation.vector,
+            }
+        }
+        Some(l) => {
+            return Err(Error::Robot(format!(
+                "light link '{l}' is not in the URDF (pass no light link to use the default offset)"
+            )))
+        }
+        None => {
+            let [x, y, z] = super::render::DEFAULT_LIGHT_OFFSET_M;
+            LightSource::at(x, y, z)
+        }
+    };
+    let view = scene.view();
+    let n = Vector3::from(view.normal).normalize();
+    let up_w = view.up.map(Vector3::from).unwrap_or_else(Vector3::z);
+    let along = view
+        .tilt_towards
+        .map(Vector3::from)
+        .map(|t| t - n * t.dot(&n))
+        .filter(|t| t.norm() > 1e-9)
+        .map(|t| t.normalize())
+        .unwrap_or_else(|| super::view::any_perpendicular(&n));
+    let up_face = {
+        let u = up_w - n * up_w.dot(&n) - along * up_w.dot(&along);
+        if u.norm() > 1e-9 {
+            u.normalize()
+        } else {
+            n.cross(&along).normalize()
+        }
+    };
+    let world_to_base = o.base_to_world.inverse();
+    let ik = IkOptions::default();
+    let mut views: Vec<View> = Vec::new();
+    let mut skipped = Vec::new();
+    let mut seed: Option<JointPositions> = None;
+    let mut k = 0usize;
+    for r in 0..o.rows {
+        let b = (r as f64 - (o.rows as f64 - 1.0) / 2.0) * o.row_spacing_m;
+        for c in 0..o.columns {
+            let cc = if r % 2 == 0 { c } else { o.columns - 1 - c };
+            let a = if o.columns > 1 {
+                -o.span_m / 2.0 + o.span_m * cc as f64 / (o.columns as f64 - 1.0)
+            } else {
+                0.0
+            };
+            let target = Point3::from(view.point) + along * a + up_face * b;
+            let tilt = o.tilts_deg[k % o.tilts_deg.len()];
+            // The preferred standoff first, then the others nearest to it.
+            let first = k % o.distances_m.len();
+            let mut order: Vec<usize> = (0..o.distances_m.len()).collect();
+            order.sort_by_key(|&i| (i as i64 - first as i64).abs());
+            k += 1;
+            let mut found = None;
+            let mut last_err = String::new();
+            for &di in &order {
+                let d = o.distances_m[di];
+                let t = tilt.to_radians();
+                let from = target + (n * t.cos() + along * t.sin()) * d;
+                let camera_to_world = camera_looking_at_up(&target, &from, &up_w);
+                let camera_to_base = world_to_base * camera_to_world;
+                match chain.inverse(&camera_to_base, seed.as_ref(), &ik) {
+                    Ok(sol) => {
+                        found = Some((d, sol));
+                        break;
+                    }
+                    Err(e) => last_err = e.to_string(),
+                }
+            }
+            match found {
+                Some((d, sol)) => {
+                    seed = Some(sol.positions.clone());
+                    views.push(View {
+                        target,
+                        distance: d,
+                        tilt,
+                        joints: sol.variables,
+                    });
+                }
+                None => skipped.push(SkippedView {
+                    target_m: [target.x, target.y, target.z],
+                    reason: last_err,
+                }),
+            }
+        }
+    }
+    if views.is_empty() {
+        return Err(Error::Robot(format!(
+            "no view of '{}' is reachable by '{}' from the base pose given: {}",
+            scene.name(),
+            robot.name,
+            skipped.first().map(|s| s.reason.as_str()).unwrap_or("")
+        )));
+    }
+    let traj = DwellTrajectory::new(
+        views.iter().map(|v| v.joints.clone()).collect(),
+        o.dwell_s,
+        o.min_move_s,
+        o.max_joint_speed,
+    )?;
+    let names = chain.variable_names().to_vec();
+    let topics = Topics::default();
+    let frame_id = o.camera_link.clone();
+    let mut w = LogWriter::create(out, &topics)?;
+    w.write_tf(
+        o.start_ns,
+        vec![TransformStampedMsg::new(
+            "world",
+            &robot.root,
+            &o.base_to_world,
+            Time::from_nanos(o.start_ns),
+        )],
+        true,
+    )?;
+    let period_ns = (1e9 / o.joint_rate_hz).round() as i64;
+    if period_ns <= 0 {
+        return Err(Error::InvalidInput(format!(
+            "joint rate {} Hz is out of range",
+            o.joint_rate_hz
+        )));
+    }
+    let mut frames = Vec::with_capacity(views.len());
+    let mut next_view = 0;
+    let mut joint_states = 0;
+    let mut t = 0i64;
+    while t <= traj.duration_ns() || next_view < views.len() {
+        // Images due before this joint sample go first (log order = time order).
+        while next_view < views.len() && traj.dwell_middle_ns(next_view) <= t {
+            let i = next_view;
+            let stamp = o.start_ns + traj.dwell_middle_ns(i);
+            let q = traj.at(traj.dwell_middle_ns(i));
+            let camera_to_world = o.base_to_world * chain.forward_vec(&q);
+            let ro = o.render.with_seed(o.render.seed.wrapping_add(i as u64));
+            let r = render(scene, &o.camera, &camera_to_world, &light, &ro);
+            w.write_camera_info(stamp, &o.camera, &frame_id)?;
+            w.write_color(stamp, &r.frame.rgb, &frame_id)?;
+            w.write_depth(
+                stamp,
+                &r.frame.depth,
+                DepthEncoding::Millimetres16,
+                &frame_id,
+            )?;
+            let mut counts = vec![0u64; scene.class_names().len()];
+            if let Some(l) = &r.frame.labels {
+                w.write_labels(stamp, l, &frame_id)?;
+                for &c in &l.data {
+                    if let Some(n) = counts.get_mut(c as usize) {
+                        *n += 1;
+                    }
+                }
+            }
+            let v = &views[i];
+            frames.push(SweepFrameTruth {
+                index: i,
+                stamp_ns: stamp,
+                joints: chain.positions_from(&q),
+                camera_to_world: PoseJson::from_isometry(&camera_to_world),
+                target_m: [v.target.x, v.target.y, v.target.z],
+                distance_m: v.distance,
+                tilt_deg: v.tilt,
+                seed: ro.seed,
+                pixels_per_class: counts,
+            });
+            next_view += 1;
+        }
+        if t > traj.duration_ns() {
+            break;
+        }
+        let q = traj.at(t);
+        w.write_joint_state(
+            o.start_ns + t,
+            &JointPositions::from_pairs(names.iter().cloned().zip(q)),
+        )?;
+        joint_states += 1;
+        t += period_ns;
+    }
+    w.finish()?;
+    Ok(SweepTruth {
+        log: out.display().to_string(),
+        structure: structure_path.display().to_string(),
+        scene: scene.description().clone(),
+        robot: robot_path.display().to_string(),
+        camera_link: o.camera_link.clone(),
+        base_frame: robot.root.clone(),
+        base_to_world: PoseJson::from_isometry(&o.base_to_world),
+        light_position_m: light.position_m.into(),
+        camera: o.camera,
+        classes: scene.class_names().to_vec(),
+        joint_rate_hz: o.joint_rate_hz,
+        joint_states,
+        rgb_noise: o.render.rgb_noise,
+        depth_noise: o.render.depth_noise,
+        depth_holes: o.render.depth_holes,
+        frames,
+        skipped,
+    })
+}
