@@ -78,16 +78,7 @@ pub fn knn_normals(
                     (c[1] - p.y) as f64,
                     (c[2] - p.z) as f64,
                 );
-                s[0] += 1.0;
-                s[1] += x;
-                s[2] += y;
-                s[3] += z;
-                s[4] += x * x;
-                s[5] += x * y;
-                s[6] += x * z;
-                s[7] += y * y;
-                s[8] += y * z;
-                s[9] += z * z;
+                super::normals::add_point_moments(&mut s, x, y, z);
             }
             let n = s[0];
             let (mx, my, mz) = (s[1] / n, s[2] / n, s[3] / n);

@@ -256,16 +256,7 @@ impl NormalEstimator {
                             let x = p.x as f64 - centre.x;
                             let y = p.y as f64 - centre.y;
                             let z = p.z as f64 - centre.z;
-                            acc[0] += 1.0;
-                            acc[1] += x;
-                            acc[2] += y;
-                            acc[3] += z;
-                            acc[4] += x * x;
-                            acc[5] += x * y;
-                            acc[6] += x * z;
-                            acc[7] += y * y;
-                            acc[8] += y * z;
-                            acc[9] += z * z;
+                            add_point_moments(&mut acc[..10], x, y, z);
                             acc[10] += flags[v * w + u] as f64;
                         }
                         let cell = &mut cur[u + 1];
@@ -415,6 +406,22 @@ fn exact_normal(
         .min(((2 * r + 1) * (2 * r + 1)) as usize / 2)
         .max(3);
     ((s[0] as usize) >= need).then(|| normal_from_moments(&s))
+}
+
+/// Add one centred point (x, y, z) to the moment sums `[n, Σx, Σy, Σz, Σxx, Σxy, Σxz, Σyy, Σyz, Σzz]`
+/// from which the PCA covariance is formed (shared by the organised and the k-NN normals).
+#[inline]
+pub(crate) fn add_point_moments(acc: &mut [f64], x: f64, y: f64, z: f64) {
+    acc[0] += 1.0;
+    acc[1] += x;
+    acc[2] += y;
+    acc[3] += z;
+    acc[4] += x * x;
+    acc[5] += x * y;
+    acc[6] += x * z;
+    acc[7] += y * y;
+    acc[8] += y * z;
+    acc[9] += z * z;
 }
 
 #[cfg(test)]
