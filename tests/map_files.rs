@@ -283,3 +283,186 @@ fn export_writes_ply_report_csv_and_pictures_that_read_back() {
         }
     }
 }
+
+#[test]
+fn export_adds_brdf_fit_properties_and_report_section() {
+    let dir = tempfile::tempdir().unwrap();
+    let mp = dir.path().join("m.map");
+    let map = map_of("f", 0..10);
+    map.write(&mp).unwrap();
+    let light = dir.path().join("light.json");
+    std::fs::write(&light, r#"{"position_m":[0.05,-0.05,0.0],"kd_grey":0.1}"#).unwrap();
+    let export = |extra: &[&str], ply_name: &str| {
+        let (code, stdout, stderr) = run(bin()
+            .args(["export", "--map"])
+            .arg(&mp)
+            .arg("--ply")
+            .arg(dir.path().join(ply_name))
+            .arg("--report")
+            .arg(dir.path().join(format!("{ply_name}.json")))
+            .args(extra));
+        assert_eq!(code, 0, "{stderr}");
+        (ply::read(&dir.path().join(ply_name)).unwrap(), stdout)
+    };
+    let light_args = ["--light", light.to_str().unwrap(), "--light-albedo", "0.25"];
+    let (bin_ply, stdout) = export(&light_args, "b.ply");
+    assert!(stdout.contains("BRDF fit:"), "{stdout}");
+    let mut ascii_args = light_args.to_vec();
+    ascii_args.push("--ascii");
+    let (ascii_ply, _) = export(&ascii_args, "a.ply");
+    let (plain, _) = export(&["--no-brdf"], "n.ply");
+    // the existing properties keep their names and order; the fit's follow them
+    assert_eq!(bin_ply.names[..plain.names.len()], plain.names[..]);
+    assert_eq!(
+        bin_ply.names[plain.names.len()..],
+        [
+            "brdf_rs",
+            "brdf_rd",
+            "brdf_nx",
+            "brdf_ny",
+            "brdf_residual",
+            "brdf_repeatability",
+            "brdf_samples"
+        ]
+    );
+    assert_eq!(ascii_ply.names, bin_ply.names);
+    assert!(!plain.names.iter().any(|n| n.starts_with("brdf")));
+    assert!(
+        bin_ply
+            .comments
+            .iter()
+            .any(|c| c.starts_with("brdf ashikhmin_shirley") && c.contains("light_intensity 0.4")),
+        "{:?}",
+        bin_ply.comments
+    );
+    // the values are the library's fit of the same map, in the same order, NaN where not fitted
+    let settings = surfmap::export::BrdfSettings {
+        scale: surfmap::brdf::surfel::LightScale::given(0.1 / 0.25).unwrap(),
+        ..Default::default()
+    };
+    let fit = surfmap::export::MapBrdf::fit(&map, &settings);
+    let (rd, nx, samples) = (
+        bin_ply.column("brdf_rd").unwrap(),
+        bin_ply.column("brdf_nx").unwrap(),
+        bin_ply.column("brdf_samples").unwrap(),
+    );
+    let mut fitted = 0;
+    for (i, f) in fit.fits.iter().enumerate() {
+        assert_eq!(samples[i] as usize, f.usable_samples);
+        match f.fit {
+            Some(b) => {
+                fitted += 1;
+                assert!((rd[i] - b.params.rd).abs() <= 1e-6 * b.params.rd.abs().max(1.0));
+                assert!((nx[i] - b.params.nx).abs() <= 1e-6 * b.params.nx.abs().max(1.0));
+                assert!(f.usable_samples >= 8 && f.spread_deg >= 10.0);
+            }
+            None => {
+                assert!(rd[i].is_nan() && nx[i].is_nan());
+                assert!(f.usable_samples < 8 || f.spread_deg < 10.0);
+            }
+        }
+    }
+    assert!(
+        fitted > 50,
+        "only {fitted} of {} surfels fitted",
+        fit.fits.len()
+    );
+    assert!(
+        fitted < fit.fits.len(),
+        "the sparsely seen rim is not fitted"
+    );
+    for (a, b) in bin_ply.rows.iter().zip(&ascii_ply.rows) {
+        for (u, v) in a.iter().zip(b) {
+            assert!((u - v).abs() <= 1e-6 * u.abs().max(1.0) || (u.is_nan() && v.is_nan()));
+        }
+    }
+    // report: per class the distribution of each parameter over the fitted surfels
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("b.ply.json")).unwrap())
+            .unwrap();
+    let b = &report["brdf"];
+    assert_eq!(b["fitted"].as_u64().unwrap() as usize, fitted);
+    assert!((b["light_intensity"].as_f64().unwrap() - 0.4).abs() < 1e-12);
+    let per_class: u64 = b["classes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["fitted"].as_u64().unwrap())
+        .sum();
+    assert_eq!(per_class as usize, fitted);
+    for c in b["classes"].as_array().unwrap() {
+        if c["fitted"].as_u64().unwrap() == 0 {
+            continue;
+        }
+        let rd = c["parameters"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|p| p["parameter"] == "R_d")
+            .unwrap();
+        let (q1, med, q3) = (
+            rd["q1"].as_f64().unwrap(),
+            rd["median"].as_f64().unwrap(),
+            rd["q3"].as_f64().unwrap(),
+        );
+        assert!(q1 <= med && med <= q3);
+        let hist: u64 = rd["histogram"]["counts"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_u64().unwrap())
+            .sum();
+        assert_eq!(hist, c["fitted"].as_u64().unwrap());
+    }
+    let csv = std::fs::read_to_string(dir.path().join("b.ply.csv")).unwrap();
+    let header = csv.lines().next().unwrap();
+    assert!(header.starts_with("class,area_m2,share,mean_confidence,uncertain_area_m2,surfels,brdf_fitted,rs_median,rs_q1,rs_q3,rd_median"), "{header}");
+    assert_eq!(csv.lines().count(), 5);
+    let plain_report = std::fs::read_to_string(dir.path().join("n.ply.json")).unwrap();
+    assert!(!plain_report.contains("\"brdf\""));
+}
+
+#[test]
+fn export_brdf_bad_options_are_one_line_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let mp = dir.path().join("m.map");
+    map_of("g", 0..2).write(&mp).unwrap();
+    let out = dir.path().join("out.ply");
+    std::fs::write(&out, b"old ply").unwrap();
+    let no_kd = dir.path().join("light.json");
+    std::fs::write(&no_kd, r#"{"position_m":[0.05,-0.05,0.0]}"#).unwrap();
+    let cases: [(Vec<&str>, &str); 4] = [
+        (
+            vec!["--light", no_kd.to_str().unwrap(), "--light-albedo", "0.3"],
+            "kd_grey",
+        ),
+        (
+            vec!["--light", no_kd.to_str().unwrap(), "--light-albedo", "0"],
+            "albedo",
+        ),
+        (vec!["--light-intensity=-2"], "light intensity"),
+        (vec!["--tangent-axis=0,0,0"], "--tangent-axis"),
+    ];
+    for (extra, what) in cases {
+        let (code, _, stderr) = run(bin()
+            .args(["export", "--map"])
+            .arg(&mp)
+            .arg("--ply")
+            .arg(&out)
+            .args(&extra));
+        assert_eq!(code, 2, "{extra:?}: {stderr}");
+        assert!(stderr.contains(what), "{extra:?}: {stderr}");
+        assert_eq!(stderr.trim().lines().count(), 1, "one line: {stderr}");
+    }
+    // --light needs --light-albedo (clap)
+    let (code, _, stderr) = run(bin()
+        .args(["export", "--map"])
+        .arg(&mp)
+        .arg("--ply")
+        .arg(&out)
+        .arg("--light")
+        .arg(&no_kd));
+    assert_eq!(code, 2, "{stderr}");
+    assert!(stderr.contains("--light-albedo"), "{stderr}");
+    assert_eq!(std::fs::read(&out).unwrap(), b"old ply");
+}

@@ -1,12 +1,96 @@
 //! `surfmap export --map MAP --ply OUT.ply [--report OUT.json]`: the map as a PLY point cloud
 //! (binary little-endian, or ASCII with `--ascii`), the per-class area report as JSON and CSV, and
-//! pictures of the main views coloured by class and by confidence (`--pictures DIR`).
+//! pictures of the main views coloured by class and by confidence (`--pictures DIR`). By default
+//! every surfel's Ashikhmin–Shirley parameters are fitted from its reflectance samples (paper 2;
+//! rule, tangent frames and light units in `surfmap::brdf::surfel`) and written as extra PLY
+//! properties and per-class distributions in the report; `--no-brdf` skips the fit.
 
 use std::path::PathBuf;
 
 use anyhow::bail;
-use surfmap::export::{picture, ply, surfel_table, AreaReport};
+use surfmap::brdf::surfel::{LightScale, SurfelFitOptions};
+use surfmap::export::{picture, ply, surfel_table, AreaReport, BrdfReport, BrdfSettings, MapBrdf};
 use surfmap::map::SurfelMap;
+
+/// Options of the per-surfel BRDF fit (shared by `export` and `report`).
+#[derive(clap::Args, Debug, Clone)]
+pub struct BrdfArgs {
+    /// Do not fit the per-surfel BRDF (faster; no brdf_* PLY properties, no BRDF report section).
+    #[arg(long)]
+    pub no_brdf: bool,
+    /// Light intensity at 1 m for the fit: the 0-1 pixel value of a white Lambertian surface
+    /// facing the light at 1 m (K_d units). Default: from --light and --light-albedo, else 1
+    /// (R_d and R_s then come out in K_d units, intensity·m²).
+    #[arg(long, conflicts_with_all = ["light", "light_albedo"])]
+    pub light_intensity: Option<f64>,
+    /// The light calibration (light.json of `surfmap calibrate`): its kd_grey / --light-albedo is
+    /// the light intensity.
+    #[arg(long, requires = "light_albedo")]
+    pub light: Option<PathBuf>,
+    /// Diffuse albedo (mean of linear R, G, B) of the plane the light was calibrated on.
+    #[arg(long, requires = "light")]
+    pub light_albedo: Option<f64>,
+    /// Reference direction of the lobe's s_x axis, root frame, as X,Y,Z (default: the map's
+    /// principal axis, e.g. along a beam).
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    pub tangent_axis: Option<Vec<f64>>,
+    /// Least usable reflectance samples of a fitted surfel.
+    #[arg(long, default_value_t = 8)]
+    pub brdf_min_samples: usize,
+    /// Least spread of the samples' half-vectors of a fitted surfel, degrees.
+    #[arg(long, default_value_t = 10.0)]
+    pub brdf_min_spread_deg: f64,
+}
+
+impl BrdfArgs {
+    /// The fit settings, `None` with `--no-brdf`.
+    pub fn settings(&self) -> anyhow::Result<Option<BrdfSettings>> {
+        if self.no_brdf {
+            return Ok(None);
+        }
+        let scale = match (self.light_intensity, &self.light, self.light_albedo) {
+            (Some(x), _, _) => LightScale::given(x)?,
+            (None, Some(p), Some(a)) => LightScale::from_calibration(p, a)?,
+            _ => LightScale::unit(),
+        };
+        let tangent_axis = match &self.tangent_axis {
+            Some(v) => {
+                if v.len() != 3 {
+                    bail!("--tangent-axis needs three numbers X,Y,Z, got {}", v.len());
+                }
+                let a = [v[0], v[1], v[2]];
+                let n = a.iter().map(|x| x * x).sum::<f64>().sqrt();
+                if !(n.is_finite() && n > 0.0) {
+                    bail!("--tangent-axis {v:?} must be a non-zero direction X,Y,Z");
+                }
+                Some(a)
+            }
+            None => None,
+        };
+        if self.brdf_min_samples < 4 {
+            bail!(
+                "--brdf-min-samples {} must be at least 4 (the model has four parameters)",
+                self.brdf_min_samples
+            );
+        }
+        if !(self.brdf_min_spread_deg.is_finite()
+            && (0.0..=180.0).contains(&self.brdf_min_spread_deg))
+        {
+            bail!(
+                "--brdf-min-spread-deg {} must be in [0, 180]",
+                self.brdf_min_spread_deg
+            );
+        }
+        let mut options = SurfelFitOptions::default();
+        options.fit.min_samples = self.brdf_min_samples;
+        options.min_spread_deg = self.brdf_min_spread_deg;
+        Ok(Some(BrdfSettings {
+            scale,
+            tangent_axis,
+            options,
+        }))
+    }
+}
 
 /// Arguments of `surfmap export`.
 #[derive(clap::Args)]
@@ -35,6 +119,9 @@ pub struct Args {
     /// Width of the pictures, pixels.
     #[arg(long, default_value_t = 1000)]
     picture_width: usize,
+    /// The per-surfel BRDF fit.
+    #[command(flatten)]
+    brdf: BrdfArgs,
 }
 
 /// Run the command.
@@ -49,18 +136,35 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             args.uncertain_below
         );
     }
+    let settings = args.brdf.settings()?;
     let map = SurfelMap::read(&args.map)?;
     let rows = surfel_table(&map);
+    let brdf = settings.map(|s| {
+        let t = std::time::Instant::now();
+        let b = MapBrdf::fit(&map, &s);
+        println!(
+            "BRDF fit: {} of {} surfels fitted in {:.2} s (light intensity {:.4}: {})",
+            b.fitted(),
+            rows.len(),
+            t.elapsed().as_secs_f64(),
+            b.scale.intensity,
+            b.scale.source
+        );
+        b
+    });
     if let Some(p) = &args.ply {
         let format = if args.ascii {
             ply::PlyFormat::Ascii
         } else {
             ply::PlyFormat::BinaryLittleEndian
         };
-        ply::write(p, &rows, map.classes(), format)?;
+        ply::write_with_brdf(p, &rows, map.classes(), format, brdf.as_ref())?;
         println!("{}: {} surfels", p.display(), rows.len());
     }
-    let report = AreaReport::new(&map, &rows, args.uncertain_below);
+    let mut report = AreaReport::new(&map, &rows, args.uncertain_below);
+    if let Some(b) = &brdf {
+        report = report.with_brdf(BrdfReport::new(b, &rows, map.classes()));
+    }
     if let Some(p) = &args.report {
         report.write_json(p)?;
         println!("{}", p.display());
@@ -96,6 +200,33 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             c.mean_confidence,
             c.uncertain_area_m2
         );
+    }
+    if let Some(b) = &report.brdf {
+        println!(
+            "{:<12} {:>8} {:>22} {:>22} {:>22} {:>22}",
+            "class",
+            "fitted",
+            "R_d median (q1-q3)",
+            "R_s median (q1-q3)",
+            "n_x median (q1-q3)",
+            "n_y median (q1-q3)"
+        );
+        for c in &b.classes {
+            let cell = |name: &str| {
+                c.parameter(name).map_or("-".to_string(), |d| {
+                    format!("{:.3} ({:.3}-{:.3})", d.median, d.q1, d.q3)
+                })
+            };
+            println!(
+                "{:<12} {:>8} {:>22} {:>22} {:>22} {:>22}",
+                c.class,
+                c.fitted,
+                cell("R_d"),
+                cell("R_s"),
+                cell("n_x"),
+                cell("n_y")
+            );
+        }
     }
     println!(
         "observed {:.4} m² in {} surfels from {} frames; uncertain (max posterior < {}) {:.4} m²",

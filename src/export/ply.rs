@@ -4,11 +4,19 @@
 //! `confidence` (float, max posterior), `prob_<class>` per class, `entropy` (nats),
 //! `observations` (uint, frames), `pixels` (uint), `area` (m²), `kd_r kd_g kd_b` (mean K_d, NaN if
 //! none) and `incidence` (best incidence, degrees). The class names are also in a
-//! `comment classes ...` header line. [`read`] reads such files back (for tests and tools).
+//! `comment classes ...` header line. With the per-surfel BRDF fit ([`write_with_brdf`], see
+//! [`crate::brdf::surfel`]) these are followed by `brdf_rs brdf_rd brdf_nx brdf_ny` (the
+//! Ashikhmin–Shirley parameters), `brdf_residual` (RMS of the cosine-weighted error, sample
+//! units), `brdf_repeatability` (fraction of starts that reached the best solution) — all float,
+//! NaN where the surfel was not fitted — and `brdf_samples` (uint, usable samples), with
+//! `comment brdf ...` lines giving the light intensity and tangent axes used. [`read`] reads such
+//! files back (for tests and tools).
 
 use std::path::Path;
 
+use super::brdf::MapBrdf;
 use super::table::SurfelRow;
+use crate::brdf::surfel::SurfelBrdf;
 use crate::error::{Error, Result};
 
 /// PLY encoding.
@@ -41,7 +49,7 @@ pub fn property_name(class: &str) -> String {
         .collect()
 }
 
-fn schema(classes: &[String]) -> Vec<(String, Ty)> {
+fn schema(classes: &[String], brdf: bool) -> Vec<(String, Ty)> {
     let mut p: Vec<(String, Ty)> = ["x", "y", "z", "nx", "ny", "nz"]
         .iter()
         .map(|n| (n.to_string(), Ty::Float))
@@ -59,8 +67,24 @@ fn schema(classes: &[String]) -> Vec<(String, Ty)> {
     for n in ["area", "kd_r", "kd_g", "kd_b", "incidence"] {
         p.push((n.into(), Ty::Float));
     }
+    if brdf {
+        for n in BRDF_FLOATS {
+            p.push((n.into(), Ty::Float));
+        }
+        p.push(("brdf_samples".into(), Ty::UInt));
+    }
     p
 }
+
+/// The float properties of the BRDF fit, in file order (then `brdf_samples`, uint).
+pub const BRDF_FLOATS: [&str; 6] = [
+    "brdf_rs",
+    "brdf_rd",
+    "brdf_nx",
+    "brdf_ny",
+    "brdf_residual",
+    "brdf_repeatability",
+];
 
 enum Value {
     F(f32),
@@ -68,7 +92,7 @@ enum Value {
     U(u32),
 }
 
-fn values(r: &SurfelRow, colours: &[[u8; 3]], out: &mut Vec<Value>) {
+fn values(r: &SurfelRow, brdf: Option<&SurfelBrdf>, colours: &[[u8; 3]], out: &mut Vec<Value>) {
     out.clear();
     for v in r.position.iter().chain(&r.normal) {
         out.push(Value::F(*v as f32));
@@ -87,11 +111,48 @@ fn values(r: &SurfelRow, colours: &[[u8; 3]], out: &mut Vec<Value>) {
     for v in [r.area_m2, r.kd[0], r.kd[1], r.kd[2], r.best_incidence_deg] {
         out.push(Value::F(v as f32));
     }
+    if let Some(b) = brdf {
+        let v = b.fit.map_or([f64::NAN; 6], |f| {
+            [
+                f.params.rs,
+                f.params.rd,
+                f.params.nx,
+                f.params.ny,
+                f.rms_error,
+                f.repeatability,
+            ]
+        });
+        for x in v {
+            out.push(Value::F(x as f32));
+        }
+        out.push(Value::U(b.usable_samples.min(u32::MAX as usize) as u32));
+    }
 }
 
 /// Write the table as a PLY file, atomically.
 pub fn write(path: &Path, rows: &[SurfelRow], classes: &[String], format: PlyFormat) -> Result<()> {
-    let props = schema(classes);
+    write_with_brdf(path, rows, classes, format, None)
+}
+
+/// Write the table as a PLY file, atomically, with the BRDF fit's properties when `brdf` is given
+/// (its fits aligned with `rows`).
+pub fn write_with_brdf(
+    path: &Path,
+    rows: &[SurfelRow],
+    classes: &[String],
+    format: PlyFormat,
+    brdf: Option<&MapBrdf>,
+) -> Result<()> {
+    if let Some(b) = brdf {
+        if b.fits.len() != rows.len() {
+            return Err(Error::InvalidInput(format!(
+                "PLY export: {} BRDF fits for {} surfels",
+                b.fits.len(),
+                rows.len()
+            )));
+        }
+    }
+    let props = schema(classes, brdf.is_some());
     let colours = crate::classify::palette::class_colours(classes);
     crate::atomic::write_with(path, |w| {
         let fmt = match format {
@@ -105,6 +166,11 @@ pub fn write(path: &Path, rows: &[SurfelRow], classes: &[String], format: PlyFor
             env!("CARGO_PKG_VERSION")
         )?;
         writeln!(w, "comment classes {}", classes.join(" "))?;
+        if let Some(b) = brdf {
+            for c in b.ply_comments() {
+                writeln!(w, "comment {c}")?;
+            }
+        }
         writeln!(w, "element vertex {}", rows.len())?;
         for (n, t) in &props {
             let t = match t {
@@ -117,8 +183,8 @@ pub fn write(path: &Path, rows: &[SurfelRow], classes: &[String], format: PlyFor
         writeln!(w, "end_header")?;
         let mut vals = Vec::with_capacity(props.len());
         let mut line = String::new();
-        for r in rows {
-            values(r, &colours, &mut vals);
+        for (i, r) in rows.iter().enumerate() {
+            values(r, brdf.map(|b| &b.fits[i]), &colours, &mut vals);
             match format {
                 PlyFormat::BinaryLittleEndian => {
                     for v in &vals {

@@ -1,12 +1,15 @@
 //! The per-class area report for maintenance planners: per surface type the area (m², from the
 //! double-layer-aware surfel areas), its share of the observed area, the area-weighted mean
 //! confidence (max posterior) of the surfels labelled with it, and the area still uncertain
-//! (labelled with it but max posterior below a threshold). Written as JSON and CSV.
+//! (labelled with it but max posterior below a threshold), and — when the per-surfel BRDF fit ran
+//! ([`super::brdf`]) — per class the distribution of each fitted parameter. Written as JSON (key
+//! `brdf`, absent without the fit) and CSV (extra columns per class, see [`AreaReport::write_csv`]).
 
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use super::brdf::BrdfReport;
 use super::table::SurfelRow;
 use crate::error::Result;
 use crate::map::SurfelMap;
@@ -49,6 +52,9 @@ pub struct AreaReport {
     pub mean_entropy_nats: f64,
     /// Voxel edge of the map, metres.
     pub cell_size_m: f64,
+    /// The per-surfel BRDF fit per class, when it ran.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub brdf: Option<BrdfReport>,
 }
 
 impl AreaReport {
@@ -103,7 +109,14 @@ impl AreaReport {
                 ent / rows.len() as f64
             },
             cell_size_m: map.config().cell_size_m,
+            brdf: None,
         }
+    }
+
+    /// This report with the BRDF section.
+    pub fn with_brdf(mut self, brdf: BrdfReport) -> Self {
+        self.brdf = Some(brdf);
+        self
     }
 
     /// Write the report as JSON, atomically.
@@ -112,19 +125,45 @@ impl AreaReport {
     }
 
     /// Write the per-class table as CSV (`class,area_m2,share,mean_confidence,uncertain_area_m2,
-    /// surfels`), atomically.
+    /// surfels`; with the BRDF fit also `brdf_fitted` and per parameter `rs rd nx ny residual` its
+    /// `_median,_q1,_q3`, empty where the class has no fitted surfel), atomically.
     pub fn write_csv(&self, path: &Path) -> Result<()> {
+        const COLS: [(&str, &str); 5] = [
+            ("rs", "R_s"),
+            ("rd", "R_d"),
+            ("nx", "n_x"),
+            ("ny", "n_y"),
+            ("residual", "residual"),
+        ];
         crate::atomic::write_with(path, |w| {
-            writeln!(
+            write!(
                 w,
                 "class,area_m2,share,mean_confidence,uncertain_area_m2,surfels"
             )?;
+            if self.brdf.is_some() {
+                write!(w, ",brdf_fitted")?;
+                for (c, _) in COLS {
+                    write!(w, ",{c}_median,{c}_q1,{c}_q3")?;
+                }
+            }
+            writeln!(w)?;
             for c in &self.classes {
-                writeln!(
+                write!(
                     w,
                     "{},{:.6},{:.6},{:.6},{:.6},{}",
                     c.class, c.area_m2, c.share, c.mean_confidence, c.uncertain_area_m2, c.surfels
                 )?;
+                if let Some(b) = &self.brdf {
+                    let cb = b.classes.iter().find(|x| x.class == c.class);
+                    write!(w, ",{}", cb.map_or(0, |x| x.fitted))?;
+                    for (_, name) in COLS {
+                        match cb.and_then(|x| x.parameter(name)) {
+                            Some(d) => write!(w, ",{:.6},{:.6},{:.6}", d.median, d.q1, d.q3)?,
+                            None => write!(w, ",,,")?,
+                        }
+                    }
+                }
+                writeln!(w)?;
             }
             Ok(())
         })
