@@ -353,7 +353,14 @@ fn export_adds_brdf_fit_properties_and_report_section() {
             Some(b) => {
                 fitted += 1;
                 assert!((rd[i] - b.params.rd).abs() <= 1e-6 * b.params.rd.abs().max(1.0));
-                assert!((nx[i] - b.params.nx).abs() <= 1e-6 * b.params.nx.abs().max(1.0));
+                if f.lobe {
+                    assert!((nx[i] - b.params.nx).abs() <= 1e-6 * b.params.nx.abs().max(1.0));
+                } else {
+                    assert!(
+                        nx[i].is_nan() && b.params.rs == 0.0,
+                        "no lobe: NaN exponents"
+                    );
+                }
                 assert!(f.usable_samples >= 8 && f.spread_deg >= 10.0);
             }
             None => {

@@ -19,6 +19,14 @@
 //! part from the lobe. Other surfels get no parameters ([`SurfelBrdf::fit`] is `None`; NaN in the
 //! PLY) but keep their usable-sample count and spread.
 //!
+//! **When the lobe counts.** The specular parameters of the best fit are kept only when the lobe
+//! is resolved: `R_s ≥ 0.005`, `max(n_x, n_y) ≥ 1` (a "lobe" broader than a cosine only stands in
+//! for the shape of the diffuse term — on a Lambertian surface the fit otherwise trades R_d for
+//! R_s ≈ 0.7 with n ≈ 0 at a lower residual), and at least two usable samples see the lobe at half
+//! its peak or more (`(n·h)^(…) ≥ ½`: otherwise R_s and the exponents are not determined by the
+//! data). Where it is not, the surfel is fitted diffuse-only (R_s = 0, closed-form R_d of the same
+//! cosine-weighted error) and its exponents are NaN ([`SurfelBrdf::lobe`] false).
+//!
 //! **Units of the light.** The model's pixel value is `i = E π f_r cos θ_i` with `E` in the units
 //! of the samples (linear 8-bit value / 255), so `light_intensity` is the value a white Lambertian
 //! surface facing the light at 1 m would have — the same units as K_d (`I r² / cos θ_i`, paper 1
@@ -203,6 +211,52 @@ pub struct SurfelBrdf {
     pub usable_samples: usize,
     /// Spread of their half-vectors, degrees ([`half_vector_spread_deg`]).
     pub spread_deg: f64,
+    /// Whether the specular lobe is resolved (else R_s = 0 and the exponents are NaN).
+    pub lobe: bool,
+}
+
+/// Whether the lobe of `p` is resolved by `terms` (module doc).
+fn lobe_resolved(p: &BrdfParams, terms: &[SampleTerms]) -> bool {
+    if p.rs < 0.005 || p.nx.max(p.ny) < 1.0 {
+        return false;
+    }
+    terms
+        .iter()
+        .filter(|t| p.nx * t.wx + p.ny * t.wy >= -std::f64::consts::LN_2)
+        .count()
+        >= 2
+}
+
+/// The diffuse-only fit (R_s = 0): closed-form R_d minimising the cosine-weighted error, clamped
+/// to [0, 1], exponents NaN.
+fn diffuse_only(terms: &[SampleTerms], values: &[f64]) -> BrdfFit {
+    let (mut num, mut den) = (0.0, 0.0);
+    for (t, v) in terms.iter().zip(values) {
+        let (w2, m) = (t.cos_i * t.cos_i, t.g * t.a);
+        num += w2 * v * m;
+        den += w2 * m * m;
+    }
+    let rd = if den > 0.0 {
+        (num / den).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let sse: f64 = terms
+        .iter()
+        .zip(values)
+        .map(|(t, v)| ((t.g * t.a * rd - v) * t.cos_i).powi(2))
+        .sum();
+    BrdfFit {
+        params: BrdfParams {
+            rs: 0.0,
+            rd,
+            nx: f64::NAN,
+            ny: f64::NAN,
+        },
+        rms_error: (sse / terms.len().max(1) as f64).sqrt(),
+        repeatability: 1.0,
+        samples: terms.len(),
+    }
 }
 
 /// Fit the model to usable `samples` in `frame` under the rule of the module doc; `stream`
@@ -227,15 +281,22 @@ pub fn fit_light_samples(
         }
     }
     let spread_deg = half_vector_spread_deg(&kept);
-    let fit = if kept.len() >= opts.fit.min_samples && spread_deg >= opts.min_spread_deg {
+    let full = if kept.len() >= opts.fit.min_samples && spread_deg >= opts.min_spread_deg {
         fit_terms(&terms, &values, &opts.fit, stream, None)
     } else {
         None
+    };
+    let lobe = full.is_some_and(|f| lobe_resolved(&f.params, &terms));
+    let fit = match full {
+        Some(f) if lobe => Some(f),
+        Some(_) => Some(diffuse_only(&terms, &values)),
+        None => None,
     };
     SurfelBrdf {
         fit,
         usable_samples: kept.len(),
         spread_deg,
+        lobe,
     }
 }
 
@@ -331,7 +392,8 @@ pub fn fit_map(
 
 /// The R_d the model's diffuse term fits (with R_s = 0, cosine-weighted least squares as in the
 /// fit) to an ideal Lambertian surface of albedo `albedo` seen at the geometries of `samples`
-/// (their values are ignored): `R_d = ρ Σ c⁴ A / Σ c⁴ A²` with `c = cos θ_i` and
+/// (their values are ignored) — with a lobe, compare it with the effective diffuse reflectance
+/// `R_d (1 − R_s)` of the model: `R_d = ρ Σ c⁴ A / Σ c⁴ A²` with `c = cos θ_i` and
 /// `A = 28/(23π)·π·(1 − (1 − n·l/2)⁵)(1 − (1 − n·v/2)⁵)` the diffuse term per unit R_d. This is
 /// what a Lambertian simulator's albedo corresponds to. NaN when no sample is above the plane.
 pub fn lambertian_rd(albedo: f64, samples: &[LightSample], frame: &TangentFrame) -> f64 {

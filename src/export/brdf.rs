@@ -1,7 +1,8 @@
 //! The per-surfel Ashikhmin–Shirley fit in the exports (issue 7, part 5): every surfel of the map
 //! fitted by [`crate::brdf::surfel::fit_map`] (rule, tangent frames and units in that module's
 //! doc), in the canonical order of [`super::surfel_table`], and per class the distribution of each
-//! parameter over the fitted surfels labelled with it (count, min, quartiles, 10th/90th
+//! parameter over the fitted surfels labelled with it (the exponents over those with a resolved
+//! lobe only) (count, min, quartiles, 10th/90th
 //! percentiles, max — nearest-rank, no interpolation — and a 10-bin histogram; linear bins for
 //! R_s, R_d, the residual and the repeatability, bins even in `ln(1 + n)` for the exponents).
 
@@ -234,6 +235,8 @@ pub struct ClassBrdf {
     pub surfels: usize,
     /// Of those, the fitted ones.
     pub fitted: usize,
+    /// Of those, the ones with a resolved specular lobe (the exponents are over these only).
+    pub lobes: usize,
     /// Distribution per parameter (empty when none is fitted).
     pub parameters: Vec<ParameterDistribution>,
 }
@@ -266,6 +269,8 @@ pub struct BrdfReport {
     pub surfels: usize,
     /// Fitted surfels.
     pub fitted: usize,
+    /// Fitted surfels with a resolved specular lobe.
+    pub lobes: usize,
     /// Per class in the map's class order (class = max-posterior label).
     pub classes: Vec<ClassBrdf>,
 }
@@ -276,12 +281,14 @@ impl BrdfReport {
         let k = classes.len();
         let mut values: Vec<Vec<Vec<f64>>> = vec![vec![Vec::new(); PARAMETERS.len()]; k];
         let mut surfels = vec![0usize; k];
+        let mut lobes = vec![0usize; k];
         for (r, f) in rows.iter().zip(&brdf.fits) {
             let c = r.label as usize;
             if c >= k {
                 continue;
             }
             surfels[c] += 1;
+            lobes[c] += f.lobe as usize;
             if let Some(v) = values_of(f) {
                 for (j, x) in v.into_iter().enumerate() {
                     values[c][j].push(x);
@@ -293,6 +300,7 @@ impl BrdfReport {
                 class: classes[c].clone(),
                 surfels: surfels[c],
                 fitted: values[c][0].len(),
+                lobes: lobes[c],
                 parameters: PARAMETERS
                     .iter()
                     .zip(&values[c])
@@ -310,6 +318,7 @@ impl BrdfReport {
             min_spread_deg: brdf.options.min_spread_deg,
             surfels: rows.len(),
             fitted: brdf.fitted(),
+            lobes: brdf.fits.iter().filter(|f| f.lobe).count(),
             classes,
         }
     }

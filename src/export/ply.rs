@@ -8,7 +8,8 @@
 //! [`crate::brdf::surfel`]) these are followed by `brdf_rs brdf_rd brdf_nx brdf_ny` (the
 //! Ashikhmin–Shirley parameters), `brdf_residual` (RMS of the cosine-weighted error, sample
 //! units), `brdf_repeatability` (fraction of starts that reached the best solution) — all float,
-//! NaN where the surfel was not fitted — and `brdf_samples` (uint, usable samples), with
+//! NaN where the surfel was not fitted (the exponents also where no lobe is resolved; R_s is then
+//! 0) — and `brdf_samples` (uint, usable samples), with
 //! `comment brdf ...` lines giving the light intensity and tangent axes used. [`read`] reads such
 //! files back (for tests and tools).
 
