@@ -9,6 +9,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context};
 use surfmap::classify::{Classifier, SurfaceModel};
+use surfmap::plan::coverage::CoverageOptions;
 use surfmap::plan::inspect::{self, InspectOptions, InspectWorld, Policy, StepResult};
 use surfmap::plan::measure::ConfusionCounter;
 use surfmap::plan::plot::{self, Chart, Panel, Series};
@@ -93,10 +94,16 @@ pub struct InspectArgs {
     /// Largest view incidence, degrees.
     #[arg(long, default_value_t = 45.0)]
     pub max_incidence: f64,
-    /// Sweep standoff, metres.
-    #[arg(long, default_value_t = 0.75)]
-    pub standoff: f64,
-    /// Sweep overlap between neighbouring views (0–0.9).
+    /// Standoffs of the sweep's passes, metres.
+    #[arg(long, value_delimiter = ',', default_value = "0.6,0.75,0.9")]
+    pub sweep_standoffs: Vec<f64>,
+    /// Tilts of the sweep's passes from the face normal, degrees (each above 0 in 8 directions).
+    #[arg(long, value_delimiter = ',', default_value = "0,20,40")]
+    pub sweep_tilts: Vec<f64>,
+    /// Coverage layers of the sweep (every coverable surfel seen once per layer).
+    #[arg(long, default_value_t = 3)]
+    pub sweep_layers: usize,
+    /// Sweep overlap between neighbouring views of a pass (0–0.9).
     #[arg(long, default_value_t = 0.2)]
     pub overlap: f64,
 }
@@ -285,9 +292,34 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         range,
         ..Default::default()
     };
-    let sweep_options = SweepOptions {
-        standoff_m: args.standoff,
-        overlap: args.overlap,
+    for &d in &args.sweep_standoffs {
+        if !(d >= range.min_distance_m && d <= range.max_distance_m) {
+            bail!(
+                "--sweep-standoffs: {d} m is outside the working range {}–{} m",
+                range.min_distance_m,
+                range.max_distance_m
+            );
+        }
+    }
+    for &t in &args.sweep_tilts {
+        if !(0.0..=range.max_incidence_deg).contains(&t) {
+            bail!(
+                "--sweep-tilts: {t}° is outside 0–{}°",
+                range.max_incidence_deg
+            );
+        }
+    }
+    if !(0.0..=0.9).contains(&args.overlap) {
+        bail!("--overlap {} must be within 0–0.9", args.overlap);
+    }
+    let sweep_options = CoverageOptions {
+        layout: SweepOptions {
+            standoffs_m: args.sweep_standoffs.clone(),
+            tilts_deg: args.sweep_tilts.clone(),
+            overlap: args.overlap,
+            ..Default::default()
+        },
+        layers: args.sweep_layers.max(1),
         ..Default::default()
     };
     let world = InspectWorld::new(
@@ -301,16 +333,37 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         &sweep_options,
         args.seed,
     )?;
+    let sp = &world.sweep_plan;
     eprintln!(
-        "{}: {} surfels on a {} m grid, {} inspectable; sweep of {} views ({} dropped as infeasible) [{:.1} s]",
+        "{}: {} surfels on a {} m grid, {} inspectable; coverage sweep over {} faces: {} of {} laid-out views feasible ({} passes), they see {} surfels; {} views in {} layers {:?}, seeing {:?} surfels after each [{:.1} s]",
         args.structure.display(),
         world.prior.surfels.len(),
         args.cell,
         world.inspectable_count(),
+        sp.faces,
+        sp.feasible,
+        sp.proposed,
+        sp.passes,
+        sp.coverable,
         world.sweep.len(),
-        world.sweep_dropped,
+        sp.layer_views.len(),
+        sp.layer_views,
+        sp.layer_covered,
         t0.elapsed().as_secs_f64()
     );
+    for layer in 1..=sp.layer_views.len() {
+        let added: Vec<String> = world
+            .sweep_plan
+            .views
+            .iter()
+            .filter(|v| v.layer == layer)
+            .map(|v| format!("{}@{:.2}m/{:.0}°", v.added, v.standoff_m, v.tilt_deg))
+            .collect();
+        eprintln!(
+            "  sweep layer {layer}: new surfels per view {}",
+            added.join(" ")
+        );
+    }
     let options = InspectOptions {
         views: args.views,
         candidates: args.candidates,
@@ -386,6 +439,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         world.inspectable_count().into(),
     );
     summary.insert("sweep_views".into(), world.sweep.len().into());
+    summary.insert(
+        "sweep_layer_views".into(),
+        world.sweep_plan.layer_views.clone().into(),
+    );
+    summary.insert(
+        "sweep_layer_covered".into(),
+        world.sweep_plan.layer_covered.clone().into(),
+    );
     summary.insert("confident".into(), args.confident.into());
     summary.insert("target".into(), args.target.into());
     for (p, steps) in &runs {

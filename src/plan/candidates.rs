@@ -125,6 +125,42 @@ pub fn propose_poses(
     poses
 }
 
+/// Why a pose is not a feasible view.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Infeasible {
+    /// The camera body would hit the structure.
+    Collision,
+    /// No IK solution within the joint limits.
+    Unreachable,
+    /// Reachable but sees no surfel.
+    SeesNothing,
+}
+
+/// The view at `pose` if it is feasible: the camera body clear of the structure (at the pose and
+/// at the FK of the IK answer), reachable (IK from `seed`), seeing at least one surfel.
+pub fn feasible_view(
+    pose: &Isometry3<f64>,
+    seed: Option<&super::reach::JointValues>,
+    surfels: &[PlanSurfel],
+    sensor: &Sensor,
+    occ: &dyn Occluder,
+    rules: &VisibilityRules,
+    robot: &dyn Reachability,
+) -> Result<Candidate, Infeasible> {
+    if !camera_is_clear(pose, occ, rules) {
+        return Err(Infeasible::Collision);
+    }
+    let reached = robot.reach(pose, seed).ok_or(Infeasible::Unreachable)?;
+    if !camera_is_clear(&reached.camera_to_base, occ, rules) {
+        return Err(Infeasible::Collision);
+    }
+    let seen = visible_surfels(&reached.camera_to_base, surfels, sensor, occ, rules);
+    if seen.is_empty() {
+        return Err(Infeasible::SeesNothing);
+    }
+    Ok(Candidate { reached, seen })
+}
+
 /// Keep the feasible poses: clear of the structure, reachable, seeing at least one surfel.
 /// Parallel over poses (rayon); the order of the input is kept.
 pub fn feasible_candidates(
@@ -135,28 +171,9 @@ pub fn feasible_candidates(
     rules: &VisibilityRules,
     robot: &dyn Reachability,
 ) -> (Vec<Candidate>, CandidateStats) {
-    #[derive(Clone, Copy)]
-    enum Outcome {
-        Collision,
-        Unreachable,
-        Blind,
-    }
-    let results: Vec<Result<Candidate, Outcome>> = poses
+    let results: Vec<Result<Candidate, Infeasible>> = poses
         .par_iter()
-        .map(|pose| {
-            if !camera_is_clear(pose, occ, rules) {
-                return Err(Outcome::Collision);
-            }
-            let reached = robot.reach(pose, None).ok_or(Outcome::Unreachable)?;
-            if !camera_is_clear(&reached.camera_to_base, occ, rules) {
-                return Err(Outcome::Collision);
-            }
-            let seen = visible_surfels(&reached.camera_to_base, surfels, sensor, occ, rules);
-            if seen.is_empty() {
-                return Err(Outcome::Blind);
-            }
-            Ok(Candidate { reached, seen })
-        })
+        .map(|pose| feasible_view(pose, None, surfels, sensor, occ, rules, robot))
         .collect();
     let mut stats = CandidateStats {
         proposed: poses.len(),
@@ -166,9 +183,9 @@ pub fn feasible_candidates(
     for r in results {
         match r {
             Ok(c) => kept.push(c),
-            Err(Outcome::Collision) => stats.collision += 1,
-            Err(Outcome::Unreachable) => stats.unreachable += 1,
-            Err(Outcome::Blind) => stats.sees_nothing += 1,
+            Err(Infeasible::Collision) => stats.collision += 1,
+            Err(Infeasible::Unreachable) => stats.unreachable += 1,
+            Err(Infeasible::SeesNothing) => stats.sees_nothing += 1,
         }
     }
     stats.kept = kept.len();

@@ -4,34 +4,37 @@
 //!
 //! Policies: **nbv** proposes candidate views at the current map's uncertain and unseen surfels
 //! and takes the one with the best expected information gain per joint travel
-//! ([`super::greedy`]); **sweep** visits the fixed boustrophedon sweep of the structure
-//! ([`super::sweep`], each view tilted towards the structure's open side in 10° steps up to 40°
-//! until it is feasible), starting again when it runs out; **random** takes a feasible view of a
+//! ([`super::greedy`]); **sweep** flies the coverage sweep of the structure planned from scratch
+//! ([`super::coverage`]: boustrophedon passes per face at several standoffs and tilts, chosen by
+//! set cover until every surfel a feasible view sees is seen, then again in further layers from
+//! other views), starting again when it runs out; **random** takes a feasible view of a
 //! uniformly drawn structure surfel from a random distance and direction inside the working range.
 //!
 //! Scoring is over the *inspectable* structure surfels: the prior surfels (a grid of `cell_m` on
-//! every face) that at least one feasible view of a large candidate pool or of the sweep sees
-//! (the sweep is planned over the surfels the pool sees) —
+//! every face) that at least one feasible view of a large candidate pool or of the sweep's
+//! candidate views sees (the sweep's passes are laid out over the faces the pool sees) —
 //! the back of the web or the far ends of a 2.5 m channel are out of any view of the arm, and no
 //! policy is blamed for them. After each view: accuracy (observed inspectable surfels whose most
 //! probable class is the true one / observed), confident coverage (surfels whose most probable
 //! class is true with probability ≥ `confident` / inspectable surfels), and mean class entropy in
 //! bits (log2 K for an unobserved surfel). The true classes are used only for scoring.
 
-use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
+use nalgebra::Isometry3;
 use serde::Serialize;
 
-use super::candidates::{feasible_candidates, propose_poses, Candidate, CandidateOptions};
+use super::candidates::{
+    feasible_candidates, feasible_view, propose_poses, Candidate, CandidateOptions,
+};
+use super::coverage::{plan_coverage_sweep, CoverageOptions, CoverageSweep};
 use super::from_map::{matching_surfel, update_from_map};
 use super::greedy::{select_greedy, GreedyOptions};
 use super::measure::ConfusionCounter;
 use super::model::ObservationModel;
 use super::prior::{occluder_of, prior_from_scene, PriorStructure};
-use super::reach::{ArmReach, JointValues, Reachability, Reached};
+use super::reach::{ArmReach, JointValues, Reached};
 use super::rng::SplitMix64;
-use super::sweep::{plan_sweep, SweepOptions};
 use super::view::Sensor;
-use super::visibility::{camera_is_clear, visible_surfels, MeshOccluder, VisibilityRules};
+use super::visibility::{MeshOccluder, VisibilityRules};
 use crate::classify::Classifier;
 use crate::error::{Error, Result};
 use crate::map::{integrate, FrameId, MapConfig, Observation, SurfelMap};
@@ -89,10 +92,10 @@ pub struct InspectWorld {
     pub rules: VisibilityRules,
     /// Which prior surfels some feasible view sees.
     pub inspectable: Vec<bool>,
-    /// The fixed sweep, feasible views in visiting order.
+    /// The coverage sweep, views in visiting order.
     pub sweep: Vec<Reached>,
-    /// Sweep views dropped as infeasible at every tilt.
-    pub sweep_dropped: usize,
+    /// How the sweep was planned (its views, layers, candidates).
+    pub sweep_plan: CoverageSweep,
 }
 
 /// Options of the loop.
@@ -206,7 +209,7 @@ impl InspectWorld {
         rules: VisibilityRules,
         cell_m: f64,
         pool: usize,
-        sweep_options: &SweepOptions,
+        sweep_options: &CoverageOptions,
         seed: u64,
     ) -> Result<Self> {
         let prior = prior_from_scene(&scene, cell_m)?;
@@ -221,7 +224,7 @@ impl InspectWorld {
             rules,
             inspectable: Vec::new(),
             sweep: Vec::new(),
-            sweep_dropped: 0,
+            sweep_plan: CoverageSweep::default(),
         };
         let surfels = &world.prior.surfels.surfels;
         let mut inspectable = vec![false; surfels.len()];
@@ -247,35 +250,26 @@ impl InspectWorld {
                 inspectable[v.surfel] = true;
             }
         }
-        // The sweep over the part of the structure the arm can inspect: each planned view,
-        // tilted towards the open side until feasible.
-        let open = Vector3::from(world.scene.view().normal).normalize();
-        let reachable_part: Vec<_> = surfels
-            .iter()
-            .zip(&inspectable)
-            .filter(|(_, &i)| i)
-            .map(|(s, _)| s.clone())
-            .collect();
-        let planned = plan_sweep(&reachable_part, &world.sensor, sweep_options);
-        let mut sweep = Vec::new();
-        let mut dropped = 0;
-        let mut seed_joints: Option<JointValues> = None;
-        for pose in &planned {
-            match world.realise_tilted(pose, &open, sweep_options.standoff_m, seed_joints.as_ref())
-            {
-                Some(c) => {
-                    seed_joints = Some(c.reached.joints.clone());
-                    for v in &c.seen {
-                        inspectable[v.surfel] = true;
-                    }
-                    sweep.push(c.reached);
-                }
-                None => dropped += 1,
+        // The sweep's passes are laid out over the part of the structure the arm can inspect.
+        let plan = plan_coverage_sweep(
+            surfels,
+            Some(&inspectable),
+            &world.sensor,
+            &world.occluder,
+            &world.rules,
+            &world.arm,
+            None,
+            sweep_options,
+        );
+        for v in &plan.views {
+            for &s in &v.seen {
+                inspectable[s] = true;
             }
         }
+        let sweep: Vec<Reached> = plan.views.iter().map(|v| v.reached.clone()).collect();
         world.inspectable = inspectable;
         world.sweep = sweep;
-        world.sweep_dropped = dropped;
+        world.sweep_plan = plan;
         if !world.inspectable.iter().any(|&x| x) {
             return Err(Error::InvalidInput(
                 "no surfel of the structure is visible from any reachable view: is the structure within the arm's reach?"
@@ -290,62 +284,18 @@ impl InspectWorld {
         self.inspectable.iter().filter(|&&x| x).count()
     }
 
-    /// The sweep view `pose`, or the same target seen from directions tilted towards `open` by
-    /// 10°, 20°, 30°, 40°: the first that is clear, reachable and sees something.
-    fn realise_tilted(
-        &self,
-        pose: &Isometry3<f64>,
-        open: &Vector3<f64>,
-        standoff: f64,
-        seed: Option<&JointValues>,
-    ) -> Option<Candidate> {
-        let eye = Point3::from(pose.translation.vector);
-        let axis = pose.rotation * Vector3::z();
-        let target = eye + axis * standoff;
-        let back = -axis; // from target to camera
-        let side = open - back * open.dot(&back);
-        for tilt_deg in [0.0f64, 10.0, 20.0, 30.0, 40.0] {
-            let rot = if tilt_deg == 0.0 {
-                UnitQuaternion::identity()
-            } else {
-                let Some(ax) = back.cross(&side).try_normalize(1e-9) else {
-                    break;
-                };
-                UnitQuaternion::from_axis_angle(
-                    &nalgebra::Unit::new_unchecked(ax),
-                    tilt_deg.to_radians(),
-                )
-            };
-            let dir = rot * back;
-            let new_eye = target + dir * standoff;
-            let down = pose.rotation * Vector3::y();
-            let Some(p) = super::view::look_at(&new_eye, &target, &down, 0.0) else {
-                continue;
-            };
-            if let Some(c) = self.feasible(&p, seed) {
-                return Some(c);
-            }
-        }
-        None
-    }
-
     /// A feasible candidate at `pose`: clear, reachable, seeing at least one surfel.
     pub fn feasible(&self, pose: &Isometry3<f64>, seed: Option<&JointValues>) -> Option<Candidate> {
-        if !camera_is_clear(pose, &self.occluder, &self.rules) {
-            return None;
-        }
-        let reached = self.arm.reach(pose, seed)?;
-        if !camera_is_clear(&reached.camera_to_base, &self.occluder, &self.rules) {
-            return None;
-        }
-        let seen = visible_surfels(
-            &reached.camera_to_base,
+        feasible_view(
+            pose,
+            seed,
             &self.prior.surfels.surfels,
             &self.sensor,
             &self.occluder,
             &self.rules,
-        );
-        (!seen.is_empty()).then_some(Candidate { reached, seen })
+            &self.arm,
+        )
+        .ok()
     }
 
     /// A random feasible view: a uniformly drawn inspectable surfel seen from a random distance

@@ -7,12 +7,13 @@
 //! ([`reach`]) without the camera hitting the structure and that see something
 //! ([`visibility`]: ray casts for occlusion and shadow); [`greedy`] picks N of them by expected
 //! information gain ([`belief`]) through an observation model measured from data ([`model`]),
-//! with diminishing returns and a joint-travel cost; [`sweep`] plans a fixed boustrophedon sweep
-//! of a structure from scratch. Positions in metres in the robot base (URDF root) frame; camera
+//! with diminishing returns and a joint-travel cost; [`coverage`] plans a fixed inspection sweep
+//! of a structure from scratch (boustrophedon passes laid out by [`sweep`], chosen by set cover). Positions in metres in the robot base (URDF root) frame; camera
 //! poses are the ROS optical frame (x right, y down, z forward) in that frame.
 
 pub mod belief;
 pub mod candidates;
+pub mod coverage;
 pub mod from_map;
 pub mod greedy;
 pub mod inspect;
