@@ -99,3 +99,111 @@ fn an_empty_map_still_gives_a_whole_page() {
     assert!(html.contains("id=\"area-table\"") && html.contains("data-class=\"rusted\""));
     assert!(html.contains("No uncertain surfels"));
 }
+
+/// A map of `frames` synthetic views of a striped plane (enough samples per surfel to fit).
+fn fused_map(frames: i64) -> SurfelMap {
+    use nalgebra::Point3;
+    use surfmap::map::synthetic::SyntheticView;
+    use surfmap::map::{integrate, FrameId};
+    let classes: Vec<String> = ["painted", "timber", "rusted", "blasted"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let mut m = SurfelMap::new(MapConfig::default(), classes).unwrap();
+    for n in 0..frames {
+        let a = n as f64 * 0.9;
+        let eye = Point3::new(0.1 * a.cos(), 0.1 * a.sin(), 0.6);
+        let mut v = SyntheticView::new(
+            FrameId::new("r", n),
+            surfmap::CameraIntrinsics::centred(96, 72, 100.0),
+            eye,
+            Point3::origin(),
+        );
+        v.seed = n as u64;
+        let f = v.render();
+        let r = integrate(&f.observation(), 0.01, 4, &m.config().rule).unwrap();
+        m.add_frame(r).unwrap();
+    }
+    m
+}
+
+#[test]
+fn report_shows_the_brdf_fit_per_class_as_export_reports_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let map_path = dir.path().join("m.map");
+    fused_map(10).write(&map_path).unwrap();
+    let html = dir.path().join("r.html");
+    let out = report(&[
+        "--map",
+        s(&map_path),
+        "--out",
+        s(&html),
+        "--light-intensity",
+        "0.35",
+        "--picture-width",
+        "0",
+    ]);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let page = std::fs::read_to_string(&html).unwrap();
+    let json = dir.path().join("e.json");
+    let ex = Command::new(env!("CARGO_BIN_EXE_surfmap"))
+        .args(["export", "--map", s(&map_path), "--report", s(&json)])
+        .args(["--light-intensity", "0.35"])
+        .output()
+        .unwrap();
+    assert_eq!(ex.status.code(), Some(0));
+    let export: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let b = &export["brdf"];
+    assert!(b["fitted"].as_u64().unwrap() > 0);
+    let section = &page[page.find("<section id=\"brdf\"").expect("BRDF section")..];
+    let section = &section[..section.find("</section>").unwrap()];
+    assert!(section.contains(&format!(
+        "{} of {} surfels fitted",
+        b["fitted"], b["surfels"]
+    )));
+    for c in b["classes"].as_array().unwrap() {
+        let name = c["class"].as_str().unwrap();
+        let row = &section[section
+            .find(&format!("<tr data-class=\"{name}\">"))
+            .unwrap_or_else(|| panic!("row of {name}"))..];
+        let row = &row[..row.find("</tr>").unwrap()];
+        assert!(
+            row.contains(&format!("<td class=\"num\">{}</td>", c["fitted"])),
+            "{row}"
+        );
+        for p in c["parameters"].as_array().unwrap() {
+            if ["R_d", "R_s", "n_x", "n_y"].contains(&p["parameter"].as_str().unwrap()) {
+                // the median shown is the export's, exactly
+                let want = format!(
+                    "data-parameter=\"{}\" data-median=\"{}\"",
+                    p["parameter"].as_str().unwrap(),
+                    p["median"].as_f64().unwrap()
+                );
+                assert!(row.contains(&want), "{want} in {row}");
+                assert!(row.contains("<svg class=\"hist\""));
+            }
+        }
+    }
+    // the 3D view's click details carry the fitted parameters
+    assert!(page.contains("\"R_d\",\"R_s\",\"n_x\",\"n_y\""));
+    // switched off: no section
+    let out = report(&[
+        "--map",
+        s(&map_path),
+        "--out",
+        s(&html),
+        "--no-brdf",
+        "--picture-width",
+        "0",
+    ]);
+    assert_eq!(out.status.code(), Some(0));
+    assert!(!std::fs::read_to_string(&html)
+        .unwrap()
+        .contains("<section id=\"brdf\""));
+}

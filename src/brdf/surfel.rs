@@ -22,9 +22,10 @@
 //! **When the lobe counts.** The specular parameters of the best fit are kept only when the lobe
 //! is resolved: `R_s ≥ 0.005`, `max(n_x, n_y) ≥ 1` (a "lobe" broader than a cosine only stands in
 //! for the shape of the diffuse term — on a Lambertian surface the fit otherwise trades R_d for
-//! R_s ≈ 0.7 with n ≈ 0 at a lower residual), and at least two usable samples see the lobe at half
-//! its peak or more (`(n·h)^(…) ≥ ½`: otherwise R_s and the exponents are not determined by the
-//! data). Where it is not, the surfel is fitted diffuse-only (R_s = 0, closed-form R_d of the same
+//! R_s ≈ 0.7 with n ≈ 0 at a lower residual), and its fall-off is sampled: at least two usable
+//! samples see the lobe at half its peak or more and at least two at a quarter or less
+//! (`(n·h)^(…)` of the fit; otherwise R_s and the exponents are not determined by the data — a
+//! lobe covering every sample is again a change of the diffuse shape). Where it is not, the surfel is fitted diffuse-only (R_s = 0, closed-form R_d of the same
 //! cosine-weighted error) and its exponents are NaN ([`SurfelBrdf::lobe`] false).
 //!
 //! **Units of the light.** The model's pixel value is `i = E π f_r cos θ_i` with `E` in the units
@@ -220,11 +221,14 @@ fn lobe_resolved(p: &BrdfParams, terms: &[SampleTerms]) -> bool {
     if p.rs < 0.005 || p.nx.max(p.ny) < 1.0 {
         return false;
     }
-    terms
-        .iter()
-        .filter(|t| p.nx * t.wx + p.ny * t.wy >= -std::f64::consts::LN_2)
-        .count()
-        >= 2
+    let ln2 = std::f64::consts::LN_2;
+    let (mut inside, mut outside) = (0, 0);
+    for t in terms {
+        let ln_lobe = p.nx * t.wx + p.ny * t.wy;
+        inside += (ln_lobe >= -ln2) as usize;
+        outside += (ln_lobe <= -2.0 * ln2) as usize;
+    }
+    inside >= 2 && outside >= 2
 }
 
 /// The diffuse-only fit (R_s = 0): closed-form R_d minimising the cosine-weighted error, clamped

@@ -157,6 +157,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         simulate_sweep::run,
     )?;
 
+    // The calibration plane's diffuse albedo (mean of linear R, G, B), as a user knows the
+    // reflectance of their calibration target: it turns the calibration's K_d into the light
+    // intensity of the per-surfel BRDF fit.
+    let target_albedo = {
+        let scene = surfmap::sim::Scene::load(Path::new("maps/calibration_plane.json"))?;
+        let id = scene
+            .class_id("painted")
+            .context("maps/calibration_plane.json: no painted class")?;
+        let a = scene.material(id).albedo;
+        format!("{:.5}", (a[0] + a[1] + a[2]) / 3.0)
+    };
+
     // 4. Fuse, export, evaluate, plan, report.
     step::<fuse::Args>(
         "Fuse the logged sweep into the surface-type map",
@@ -189,6 +201,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             &s(&out.join("areas.json")),
             "--pictures",
             &s(&out.join("pictures")),
+            "--light",
+            &s(&light),
+            "--light-albedo",
+            &target_albedo,
         ]),
         export::run,
     )?;
@@ -236,6 +252,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             &s(&out.join("report.html")),
             "--views",
             &s(&views),
+            "--light",
+            &s(&light),
+            "--light-albedo",
+            &target_albedo,
         ]),
         report::run,
     )?;

@@ -1,6 +1,7 @@
 //! `surfmap report --map MAP --out report.html [--views views.json]`: the self-contained HTML
 //! inspection report of a map (summary, area per surface type, interactive 3D view, pictures,
-//! where to look next, provenance) for people who do not run CloudCompare or ROS.
+//! where to look next, provenance, and the per-surfel reflectance-model fit per surface type) for
+//! people who do not run CloudCompare or ROS.
 
 use std::path::PathBuf;
 
@@ -32,6 +33,9 @@ pub struct Args {
     /// Width of the pictures of the main views, pixels (0: none).
     #[arg(long, default_value_t = 900)]
     picture_width: usize,
+    /// The per-surfel BRDF fit (as in `surfmap export`).
+    #[command(flatten)]
+    brdf: super::export::BrdfArgs,
 }
 
 /// This process's command line, with arguments quoted where a shell would need it.
@@ -62,6 +66,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if args.max_points == 0 {
         bail!("--max-points must be at least 1");
     }
+    let brdf = args.brdf.settings()?;
     let t = std::time::Instant::now();
     let map = SurfelMap::read(&args.map)?;
     let planned_views = match &args.views {
@@ -81,6 +86,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         picture_width: args.picture_width,
         planned_views,
         command_lines: vec![command_line()],
+        brdf,
     };
     let data = report::report_from_map(&map, &opts)?;
     report::write_report(&args.out, &data)?;

@@ -1,6 +1,7 @@
 //! The inline SVG bar chart of the area per surface type: one horizontal bar per class, its length
 //! the class's area (m²), the part still uncertain drawn hatched at the bar's end, in the class's
-//! colour. Pure text output; no script needed to see it.
+//! colour; and the small inline SVG histograms of the fitted reflectance parameters
+//! ([`histogram_svg`]). Pure text output; no script needed to see it.
 
 use super::data::{ClassArea, ClassInfo};
 use super::html::{escape, hex};
@@ -92,6 +93,30 @@ pub fn format_percent(v: f64) -> String {
     } else {
         "–".into()
     }
+}
+
+/// A small inline SVG histogram (`counts` bars of equal width, heights relative to the largest, in
+/// `colour`), with `title` as its tooltip.
+pub fn histogram_svg(counts: &[usize], colour: &str, title: &str) -> String {
+    let (w, h) = (80.0, 22.0);
+    let max = counts.iter().copied().max().unwrap_or(0).max(1) as f64;
+    let bw = w / counts.len().max(1) as f64;
+    let mut s = format!(
+        "<svg class=\"hist\" width=\"{w}\" height=\"{h}\" viewBox=\"0 0 {w} {h}\" role=\"img\" \
+         aria-label=\"{t}\" xmlns=\"http://www.w3.org/2000/svg\"><title>{t}</title>\
+         <line x1=\"0\" y1=\"{h}\" x2=\"{w}\" y2=\"{h}\" stroke=\"#999\" stroke-width=\"1\"/>",
+        t = escape(title)
+    );
+    for (i, &c) in counts.iter().enumerate() {
+        let bh = (h - 1.0) * c as f64 / max;
+        s += &format!(
+            "<rect x=\"{x:.2}\" y=\"{y:.2}\" width=\"{bw1:.2}\" height=\"{bh:.2}\" fill=\"{colour}\"/>",
+            x = i as f64 * bw,
+            y = h - bh,
+            bw1 = (bw - 1.0).max(0.5),
+        );
+    }
+    s + "</svg>"
 }
 
 #[cfg(test)]

@@ -27,6 +27,9 @@ pub struct ReportData {
     /// Distribution of the fitted reflectance parameters per class, over all surfels (may be empty;
     /// see [`crate::report::reflectance`]).
     pub reflectance_summary: Vec<ReflectanceStats>,
+    /// The per-surfel Ashikhmin–Shirley fit per class, as `surfmap export --report` writes it
+    /// (`None` when the fit was switched off).
+    pub brdf: Option<crate::export::BrdfReport>,
     /// Where the map came from.
     pub provenance: Provenance,
 }

@@ -3,8 +3,9 @@
 //! ([`crate::export::surfel_table`]), the area report ([`crate::export::AreaReport`], the same
 //! numbers as `export --report`), the pictures of the main views ([`crate::export::picture`]) and
 //! the class colours ([`crate::export::colour`]). Added here: the uncertain regions
-//! ([`super::regions`]), the decimated display set ([`super::decimate`]), the K_d distribution per
-//! class ([`super::reflectance`]) and the provenance the runs recorded.
+//! ([`super::regions`]), the decimated display set ([`super::decimate`]), the K_d and fitted
+//! Ashikhmin–Shirley parameter distributions per class ([`super::reflectance`], and the export's
+//! [`crate::export::BrdfReport`] when the per-surfel fit runs) and the provenance the runs recorded.
 
 use std::collections::BTreeMap;
 
@@ -15,7 +16,9 @@ use super::data::{
 use super::{decimate, reflectance, regions};
 use crate::error::{Error, Result};
 use crate::export::picture::{self, Colouring, View};
-use crate::export::{colour, surfel_table, AreaReport, SurfelRow};
+use crate::export::{
+    colour, surfel_table, AreaReport, BrdfReport, BrdfSettings, MapBrdf, SurfelRow,
+};
 use crate::map::SurfelMap;
 
 /// Options of a map's report.
@@ -33,6 +36,8 @@ pub struct MapReportOptions {
     pub planned_views: Vec<PlannedView>,
     /// Command lines to list besides those the runs recorded (e.g. this report's).
     pub command_lines: Vec<String>,
+    /// The per-surfel BRDF fit (`None`: not fitted).
+    pub brdf: Option<BrdfSettings>,
 }
 
 impl Default for MapReportOptions {
@@ -44,12 +49,16 @@ impl Default for MapReportOptions {
             picture_width: 900,
             planned_views: Vec::new(),
             command_lines: Vec::new(),
+            brdf: Some(BrdfSettings::default()),
         }
     }
 }
 
 /// Names of the per-surfel reflectance values shown: the mean K_d per colour channel (eq. 10).
 pub const KD_NAMES: [&str; 3] = ["K_d R", "K_d G", "K_d B"];
+
+/// Names of the fitted Ashikhmin–Shirley parameters shown after the K_d (paper 2).
+pub const BRDF_NAMES: [&str; 4] = ["R_d", "R_s", "n_x", "n_y"];
 
 fn png_bytes(img: &crate::frame::RgbImage) -> Result<Vec<u8>> {
     let mut out = Vec::new();
@@ -65,10 +74,30 @@ fn png_bytes(img: &crate::frame::RgbImage) -> Result<Vec<u8>> {
 }
 use image::ImageEncoder as _;
 
-/// All surfels of the table as display points (K_d as the reflectance values where measured).
-fn all_points(rows: &[SurfelRow], class_count: usize) -> Result<DisplayPoints> {
-    let mut pts = DisplayPoints::new(class_count, KD_NAMES.map(String::from).to_vec());
-    for r in rows {
+/// All surfels of the table as display points: K_d as the reflectance values where measured,
+/// then the fitted R_d, R_s, n_x, n_y when `brdf` is given (NaN where not fitted; 16 bytes more
+/// per displayed point).
+fn all_points(
+    rows: &[SurfelRow],
+    class_count: usize,
+    brdf: Option<&MapBrdf>,
+) -> Result<DisplayPoints> {
+    let mut names = KD_NAMES.map(String::from).to_vec();
+    if brdf.is_some() {
+        names.extend(BRDF_NAMES.map(String::from));
+    }
+    let mut pts = DisplayPoints::new(class_count, names);
+    for (i, r) in rows.iter().enumerate() {
+        let mut refl: Vec<f32> = r.kd.map(|v| v as f32).to_vec();
+        if let Some(b) = brdf {
+            let f = b.fits[i].fit;
+            refl.extend(
+                f.map_or([f64::NAN; 4], |f| {
+                    [f.params.rd, f.params.rs, f.params.nx, f.params.ny]
+                })
+                .map(|v| v as f32),
+            );
+        }
         pts.push(&DisplayPoint {
             position_m: r.position.map(|x| x as f32),
             normal: r.normal.map(|x| x as f32),
@@ -76,11 +105,7 @@ fn all_points(rows: &[SurfelRow], class_count: usize) -> Result<DisplayPoints> {
             confidence: r.confidence as f32,
             posteriors: r.probabilities.iter().map(|&p| p as f32).collect(),
             observations: r.observations,
-            reflectance: r
-                .kd
-                .iter()
-                .all(|v| v.is_finite())
-                .then(|| r.kd.map(|v| v as f32).to_vec()),
+            reflectance: Some(refl),
         })?;
     }
     Ok(pts)
@@ -197,7 +222,10 @@ pub fn report_from_map(map: &SurfelMap, opts: &MapReportOptions) -> Result<Repor
             colour: colour::class_colour(map.classes(), i),
         })
         .collect();
-    let all = all_points(&rows, map.class_count())?;
+    let brdf = opts.brdf.as_ref().map(|s| MapBrdf::fit(map, s));
+    // the 3D view carries the fitted parameters only when there are some (file size)
+    let shown = brdf.as_ref().filter(|b| b.fitted() > 0);
+    let all = all_points(&rows, map.class_count(), shown)?;
     let region_input: Vec<regions::RegionSurfel> = rows
         .iter()
         .map(|r| regions::RegionSurfel {
@@ -248,6 +276,9 @@ pub fn report_from_map(map: &SurfelMap, opts: &MapReportOptions) -> Result<Repor
             })
             .collect(),
         reflectance_summary: reflectance::reflectance_summary(&all, map.classes()),
+        brdf: brdf
+            .as_ref()
+            .map(|b| BrdfReport::new(b, &rows, map.classes())),
         regions: regions::uncertain_regions(&region_input, cell, area.uncertain_threshold),
         points: all.select(&order),
         classes,

@@ -9,7 +9,7 @@ use std::fmt::Write as _;
 
 use serde_json::json;
 
-use super::chart::{area_chart_svg, format_percent, format_sig};
+use super::chart::{area_chart_svg, format_percent, format_sig, histogram_svg};
 use super::data::{ReportData, UncertainRegion};
 use super::encode;
 
@@ -255,6 +255,92 @@ fn reflectance_section(data: &ReportData) -> String {
     s + "</tbody></table></section>"
 }
 
+fn brdf_section(data: &ReportData) -> String {
+    let Some(b) = &data.brdf else {
+        return String::new();
+    };
+    const SHOWN: [(&str, &str); 5] = [
+        ("R_d", "R<sub>d</sub>"),
+        ("R_s", "R<sub>s</sub>"),
+        ("n_x", "n<sub>x</sub>"),
+        ("n_y", "n<sub>y</sub>"),
+        ("residual", "residual"),
+    ];
+    let mut s = String::new();
+    let _ = write!(
+        s,
+        "<section id=\"brdf\"><h2>Reflectance model per surface type</h2>\
+         <p class=\"muted\">Anisotropic Phong (Ashikhmin–Shirley) model fitted per surfel from the \
+         reflectance samples the map kept: {fitted} of {n} surfels fitted ({lobes} with a resolved \
+         specular lobe; elsewhere R<sub>s</sub> = 0 and the exponents are not shown). A surfel is \
+         fitted with at least {ms} usable samples whose half-vectors spread over at least {sp}°. \
+         Median and quartiles, and a histogram from the smallest to the largest value (exponents on \
+         a log scale). Light intensity {li}: {src}.</p>\
+         <table id=\"brdf-table\"><thead><tr><th>surface type</th><th class=\"num\">surfels</th>\
+         <th class=\"num\">fitted</th><th class=\"num\">with lobe</th>",
+        fitted = b.fitted,
+        n = b.surfels,
+        lobes = b.lobes,
+        ms = b.min_samples,
+        sp = format_sig(b.min_spread_deg),
+        li = format_sig(b.light_intensity),
+        src = escape(&b.light_intensity_source),
+    );
+    for (_, label) in SHOWN {
+        let _ = write!(s, "<th>{label}</th>");
+    }
+    s += "</tr></thead><tbody>";
+    for (ci, c) in b.classes.iter().enumerate() {
+        let colour = data
+            .classes
+            .iter()
+            .find(|x| x.name == c.class)
+            .or(data.classes.get(ci))
+            .map_or([128, 128, 128], |x| x.colour);
+        let _ = write!(
+            s,
+            "<tr data-class=\"{}\"><td>{}{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td>\
+             <td class=\"num\">{}</td>",
+            escape(&c.class),
+            swatch(colour),
+            escape(&c.class),
+            c.surfels,
+            c.fitted,
+            c.lobes
+        );
+        for (name, _) in SHOWN {
+            match c.parameter(name) {
+                Some(d) => {
+                    let _ = write!(
+                        s,
+                        "<td class=\"dist\" data-parameter=\"{name}\" data-median=\"{med}\">\
+                         {ms} <span class=\"muted\">({q1}–{q3})</span><br>{svg}</td>",
+                        med = d.median,
+                        ms = format_sig(d.median),
+                        q1 = format_sig(d.q1),
+                        q3 = format_sig(d.q3),
+                        svg = histogram_svg(
+                            &d.histogram.counts,
+                            &hex(colour),
+                            &format!(
+                                "{} of {}: {} values from {} to {}",
+                                name,
+                                c.class,
+                                d.count,
+                                format_sig(d.min),
+                                format_sig(d.max)
+                            )
+                        )
+                    );
+                }
+                None => s += "<td class=\"num\">–</td>",
+            }
+        }
+        s += "</tr>";
+    }
+    s + "</tbody></table></section>"
+}
+
 fn pictures_section(data: &ReportData) -> String {
     if data.pictures.is_empty() {
         return String::new();
@@ -476,6 +562,7 @@ pub fn render_html(data: &ReportData) -> String {
     s += &viewer_section(data);
     s += &pictures_section(data);
     s += &reflectance_section(data);
+    s += &brdf_section(data);
     s += &next_section(data);
     s += &provenance_section(data);
     s +=

@@ -357,12 +357,12 @@
         '%;background:' + rgbCss(ck.colour) + '"></i></span><span class="p">' + p.toFixed(3) + '</span></div>';
     }
     h += '<div class="kv">observations <b>' + obs[i] + '</b></div>';
-    var hasRefl = M > 0;
-    for (k = 0; k < M; k++) if (!isFinite(refl[M * i + k])) hasRefl = false;
-    if (hasRefl) {
-      h += '<div class="kv">reflectance ' + meta.reflectance_names.map(function (n, k) {
-        return esc(n) + ' <b>' + refl[M * i + k].toPrecision(4) + '</b>';
-      }).join(' · ') + '</div>';
+    var shown = [];
+    for (k = 0; k < M; k++) {
+      if (isFinite(refl[M * i + k])) shown.push(esc(meta.reflectance_names[k]) + ' <b>' + refl[M * i + k].toPrecision(4) + '</b>');
+    }
+    if (shown.length > 0) {
+      h += '<div class="kv">reflectance ' + shown.join(' · ') + (shown.length < M ? ' <span class="muted">(others not fitted)</span>' : '') + '</div>';
     } else if (M > 0) {
       h += '<div class="kv">reflectance not fitted</div>';
     }
