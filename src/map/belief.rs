@@ -70,7 +70,7 @@ impl Default for FusionRule {
 impl FusionRule {
     /// Check the parameters; the message names the wrong one.
     pub fn validate(&self) -> std::result::Result<(), String> {
-        if !(self.clamp_epsilon > 0.0 && self.clamp_epsilon < 0.5) {
+        if !(self.clamp_epsilon >= f32::MIN_POSITIVE && self.clamp_epsilon < 0.5) {
             return Err(format!(
                 "clamp epsilon {} must be in (0, 0.5)",
                 self.clamp_epsilon
@@ -100,11 +100,15 @@ impl FusionRule {
     /// `ln clamp(p, ε, 1 − ε)`; a NaN probability counts as the uninformative ε.
     #[inline]
     pub fn clamped_log(&self, p: f32) -> f32 {
+        self.clamped_log_f64(p) as f32
+    }
+
+    /// [`FusionRule::clamped_log`] in f64 (what integration sums).
+    #[inline]
+    pub fn clamped_log_f64(&self, p: f32) -> f64 {
         let e = self.clamp_epsilon;
-        if p.is_nan() {
-            return e.ln();
-        }
-        p.clamp(e, 1.0 - e).ln()
+        // `max` returns ε for a NaN p; no branch, so the per-class loop vectorises
+        ln_positive(p.max(e).min(1.0 - e))
     }
 
     /// Effective number of independent observations of `n` correlated pixels.
@@ -121,15 +125,44 @@ impl FusionRule {
     /// 0 when it must not be used.
     #[inline]
     pub fn view_quality(&self, cos_incidence: f32, distance_m: f32) -> f32 {
-        let cos_max = self.max_incidence_deg.to_radians().cos();
-        if !(cos_incidence.is_finite() && distance_m.is_finite() && distance_m > 0.0)
-            || cos_incidence < cos_max.max(1e-6)
-        {
-            return 0.0;
-        }
-        let r = self.reference_distance_m / distance_m;
-        cos_incidence.min(1.0) * (r * r).min(1.0)
+        self.view_quality_fn()(cos_incidence, distance_m)
     }
+
+    /// [`FusionRule::view_quality`] with the cosine of the incidence limit computed once (for
+    /// per-pixel loops).
+    #[inline]
+    pub fn view_quality_fn(&self) -> impl Fn(f32, f32) -> f32 + Copy {
+        let cos_max = self.max_incidence_deg.to_radians().cos().max(1e-6);
+        let reference = self.reference_distance_m;
+        move |cos_incidence: f32, distance_m: f32| {
+            if !(cos_incidence.is_finite() && distance_m.is_finite() && distance_m > 0.0)
+                || cos_incidence < cos_max
+            {
+                return 0.0;
+            }
+            let r = reference / distance_m;
+            cos_incidence.min(1.0) * (r * r).min(1.0)
+        }
+    }
+}
+
+/// Natural logarithm of a positive normal `x`, in f64 (within 2e-11 of `f64::ln`, see the
+/// test), branch-free and inlined so that loops over classes vectorise: `x = 2^e m` with
+/// `m ∈ [√½, √2)`, `ln m = 2 atanh s = 2 (s + s³/3 + … + s¹¹/11)`, `s = (m − 1)/(m + 1)`,
+/// `|s| ≤ 0.172` (the next term is below 2e-11).
+#[inline]
+pub fn ln_positive(x: f32) -> f64 {
+    const LN2: f64 = std::f64::consts::LN_2;
+    let bits = x.to_bits() as i32;
+    // exponent relative to √½ (bits 0x3F3504F3): m = x / 2^e lands in [√½, √2)
+    let e = (bits - 0x3F35_04F3) >> 23;
+    let m = f32::from_bits((bits - (e << 23)) as u32) as f64;
+    let s = (m - 1.0) / (m + 1.0);
+    let s2 = s * s;
+    let poly = 1.0
+        + s2 * (1.0 / 3.0
+            + s2 * (1.0 / 5.0 + s2 * (1.0 / 7.0 + s2 * (1.0 / 9.0 + s2 * (1.0 / 11.0)))));
+    e as f64 * LN2 + 2.0 * s * poly
 }
 
 /// Turn log-weights into probabilities (a numerically safe softmax) written into `out`.
@@ -178,6 +211,30 @@ mod tests {
         // the largest log-ratio one observation can produce
         let ratio = r.clamped_log(1.0) - r.clamped_log(0.0);
         assert!((ratio - (0.98f32 / 0.02).ln()).abs() < 1e-6);
+    }
+
+    #[test]
+    fn ln_positive_matches_std() {
+        let mut worst = 0f64;
+        let mut x = 1e-6f32;
+        while x < 4.0 {
+            worst = worst.max((ln_positive(x) - (x as f64).ln()).abs());
+            x *= 1.000_37;
+        }
+        for x in [
+            0.02f32,
+            0.5,
+            0.98,
+            1.0,
+            std::f32::consts::FRAC_1_SQRT_2,
+            2.0,
+        ] {
+            worst = worst.max((ln_positive(x) - (x as f64).ln()).abs());
+        }
+        assert!(worst < 2e-11, "{worst}");
+        let r = FusionRule::default();
+        assert_eq!(r.clamped_log_f64(f32::NAN), ln_positive(0.02));
+        assert_eq!(r.clamped_log_f64(-1.0), ln_positive(0.02));
     }
 
     #[test]

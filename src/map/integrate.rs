@@ -6,8 +6,10 @@
 //! Association is by voxel only: pixel `i` belongs to the voxel `round(T p_i / cell)` of its
 //! point transformed into the URDF root frame. It never depends on what is already in the map,
 //! which is what makes fusion order-independent, mergeable and undoable. Pixels are keyed in
-//! parallel (rayon), sorted by (voxel, pixel) and reduced per voxel in parallel; the result does
-//! not depend on the thread count.
+//! blocks of rows in parallel (rayon), each block summing its pixels into per-voxel partial sums
+//! (a small hash map with a last-voxel cache: neighbouring pixels mostly share a voxel); the
+//! blocks' sums are then gathered by voxel and combined in block order, in parallel over voxels.
+//! Blocks are fixed by the image, so the result does not depend on the thread count.
 
 use nalgebra::{Isometry3, Point3, Vector3};
 use rayon::prelude::*;
@@ -15,6 +17,7 @@ use rayon::prelude::*;
 use super::belief::FusionRule;
 use super::record::{FrameId, FrameRecord, FrameStats};
 use super::surfel::{mix64, Contribution, ReflectanceSample, VoxelKey};
+use super::KeyMap;
 use crate::classify::PosteriorImage;
 use crate::error::{Error, Result};
 use crate::features::FeatureImage;
@@ -45,14 +48,6 @@ pub struct Observation<'a> {
     pub light: LightSource,
     /// Optional extra per-pixel quality factor in [0, 1] (e.g. normal planarity).
     pub pixel_quality: Option<&'a [f32]>,
-}
-
-/// A pixel that passed the checks: its voxel, its index and its view quality.
-#[derive(Clone, Copy)]
-struct KeyedPixel {
-    key: u64,
-    pixel: u32,
-    quality: f32,
 }
 
 impl Observation<'_> {
@@ -97,6 +92,67 @@ impl Observation<'_> {
     }
 }
 
+/// Image rows per block of the first pass. Blocks are fixed by the image, not by the thread
+/// count, and their partial sums are combined in block order, so the record is the same bit for
+/// bit on any number of threads.
+const ROWS_PER_BLOCK: usize = 8;
+
+/// The partial sums of one voxel over the pixels of one block (or, after the merge, of the
+/// whole frame). Positions and normals are summed in the camera optical frame (the pose is
+/// applied once per voxel: `Σ q (R p + t) = R Σ q p + t Σ q`).
+#[derive(Clone, Copy)]
+struct VoxelSums {
+    key: u64,
+    pixels: u32,
+    qsum: f64,
+    pos: [f64; 3],
+    nrm: [f64; 3],
+    kd: [f64; 3],
+    kd_q: f64,
+    rgb: [u32; 3],
+    best_cos: f32,
+    best_dist: f32,
+}
+
+impl VoxelSums {
+    fn new(key: u64) -> Self {
+        VoxelSums {
+            key,
+            pixels: 0,
+            qsum: 0.0,
+            pos: [0.0; 3],
+            nrm: [0.0; 3],
+            kd: [0.0; 3],
+            kd_q: 0.0,
+            rgb: [0; 3],
+            best_cos: f32::NEG_INFINITY,
+            best_dist: f32::INFINITY,
+        }
+    }
+
+    fn add(&mut self, o: &VoxelSums) {
+        self.pixels += o.pixels;
+        self.qsum += o.qsum;
+        for a in 0..3 {
+            self.pos[a] += o.pos[a];
+            self.nrm[a] += o.nrm[a];
+            self.kd[a] += o.kd[a];
+            self.rgb[a] += o.rgb[a];
+        }
+        self.kd_q += o.kd_q;
+        self.best_cos = self.best_cos.max(o.best_cos);
+        self.best_dist = self.best_dist.min(o.best_dist);
+    }
+}
+
+/// The voxels one block of rows touched, in order of first touch, with their `Σ q ln p` rows.
+#[derive(Default)]
+struct BlockSums {
+    voxels: Vec<VoxelSums>,
+    log_sums: Vec<f64>,
+    classified: u32,
+}
+
 /// Turn one observation into the frame's contributions to a map with cells of `cell_size_m`,
 /// `classes` classes and fusion `rule`.
 pub fn integrate(
@@ -112,72 +168,152 @@ pub fn integrate(
             obs.id, obs.posteriors.classes
         )));
     }
+    let k = classes;
+    let width = obs.posteriors.width.max(1);
     let t = obs.camera_to_base;
     let rot = t.rotation.to_rotation_matrix().into_inner();
     let trans = t.translation.vector;
-    let camera_origin = Point3::from(trans);
-    let light_base = t * Point3::from(obs.light.position_m);
+    let quality = rule.view_quality_fn();
 
-    // 1. Key every usable pixel (parallel).
-    let mut keyed: Vec<KeyedPixel> = (0..n)
+    // 1. Per block of rows (parallel): key every usable pixel and sum it into its voxel.
+    let blocks = n.div_ceil(width * ROWS_PER_BLOCK);
+    let block_sums: Vec<BlockSums> = (0..blocks)
         .into_par_iter()
-        .filter_map(|i| {
-            let p = obs.points[i];
-            let nn = obs.normals[i];
-            if !(p.iter().all(|v| v.is_finite()) && nn.iter().all(|v| v.is_finite())) {
-                return None;
+        .map_init(KeyMap::default, |slots, b| {
+            slots.clear();
+            let mut out = BlockSums::default();
+            let mut last: Option<(u64, usize)> = None;
+            let range = b * width * ROWS_PER_BLOCK..((b + 1) * width * ROWS_PER_BLOCK).min(n);
+            for i in range {
+                let Some(post) = obs.posteriors.get(i) else {
+                    continue;
+                };
+                out.classified += 1;
+                let p = obs.points[i];
+                let nn = obs.normals[i];
+                if !(p.iter().all(|v| v.is_finite()) && nn.iter().all(|v| v.is_finite())) {
+                    continue;
+                }
+                let po = Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64);
+                let dist = po.norm();
+                if dist <= 0.0 {
+                    continue;
+                }
+                let no = Vector3::new(nn[0] as f64, nn[1] as f64, nn[2] as f64);
+                let no = no / no.norm().max(1e-12);
+                let cos = -no.dot(&po) / dist;
+                let mut q = quality(cos as f32, dist as f32);
+                if let Some(pq) = obs.pixel_quality {
+                    q *= pq[i].clamp(0.0, 1.0);
+                }
+                if q <= 0.0 || q.is_nan() {
+                    continue;
+                }
+                let pb = Point3::from(rot * po + trans);
+                let Some(key) = VoxelKey::of(&pb, cell_size_m).map(VoxelKey::pack) else {
+                    continue;
+                };
+                let slot = match last {
+                    Some((lk, s)) if lk == key => s,
+                    _ => {
+                        let s = *slots.entry(key).or_insert_with(|| {
+                            out.voxels.push(VoxelSums::new(key));
+                            out.log_sums.extend(std::iter::repeat_n(0.0, k));
+                            (out.voxels.len() - 1) as u32
+                        }) as usize;
+                        last = Some((key, s));
+                        s
+                    }
+                };
+                let q = q as f64;
+                let v = &mut out.voxels[slot];
+                v.pixels += 1;
+                v.qsum += q;
+                for a in 0..3 {
+                    v.pos[a] += q * po[a];
+                    v.nrm[a] += q * no[a];
+                    v.rgb[a] += obs.rgb.data[3 * i + a] as u32;
+                }
+                v.best_cos = v.best_cos.max(cos as f32);
+                v.best_dist = v.best_dist.min(dist as f32);
+                if let Some(kdi) = obs.kd {
+                    let x = &kdi.data[3 * i..3 * i + 3];
+                    if x.iter().all(|x| x.is_finite()) {
+                        for (s, &x) in v.kd.iter_mut().zip(x) {
+                            *s += q * x as f64;
+                        }
+                        v.kd_q += q;
+                    }
+                }
+                let dst = &mut out.log_sums[slot * k..(slot + 1) * k];
+                match k {
+                    2 => add_logs::<2>(dst, post, q, rule),
+                    3 => add_logs::<3>(dst, post, q, rule),
+                    4 => add_logs::<4>(dst, post, q, rule),
+                    5 => add_logs::<5>(dst, post, q, rule),
+                    6 => add_logs::<6>(dst, post, q, rule),
+                    _ => {
+                        for (l, &pc) in dst.iter_mut().zip(post) {
+                            *l += q * rule.clamped_log_f64(pc);
+                        }
+                    }
+                }
             }
-            obs.posteriors.get(i)?;
-            let po = Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64);
-            let dist = po.norm();
-            if dist <= 0.0 {
-                return None;
-            }
-            let no = Vector3::new(nn[0] as f64, nn[1] as f64, nn[2] as f64);
-            let cos = (-no.dot(&po) / (dist * no.norm().max(1e-12))) as f32;
-            let mut q = rule.view_quality(cos, dist as f32);
-            if let Some(pq) = obs.pixel_quality {
-                q *= pq[i].clamp(0.0, 1.0);
-            }
-            if q <= 0.0 || q.is_nan() {
-                return None;
-            }
-            let pb = Point3::from(rot * po + trans);
-            let key = VoxelKey::of(&pb, cell_size_m)?.pack();
-            Some(KeyedPixel {
-                key,
-                pixel: i as u32,
-                quality: q,
-            })
+            out
         })
         .collect();
-    let classified = (0..n)
-        .into_par_iter()
-        .filter(|&i| obs.posteriors.get(i).is_some())
-        .count();
-    keyed.par_sort_unstable_by_key(|k| (k.key, k.pixel));
 
-    // 2. Runs of equal keys.
+    // 2. Gather the blocks' voxels by key; a stable sort keeps block order within a key.
+    let classified: u32 = block_sums.iter().map(|b| b.classified).sum();
+    let mut entries: Vec<(u64, u32, u32)> = Vec::new();
+    for (b, bs) in block_sums.iter().enumerate() {
+        entries.extend(
+            bs.voxels
+                .iter()
+                .enumerate()
+                .map(|(j, v)| (v.key, b as u32, j as u32)),
+        );
+    }
+    entries.sort_by_key(|e| e.0);
     let mut starts: Vec<usize> = Vec::new();
-    for (j, k) in keyed.iter().enumerate() {
-        if j == 0 || keyed[j - 1].key != k.key {
+    for (j, e) in entries.iter().enumerate() {
+        if j == 0 || entries[j - 1].0 != e.0 {
             starts.push(j);
         }
     }
     let runs = starts.len();
-    starts.push(keyed.len());
+    starts.push(entries.len());
 
-    // 3. Reduce each run (parallel).
+    // 3. Combine each voxel's block sums in block order and finish its contribution (parallel).
+    let camera_origin = Point3::from(trans);
+    let light_base = t * Point3::from(obs.light.position_m);
     let frame_hash = obs.id.hash64();
-    let mut log_likelihood = vec![0f32; runs * classes];
+    let mut log_likelihood = vec![0f32; runs * k];
     let contributions: Vec<Contribution> = log_likelihood
-        .par_chunks_mut(classes.max(1))
+        .par_chunks_mut(k.max(1))
         .enumerate()
         .map(|(r, ll)| {
-            let run = &keyed[starts[r]..starts[r + 1]];
-            reduce_run(
-                obs,
-                run,
+            let run = &entries[starts[r]..starts[r + 1]];
+            let mut sums = VoxelSums::new(run[0].0);
+            let mut acc = [0f64; 16];
+            let mut acc_vec = Vec::new();
+            let acc: &mut [f64] = if k <= acc.len() {
+                &mut acc[..k]
+            } else {
+                acc_vec.resize(k, 0.0);
+                &mut acc_vec
+            };
+            for &(_, b, j) in run {
+                let bs = &block_sums[b as usize];
+                let j = j as usize;
+                sums.add(&bs.voxels[j]);
+                for (a, &x) in acc.iter_mut().zip(&bs.log_sums[j * k..(j + 1) * k]) {
+                    *a += x;
+                }
+            }
+            finish_voxel(
+                &sums,
+                acc,
                 ll,
                 rule,
                 &rot,
@@ -188,14 +324,15 @@ pub fn integrate(
             )
         })
         .collect();
-    let keys = starts[..runs].iter().map(|&s| keyed[s].key).collect();
+    let keys = starts[..runs].iter().map(|&s| entries[s].0).collect();
+    let fused: u32 = contributions.iter().map(|c| c.pixels).sum();
     Ok(FrameRecord {
         id: obs.id.clone(),
         camera_to_base: obs.camera_to_base,
         stats: FrameStats {
             pixels_total: n as u32,
-            pixels_classified: classified as u32,
-            pixels_fused: keyed.len() as u32,
+            pixels_classified: classified,
+            pixels_fused: fused,
         },
         keys,
         contributions,
@@ -203,10 +340,22 @@ pub fn integrate(
     })
 }
 
-#[allow(clippy::needless_range_loop)]
-fn reduce_run(
-    obs: &Observation<'_>,
-    run: &[KeyedPixel],
+/// `dst += q · ln clamp(post)` for `K` classes (fixed length: unrolled and vectorised).
+#[inline(always)]
+fn add_logs<const K: usize>(dst: &mut [f64], post: &[f32], q: f64, rule: &FusionRule) {
+    let (Ok(dst), Ok(post)) = (<&mut [f64; K]>::try_from(dst), <&[f32; K]>::try_from(post)) else {
+        unreachable!("rows of the map's class count");
+    };
+    for c in 0..K {
+        dst[c] += q * rule.clamped_log_f64(post[c]);
+    }
+}
+
+/// One voxel's contribution from its summed pixels: the tempered log-likelihood row into `ll`.
+#[allow(clippy::too_many_arguments)]
+fn finish_voxel(
+    sums: &VoxelSums,
+    log_sums: &[f64],
     ll: &mut [f32],
     rule: &FusionRule,
     rot: &nalgebra::Matrix3<f64>,
@@ -215,55 +364,14 @@ fn reduce_run(
     light_base: &Point3<f64>,
     frame_hash: u64,
 ) -> Contribution {
-    let k = ll.len();
-    let mut acc = vec![0f64; k];
-    let mut qsum = 0f64;
-    let mut pos = Vector3::<f64>::zeros();
-    let mut nrm = Vector3::<f64>::zeros();
-    let mut kd = [0f64; 3];
-    let mut kd_q = 0f64;
-    let mut rgb = [0f64; 3];
-    let mut best_cos = f32::NEG_INFINITY;
-    let mut best_dist = f32::INFINITY;
-    for px in run {
-        let i = px.pixel as usize;
-        let q = px.quality as f64;
-        let p = obs.points[i];
-        let nn = obs.normals[i];
-        let po = Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64);
-        let no = Vector3::new(nn[0] as f64, nn[1] as f64, nn[2] as f64);
-        let no = no / no.norm().max(1e-12);
-        let dist = po.norm();
-        let cos = -no.dot(&po) / dist;
-        best_cos = best_cos.max(cos as f32);
-        best_dist = best_dist.min(dist as f32);
-        pos += q * (rot * po + trans);
-        nrm += q * (rot * no);
-        qsum += q;
-        if let Some(post) = obs.posteriors.get(i) {
-            for c in 0..k {
-                acc[c] += q * rule.clamped_log(post[c]) as f64;
-            }
-        }
-        if let Some(kdi) = obs.kd {
-            let v = kdi.pixel(i);
-            if v.iter().all(|x| x.is_finite()) {
-                for c in 0..3 {
-                    kd[c] += q * v[c] as f64;
-                }
-                kd_q += q;
-            }
-        }
-        for c in 0..3 {
-            rgb[c] += obs.rgb.data[3 * i + c] as f64;
-        }
+    let n = sums.pixels as usize;
+    let scale = rule.effective_count(n) / n as f64;
+    for (l, &a) in ll.iter_mut().zip(log_sums) {
+        *l = (scale * a) as f32;
     }
-    let scale = rule.effective_count(run.len()) / run.len() as f64;
-    for c in 0..k {
-        ll[c] = (scale * acc[c]) as f32;
-    }
-    let centroid = Point3::from(pos / qsum);
-    let mean_n = nrm / qsum;
+    let qsum = sums.qsum;
+    let centroid = Point3::from(rot * (Vector3::from(sums.pos) / qsum) + trans);
+    let mean_n = rot * (Vector3::from(sums.nrm) / qsum);
     let to_light = light_base - centroid;
     let light_distance = to_light.norm();
     let to_cam = camera_origin - centroid;
@@ -271,35 +379,34 @@ fn reduce_run(
         let l = v.norm().max(1e-12);
         [(v.x / l) as f32, (v.y / l) as f32, (v.z / l) as f32]
     };
-    let key = run[0].key;
-    let n = run.len() as f64;
+    let nf = n as f64;
     Contribution {
         weight: (scale * qsum) as f32,
-        pixels: run.len() as u32,
+        pixels: sums.pixels,
         position: [centroid.x as f32, centroid.y as f32, centroid.z as f32],
         normal: [mean_n.x as f32, mean_n.y as f32, mean_n.z as f32],
-        kd: if kd_q > 0.0 {
+        kd: if sums.kd_q > 0.0 {
             [
-                (kd[0] / kd_q) as f32,
-                (kd[1] / kd_q) as f32,
-                (kd[2] / kd_q) as f32,
+                (sums.kd[0] / sums.kd_q) as f32,
+                (sums.kd[1] / sums.kd_q) as f32,
+                (sums.kd[2] / sums.kd_q) as f32,
             ]
         } else {
             [0.0; 3]
         },
-        kd_weight: (scale * kd_q) as f32,
-        best_cos_incidence: best_cos,
-        best_distance_m: best_dist,
+        kd_weight: (scale * sums.kd_q) as f32,
+        best_cos_incidence: sums.best_cos,
+        best_distance_m: sums.best_dist,
         sample: ReflectanceSample {
             light_dir: unit(to_light),
             view_dir: unit(to_cam),
             light_distance_m: light_distance as f32,
             intensity: [
-                (rgb[0] / n / 255.0) as f32,
-                (rgb[1] / n / 255.0) as f32,
-                (rgb[2] / n / 255.0) as f32,
+                (sums.rgb[0] as f64 / nf / 255.0) as f32,
+                (sums.rgb[1] as f64 / nf / 255.0) as f32,
+                (sums.rgb[2] as f64 / nf / 255.0) as f32,
             ],
-            hash: sample_hash(frame_hash, key),
+            hash: sample_hash(frame_hash, sums.key),
         },
     }
 }

@@ -106,7 +106,7 @@ impl Hasher for KeyHasher {
     }
 }
 
-type KeyMap = HashMap<u64, u32, BuildHasherDefault<KeyHasher>>;
+pub(crate) type KeyMap = HashMap<u64, u32, BuildHasherDefault<KeyHasher>>;
 
 /// Summary figures of a map, all measured from its surfels.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

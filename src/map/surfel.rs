@@ -33,8 +33,15 @@ impl VoxelKey {
     #[inline]
     pub fn of(p: &Point3<f64>, cell_size_m: f64) -> Option<Self> {
         let f = |v: f64| -> Option<i32> {
-            let i = (v / cell_size_m + 0.5).floor();
-            (i.is_finite() && i.abs() <= Self::MAX_INDEX as f64).then_some(i as i32)
+            // floor by truncation (exact for |t| < 2^53; `f64::floor` is a libm call on the
+            // x86-64 baseline, which made it a visible share of integration)
+            let t = v / cell_size_m + 0.5;
+            if t.is_nan() || t.abs() >= (Self::MAX_INDEX + 2) as f64 {
+                return None; // NaN, infinite or far outside the grid
+            }
+            let i = t as i64;
+            let i = if (i as f64) > t { i - 1 } else { i };
+            (i.abs() <= Self::MAX_INDEX).then_some(i as i32)
         };
         Some(VoxelKey {
             x: f(p.x)?,
@@ -247,8 +254,14 @@ pub fn insert_sample(samples: &mut Vec<ReflectanceSample>, s: ReflectanceSample,
     if samples.get(pos).is_some_and(|x| x.hash == s.hash) {
         return;
     }
+    if samples.len() >= max {
+        // drop the largest first, so the vector never grows past `max` (no doubling to 2·max)
+        samples.truncate(max - 1);
+    } else if samples.capacity() == samples.len() {
+        // grow in small steps: a surfel seen by few frames keeps few samples
+        samples.reserve_exact((samples.len().max(2)).min(max - samples.len()));
+    }
     samples.insert(pos, s);
-    samples.truncate(max);
 }
 
 #[cfg(test)]

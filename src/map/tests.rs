@@ -352,3 +352,20 @@ fn memory_per_surfel_is_measured() {
     assert!(per_surfel >= (std::mem::size_of::<Surfel>() + 4 * 8) as f64);
     assert!(per_contribution >= (8 + std::mem::size_of::<Contribution>() + 16) as f64);
 }
+
+#[test]
+fn integration_does_not_depend_on_the_thread_count() {
+    let f = view("threads", 3).render();
+    let rule = crate::map::FusionRule::default();
+    let on = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| integrate(&f.observation(), 0.01, 4, &rule).unwrap())
+    };
+    let one = on(1);
+    assert!(one.len() > 10);
+    assert_eq!(one, on(3));
+    assert_eq!(one, on(8));
+}
