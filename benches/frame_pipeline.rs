@@ -5,7 +5,7 @@
 // criterion_group! generates an undocumented pub fn
 #![allow(missing_docs)]
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, Criterion};
 use nalgebra::Vector3;
 
 use surfmap::features::{FeatureParams, SurfaceSampler, SurfaceSamples};
@@ -68,4 +68,24 @@ fn bench(c: &mut Criterion) {
 }
 
 criterion_group!(benches, bench);
-criterion_main!(benches);
+
+/// `FRAME_PIPELINE_ITERS=N` runs the pipeline N times without criterion, for instruction counts
+/// (`valgrind --tool=callgrind`, divide by N + 1: the warm-up call allocates the buffers).
+fn main() {
+    if let Some(n) = std::env::var("FRAME_PIPELINE_ITERS")
+        .ok()
+        .and_then(|s| s.parse::<usize>().ok())
+    {
+        let frame = synthetic_frame();
+        let light = LightSource::at(0.07, 0.0, 0.0);
+        let mut sampler = SurfaceSampler::new(FeatureParams::default());
+        let mut out = SurfaceSamples::default();
+        for _ in 0..=n {
+            sampler.sample_into(&frame, Some(&light), &mut out);
+        }
+        std::hint::black_box(&out);
+        return;
+    }
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+}

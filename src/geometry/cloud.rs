@@ -94,7 +94,8 @@ impl OrganizedCloud {
 /// Whether `p` is a real point (finite, in front of the camera).
 #[inline]
 pub fn is_valid_point(p: &Point3<f32>) -> bool {
-    p.z.is_finite() && p.z > 0.0 && p.x.is_finite() && p.y.is_finite()
+    // `&`, not `&&`: four compares without branches (this runs several times per pixel)
+    (p.z > 0.0) & p.z.is_finite() & p.x.is_finite() & p.y.is_finite()
 }
 
 #[cfg(test)]

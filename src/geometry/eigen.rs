@@ -3,11 +3,11 @@
 //! eigenvector of the smallest eigenvalue — the PCA surface normal of paper 1, ref. [19] — from the
 //! largest cross product of two rows of `A − λI`. No allocation, f64 throughout.
 //!
-//! [`SymMat3::normal_and_variation`] is the per-pixel fast path: the smallest eigenvector of a
-//! positive semi-definite `A` is the dominant eigenvector of its adjugate `adj A` (eigenvalues
-//! λ1λ2 ≥ λ0λ2 ≥ λ0λ1), so the largest column of `adj A` (the cross product of two rows of `A`)
-//! followed by four power steps converges by a factor (λ0/λ1)⁵; the surface variation is then
-//! the Rayleigh quotient over the trace. No trigonometry, no square roots but one.
+//! [`SymMat3::normal_and_variation`] is the per-pixel fast path for covariances (positive
+//! semi-definite): λ0 by Newton's method on the characteristic polynomial from λ = 0, which rises
+//! monotonically to λ0 (3–4 steps on plane-like windows), then the eigenvector as the largest
+//! cross product of two rows of `A − λ0 I`, the surface variation as λ0 over the trace. No
+//! trigonometry, one square root; the trigonometric solver is the fallback for repeated λ0.
 
 use nalgebra::Vector3;
 
@@ -150,37 +150,226 @@ impl SymMat3 {
     }
 
     /// Unit eigenvector of the smallest eigenvalue and the surface variation
-    /// `λ0 / (λ0 + λ1 + λ2)` of a covariance matrix (positive semi-definite), by power steps on
-    /// the adjugate; falls back to [`SymMat3::smallest_eigen`] when the adjugate vanishes (rank
-    /// ≤ 1: points on a line).
+    /// `λ0 / (λ0 + λ1 + λ2)` of a covariance matrix (positive semi-definite): λ0 by Newton's
+    /// method on the characteristic polynomial started at 0 ([`SymMat3::smallest_eigenvalue_psd`]),
+    /// the eigenvector as the largest cross product of two rows of `A − λ0 I`. Falls back to
+    /// [`SymMat3::smallest_eigen`] when λ0 is (nearly) repeated or the matrix has rank ≤ 1, where
+    /// that cross product vanishes.
     #[inline]
     pub fn normal_and_variation(&self) -> (Vector3<f64>, f64) {
-        let adj = self.adjugate();
-        let c0 = Vector3::new(adj.xx, adj.xy, adj.xz);
-        let c1 = Vector3::new(adj.xy, adj.yy, adj.yz);
-        let c2 = Vector3::new(adj.xz, adj.yz, adj.zz);
+        let trace = self.xx + self.yy + self.zz;
+        let Some(lambda0) = self.smallest_eigenvalue_psd() else {
+            let e = self.smallest_eigen();
+            return (e.vector, e.surface_variation());
+        };
+        let [r0, r1, r2] = self.shifted_rows(lambda0);
+        let c0 = r1.cross(&r2);
+        let c1 = r0.cross(&r2);
+        let c2 = r0.cross(&r1);
         let (n0, n1, n2) = (c0.norm_squared(), c1.norm_squared(), c2.norm_squared());
-        let (mut v, best) = if n0 >= n1 && n0 >= n2 {
+        let (v, best) = if n0 >= n1 && n0 >= n2 {
             (c0, n0)
         } else if n1 >= n2 {
             (c1, n1)
         } else {
             (c2, n2)
         };
-        let trace = self.xx + self.yy + self.zz;
-        if !(best > 0.0 && best.is_finite()) || trace <= 0.0 {
+        // |cross| ≈ (λ1 − λ0)(λ2 − λ0): below 1e-8 · trace² the eigenvector of λ0 is not unique
+        let unique = best > 1e-16 * trace * trace * trace * trace; // false for NaN too
+        if !unique {
             let e = self.smallest_eigen();
             return (e.vector, e.surface_variation());
         }
-        for _ in 0..4 {
-            v = adj.mul_vec(&v);
-            // keep the magnitude bounded (the direction is all that matters)
-            let m = v.x.abs().max(v.y.abs()).max(v.z.abs());
-            v *= 1.0 / m;
+        (
+            v * (1.0 / best.sqrt()),
+            (lambda0 / trace).clamp(0.0, 1.0 / 3.0),
+        )
+    }
+
+    /// The smallest eigenvalue of a positive semi-definite matrix by Newton's method on
+    /// `f(λ) = det(λI − A) = λ³ − tλ² + mλ − d` (t the trace, m the sum of the principal 2×2
+    /// minors, d the determinant) started at λ = 0. Left of λ0, f is increasing and concave
+    /// (f'' < 0 for λ < t/3 ≥ λ0), so the iterates rise monotonically to λ0, quadratically once
+    /// close: 3–4 steps for a plane-like covariance (λ0 ≪ λ1). `None` when the trace is not
+    /// positive or the matrix has rank ≤ 1 (m ≈ 0), where f'(0) vanishes.
+    #[inline]
+    pub fn smallest_eigenvalue_psd(&self) -> Option<f64> {
+        let t = self.xx + self.yy + self.zz;
+        let a00 = self.yy * self.zz - self.yz * self.yz;
+        let a11 = self.xx * self.zz - self.xz * self.xz;
+        let a22 = self.xx * self.yy - self.xy * self.xy;
+        let m = a00 + a11 + a22;
+        if !(t > 0.0 && t.is_finite() && m > 1e-14 * t * t) {
+            return None;
         }
-        let v = v.normalize();
-        let lambda0 = v.dot(&self.mul_vec(&v)).max(0.0);
-        (v, (lambda0 / trace).clamp(0.0, 1.0 / 3.0))
+        let a01 = self.xz * self.yz - self.xy * self.zz;
+        let a02 = self.xy * self.yz - self.xz * self.yy;
+        let d = self.xx * a00 + self.xy * a01 + self.xz * a02;
+        let mut lambda = 0.0f64;
+        for _ in 0..64 {
+            let f = ((lambda - t) * lambda + m) * lambda - d;
+            let df = (3.0 * lambda - 2.0 * t) * lambda + m;
+            let step = f / df;
+            lambda -= step;
+            let moving = step.abs() > 1e-10 * t; // false for NaN too
+            if !moving {
+                break;
+            }
+        }
+        Some(lambda.max(0.0))
+    }
+}
+
+/// Newton steps of the batched solver (enough for λ0/λ1 up to ~0.2; the rest are re-solved).
+const BATCH_NEWTON_STEPS: usize = 5;
+
+/// Many symmetric 3×3 matrices as a structure of arrays (one `Vec` per entry, equal lengths),
+/// the input of [`normals_batch`], and its outputs.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct CovarianceBatch {
+    /// Entries (0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2) of each matrix.
+    pub xx: Vec<f64>,
+    /// See `xx`.
+    pub xy: Vec<f64>,
+    /// See `xx`.
+    pub xz: Vec<f64>,
+    /// See `xx`.
+    pub yy: Vec<f64>,
+    /// See `xx`.
+    pub yz: Vec<f64>,
+    /// See `xx`.
+    pub zz: Vec<f64>,
+    /// Output: unit eigenvector of the smallest eigenvalue (x, y, z components, sign arbitrary).
+    pub nx: Vec<f64>,
+    /// See `nx`.
+    pub ny: Vec<f64>,
+    /// See `nx`.
+    pub nz: Vec<f64>,
+    /// Output: surface variation `λ0 / trace`.
+    pub variation: Vec<f64>,
+}
+
+impl CovarianceBatch {
+    /// Empty the batch, keeping its allocations.
+    pub fn clear(&mut self) {
+        for v in [
+            &mut self.xx,
+            &mut self.xy,
+            &mut self.xz,
+            &mut self.yy,
+            &mut self.yz,
+            &mut self.zz,
+        ] {
+            v.clear();
+        }
+    }
+
+    /// Append one matrix.
+    #[inline]
+    pub fn push(&mut self, m: &SymMat3) {
+        self.xx.push(m.xx);
+        self.xy.push(m.xy);
+        self.xz.push(m.xz);
+        self.yy.push(m.yy);
+        self.yz.push(m.yz);
+        self.zz.push(m.zz);
+    }
+
+    /// Number of matrices.
+    pub fn len(&self) -> usize {
+        self.xx.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.xx.is_empty()
+    }
+
+    /// Matrix `i`.
+    pub fn get(&self, i: usize) -> SymMat3 {
+        SymMat3 {
+            xx: self.xx[i],
+            xy: self.xy[i],
+            xz: self.xz[i],
+            yy: self.yy[i],
+            yz: self.yz[i],
+            zz: self.zz[i],
+        }
+    }
+}
+
+/// [`SymMat3::normal_and_variation`] of every matrix of `batch` (positive semi-definite) into its
+/// outputs. The same method — Newton on the characteristic polynomial from 0, then the largest
+/// cross product of rows of `A − λ0 I` — with a fixed number of steps and no branches, so that
+/// consecutive matrices pipeline and vectorise instead of each waiting on its chain of divisions;
+/// the few matrices it cannot settle (λ0 not converged: λ0/λ1 ≳ 0.2, repeated λ0, rank ≤ 1) are
+/// then solved one at a time by [`SymMat3::normal_and_variation`].
+pub fn normals_batch(batch: &mut CovarianceBatch) {
+    let n = batch.len();
+    for v in [
+        &mut batch.nx,
+        &mut batch.ny,
+        &mut batch.nz,
+        &mut batch.variation,
+    ] {
+        v.clear();
+        v.resize(n, 0.0);
+    }
+    {
+        let (xx, xy, xz) = (&batch.xx[..n], &batch.xy[..n], &batch.xz[..n]);
+        let (yy, yz, zz) = (&batch.yy[..n], &batch.yz[..n], &batch.zz[..n]);
+        let (nx, ny, nz) = (&mut batch.nx[..n], &mut batch.ny[..n], &mut batch.nz[..n]);
+        let variation = &mut batch.variation[..n];
+        for i in 0..n {
+            let (a, b, c, d_, e, f_) = (xx[i], xy[i], xz[i], yy[i], yz[i], zz[i]);
+            let t = a + d_ + f_;
+            let a00 = d_ * f_ - e * e;
+            let a11 = a * f_ - c * c;
+            let a22 = a * d_ - b * b;
+            let m = a00 + a11 + a22;
+            let a01 = c * e - b * f_;
+            let a02 = b * e - c * d_;
+            let det = a * a00 + b * a01 + c * a02;
+            let mut lambda = 0.0f64;
+            let mut step = 0.0f64;
+            for _ in 0..BATCH_NEWTON_STEPS {
+                let fl = ((lambda - t) * lambda + m) * lambda - det;
+                let df = (3.0 * lambda - 2.0 * t) * lambda + m;
+                step = fl / df;
+                lambda -= step;
+            }
+            // rows of A − λI and their cross products (the columns of its adjugate)
+            let (r00, r11, r22) = (a - lambda, d_ - lambda, f_ - lambda);
+            let c0 = [b * e - c * r11, c * b - r00 * e, r00 * r11 - b * b]; // r0 × r1
+            let c1 = [b * r22 - c * e, c * c - r00 * r22, r00 * e - b * c]; // r0 × r2
+            let c2 = [r11 * r22 - e * e, e * c - b * r22, b * e - r11 * c]; // r1 × r2
+            let n0 = c0[0] * c0[0] + c0[1] * c0[1] + c0[2] * c0[2];
+            let n1 = c1[0] * c1[0] + c1[1] * c1[1] + c1[2] * c1[2];
+            let n2 = c2[0] * c2[0] + c2[1] * c2[1] + c2[2] * c2[2];
+            let pick01 = n0 >= n1;
+            let (ca, na) = if pick01 { (c0, n0) } else { (c1, n1) };
+            let pick2 = n2 > na;
+            let (best, nb) = if pick2 { (c2, n2) } else { (ca, na) };
+            let inv = 1.0 / nb.sqrt();
+            let t2 = t * t;
+            let settled =
+                (t > 0.0) & (m > 1e-14 * t2) & (step.abs() <= 1e-10 * t) & (nb > 1e-16 * t2 * t2);
+            // NaN marks the matrices left to the one-at-a-time solver
+            let mark = if settled { 0.0 } else { f64::NAN };
+            nx[i] = best[0] * inv + mark;
+            ny[i] = best[1] * inv;
+            nz[i] = best[2] * inv;
+            variation[i] = (lambda / t).clamp(0.0, 1.0 / 3.0);
+        }
+    }
+    for i in 0..n {
+        if !batch.nx[i].is_finite() {
+            let (v, var) = batch.get(i).normal_and_variation();
+            batch.nx[i] = v.x;
+            batch.ny[i] = v.y;
+            batch.nz[i] = v.z;
+            batch.variation[i] = var;
+        }
     }
 }
 
@@ -279,6 +468,162 @@ mod tests {
         };
         let (n, _) = line.normal_and_variation();
         assert!(n.x.abs() < 1e-12 && (n.norm() - 1.0).abs() < 1e-12);
+    }
+
+    /// `R diag(l) Rᵀ` for the rotation of Euler angles `e`.
+    fn psd(e: (f64, f64, f64), l: [f64; 3]) -> (SymMat3, Matrix3<f64>) {
+        let r = Rotation3::from_euler_angles(e.0, e.1, e.2);
+        let a = r.matrix() * Matrix3::from_diagonal(&Vector3::from(l)) * r.matrix().transpose();
+        (from_matrix(&a), *r.matrix())
+    }
+
+    #[test]
+    fn newton_normal_on_degenerate_covariances() {
+        // zero, rank 1 (a line), isotropic, repeated smallest eigenvalue (a cylinder's axis
+        // section), exactly planar: a unit vector, the right variation, never NaN
+        let (line, rot) = psd((0.3, 0.2, -0.4), [0.0, 0.0, 2e-4]);
+        let (n, var) = line.normal_and_variation();
+        assert!((n.norm() - 1.0).abs() < 1e-12 && n.dot(&rot.column(2)).abs() < 1e-9);
+        assert!(var.abs() < 1e-12);
+        let (n, var) = SymMat3::default().normal_and_variation();
+        assert!((n.norm() - 1.0).abs() < 1e-12 && var == 0.0);
+        let (iso, _) = psd((1.0, 0.5, 0.2), [3e-5, 3e-5, 3e-5]);
+        let (n, var) = iso.normal_and_variation();
+        assert!((n.norm() - 1.0).abs() < 1e-12 && (var - 1.0 / 3.0).abs() < 1e-9);
+        let (rep, rot) = psd((0.7, -0.1, 0.9), [1e-5, 1e-5, 9e-5]);
+        let (n, var) = rep.normal_and_variation();
+        assert!((n.norm() - 1.0).abs() < 1e-12 && n.dot(&rot.column(2)).abs() < 1e-6);
+        // at a double root f is quadratic: λ0 is found to ~√ε relative
+        assert!((var - 1.0 / 11.0).abs() < 1e-7, "{var}");
+        let (plane, rot) = psd((-0.2, 0.4, 1.3), [0.0, 4e-5, 9e-5]);
+        let (n, var) = plane.normal_and_variation();
+        assert!(n.dot(&rot.column(0)).abs() > 1.0 - 1e-12 && var.abs() < 1e-12);
+        // negative trace (not a covariance) and NaN do not panic
+        let neg = SymMat3 {
+            xx: -1.0,
+            yy: -1.0,
+            zz: -1.0,
+            ..Default::default()
+        };
+        assert!((neg.normal_and_variation().0.norm() - 1.0).abs() < 1e-12);
+        let nan = SymMat3 {
+            xx: f64::NAN,
+            ..Default::default()
+        };
+        let _ = nan.normal_and_variation();
+    }
+
+    #[test]
+    fn batch_equals_one_at_a_time_including_the_hard_cases() {
+        // plane-like, curved (λ0/λ1 = 0.5: Newton needs more steps than the batch takes),
+        // repeated λ0, rank 1, zero, isotropic, exactly planar, and a NaN matrix
+        let mut batch = CovarianceBatch::default();
+        let mut mats = Vec::new();
+        for (k, l) in [
+            [2e-6, 1e-4, 3e-4],
+            [5e-5, 1e-4, 3e-4],
+            [1e-5, 1e-5, 9e-5],
+            [0.0, 0.0, 2e-4],
+            [0.0, 0.0, 0.0],
+            [3e-5, 3e-5, 3e-5],
+            [0.0, 4e-5, 9e-5],
+            [9e-7, 2e-5, 2.1e-5],
+        ]
+        .iter()
+        .enumerate()
+        {
+            mats.push(psd((0.3 * k as f64, 1.0 - 0.2 * k as f64, 0.7), *l).0);
+        }
+        mats.push(SymMat3 {
+            xx: f64::NAN,
+            ..Default::default()
+        });
+        for m in &mats {
+            batch.push(m);
+        }
+        normals_batch(&mut batch);
+        assert_eq!(batch.len(), mats.len());
+        for (i, m) in mats.iter().enumerate().take(mats.len() - 1) {
+            let (n, var) = m.normal_and_variation();
+            let b = Vector3::new(batch.nx[i], batch.ny[i], batch.nz[i]);
+            assert!((b.norm() - 1.0).abs() < 1e-12, "matrix {i}: {b:?}");
+            assert!(b.cross(&n).norm() < 1e-8, "matrix {i}: {b:?} vs {n:?}");
+            assert!((batch.variation[i] - var).abs() < 1e-9, "matrix {i}");
+        }
+        batch.clear();
+        assert!(batch.is_empty());
+        normals_batch(&mut batch);
+        assert!(batch.nx.is_empty());
+    }
+
+    proptest! {
+        /// The Newton + cross-product normal against nalgebra's `SymmetricEigen` on random
+        /// covariances from plane-like (λ0/λ1 = 1e-9) to nearly isotropic, at the scale of
+        /// window covariances (1e-6–1e-3 m²).
+        #[test]
+        fn newton_normal_agrees_with_nalgebra(
+            e0 in -3.2f64..3.2, e1 in -1.6f64..1.6, e2 in -3.2f64..3.2,
+            log_ratio in -9.0f64..0.0, spread in 1.0f64..20.0, log_scale in -6.0f64..-3.0,
+        ) {
+            let l1 = 10f64.powf(log_scale);
+            let l = [l1 * 10f64.powf(log_ratio), l1, l1 * spread];
+            let (m, _) = psd((e0, e1, e2), l);
+            let (n, var) = m.normal_and_variation();
+            let reference = to_matrix(&m).symmetric_eigen();
+            let k = reference.eigenvalues.imin();
+            let truth = reference.eigenvectors.column(k).into_owned();
+            let trace = l[0] + l[1] + l[2];
+            prop_assert!((n.norm() - 1.0).abs() < 1e-12);
+            prop_assert!((var - reference.eigenvalues[k] / trace).abs() < 1e-10, "{var}");
+            // eigenvector error ≈ rounding / relative gap
+            let gap = (l[1] - l[0]) / l[2];
+            if gap > 1e-3 {
+                let angle = n.cross(&truth).norm().min(1.0).asin();
+                prop_assert!(angle < 1e-9 / gap, "{angle} rad, gap {gap}");
+            }
+        }
+
+        /// The batched solver agrees with the one-at-a-time one on random covariances.
+        #[test]
+        fn batch_agrees_with_scalar(
+            seeds in proptest::collection::vec(
+                (-3.2f64..3.2, -1.6f64..1.6, -3.2f64..3.2, -9.0f64..0.0, 1.0f64..20.0),
+                1..40,
+            ),
+        ) {
+            let mut batch = CovarianceBatch::default();
+            let mats: Vec<SymMat3> = seeds
+                .iter()
+                .map(|&(a, b, c, r, sp)| psd((a, b, c), [1e-4 * 10f64.powf(r), 1e-4, 1e-4 * sp]).0)
+                .collect();
+            mats.iter().for_each(|m| batch.push(m));
+            normals_batch(&mut batch);
+            for (i, m) in mats.iter().enumerate() {
+                let (n, var) = m.normal_and_variation();
+                let b = Vector3::new(batch.nx[i], batch.ny[i], batch.nz[i]);
+                prop_assert!((b.norm() - 1.0).abs() < 1e-12);
+                // both solve the same equations; they differ only in Newton's stopping point
+                prop_assert!(b.cross(&n).norm() < 1e-7, "{b:?} vs {n:?}");
+                prop_assert!((batch.variation[i] - var).abs() < 1e-9);
+            }
+        }
+
+        /// Newton's λ0 is the smallest eigenvalue of any random positive semi-definite matrix.
+        #[test]
+        fn newton_eigenvalue_agrees_with_nalgebra(
+            a in -1.0f64..1.0, b in -1.0f64..1.0, c in -1.0f64..1.0,
+            d in -1.0f64..1.0, e in -1.0f64..1.0, f in -1.0f64..1.0,
+        ) {
+            // BᵀB is positive semi-definite
+            let bm = Matrix3::new(a, b, c, 0.0, d, e, 0.0, 0.0, f);
+            let m = from_matrix(&(bm.transpose() * bm));
+            let reference = to_matrix(&m).symmetric_eigen().eigenvalues.min().max(0.0);
+            let t = m.xx + m.yy + m.zz;
+            match m.smallest_eigenvalue_psd() {
+                Some(l0) => prop_assert!((l0 - reference).abs() < 1e-9 * t.max(1e-300) + 1e-15),
+                None => prop_assert!(reference < 1e-6 * t + 1e-15),
+            }
+        }
     }
 
     proptest! {
