@@ -158,3 +158,82 @@ fn unreachable_structure_is_an_error() {
     );
     assert!(!out.exists(), "no half-written log");
 }
+
+/// `--layout coverage` flies the planner's coverage sweep of the whole structure (here a
+/// 0.6 m × 0.3 m plate in front of an arm whose base is moved and turned): every surfel of the
+/// plate is in the working range of some logged view, and with two layers of at least two.
+#[test]
+fn coverage_layout_sees_the_whole_structure_twice() {
+    use surfmap::plan::model::WorkingRange;
+    use surfmap::plan::prior::prior_from_scene;
+    use surfmap::plan::view::{surfel_in_view, Sensor};
+
+    let dir = tempfile::tempdir().unwrap();
+    let structure = dir.path().join("plate.json");
+    std::fs::write(
+        &structure,
+        r#"{"name":"plate","classes":["painted","timber","rusted","blasted"],
+            "view":{"point":[0.8,0,0.35],"normal":[-1,0,0]},
+            "surfaces":[{"type":"quad","name":"plate","origin":[0.8,-0.3,0.2],
+              "u":[0,0,0.3],"v":[0,0.6,0],"class":"painted",
+              "patches":[{"class":"rusted","rect":[0.0,0.0,0.15,0.2]}]}]}"#,
+    )
+    .unwrap();
+    let out = dir.path().join("sweep.mcap");
+    let run = std::process::Command::new(env!("CARGO_BIN_EXE_surfmap"))
+        .args(["simulate", "sweep", "--robot", "robots/ur5e_camera.urdf"])
+        .arg("--structure")
+        .arg(&structure)
+        .arg("--out")
+        .arg(&out)
+        .args(["--layout", "coverage", "--coverage-layers", "2"])
+        .args(["--width", "64", "--height", "48", "--focal-px", "52.5"])
+        .args(["--base-pose", "0.05,0,0,0,0,0.1"])
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let truth: SweepTruth =
+        surfmap::atomic::read_json(&dir.path().join("sweep.truth.json")).unwrap();
+    assert!(truth.frames.len() >= 2, "{} frames", truth.frames.len());
+    assert!(truth.skipped.is_empty());
+    let scene = Scene::load(&structure).unwrap();
+    let prior = prior_from_scene(&scene, 0.02).unwrap();
+    let sensor = Sensor {
+        camera: truth.camera,
+        light: LightSource {
+            position_m: truth.light_position_m.into(),
+        },
+        border_px: 4.0,
+    };
+    let range = WorkingRange::default();
+    let poses: Vec<_> = truth
+        .frames
+        .iter()
+        .map(|f| f.camera_to_world.to_isometry())
+        .collect();
+    let counts: Vec<usize> = prior
+        .surfels
+        .surfels
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            poses
+                .iter()
+                .filter(|p| surfel_in_view(p, &sensor, &range, i, s).is_some())
+                .count()
+        })
+        .collect();
+    let once = counts.iter().filter(|&&c| c >= 1).count();
+    let twice = counts.iter().filter(|&&c| c >= 2).count();
+    eprintln!(
+        "{} frames; {} surfels, {once} seen, {twice} seen twice",
+        truth.frames.len(),
+        counts.len()
+    );
+    assert_eq!(once, counts.len());
+    assert_eq!(twice, counts.len());
+}

@@ -142,15 +142,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         train::run,
     )?;
 
-    // 3. An inspection sweep of the structure, logged as ROS 2 MCAP.
+    // 3. An inspection sweep of the structure, logged as ROS 2 MCAP: the coverage sweep the
+    //    planner plans from scratch, every surface the arm can see seen twice from different views.
     step::<simulate_sweep::Args>(
-        "Simulate an inspection sweep of the structure into a ROS 2 MCAP log",
+        "Simulate a coverage sweep of the structure into a ROS 2 MCAP log",
         "simulate sweep",
         &argv(&[
             "--robot",
             &s(&args.robot),
             "--structure",
             &s(&args.structure),
+            "--layout",
+            "coverage",
+            "--coverage-layers",
+            "2",
             "--out",
             &s(&log),
         ]),

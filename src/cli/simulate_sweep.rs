@@ -8,10 +8,11 @@ use std::time::Instant;
 
 use anyhow::Context;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+use surfmap::plan::coverage::CoverageOptions;
 use surfmap::robot::RobotModel;
 use surfmap::sim::render::{RenderOptions, DEFAULT_EXPOSURE};
 use surfmap::sim::scene::Scene;
-use surfmap::sim::sweep::{simulate_sweep, SweepOptions};
+use surfmap::sim::sweep::{simulate_sweep, SweepLayout, SweepOptions};
 use surfmap::CameraIntrinsics;
 
 /// Arguments of `surfmap simulate sweep`.
@@ -43,6 +44,15 @@ pub struct SweepArgs {
     /// Light link of the URDF ("none": the renderer's default offset).
     #[arg(long, default_value = "light_link")]
     pub light_link: String,
+    /// View layout: `grid` (columns × rows over the structure's view target) or `coverage` (the
+    /// planner's coverage sweep of the whole structure: passes per face at several standoffs and
+    /// tilts, chosen by set cover; --columns, --rows, --span-m, --distances-m, --tilts-deg are
+    /// then unused).
+    #[arg(long, default_value = "grid")]
+    pub layout: String,
+    /// Coverage layers of the coverage layout (every coverable surfel seen once per layer).
+    #[arg(long, default_value_t = 1)]
+    pub coverage_layers: usize,
     /// View columns along the structure.
     #[arg(long, default_value_t = 15)]
     pub columns: usize,
@@ -123,7 +133,21 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     render.seed = a.seed;
     render.exposure = a.exposure;
+    let layout = match a.layout.as_str() {
+        "grid" => SweepLayout::Grid,
+        "coverage" => {
+            if a.coverage_layers == 0 {
+                anyhow::bail!("--coverage-layers must be at least 1");
+            }
+            SweepLayout::Coverage(CoverageOptions {
+                layers: a.coverage_layers,
+                ..Default::default()
+            })
+        }
+        other => anyhow::bail!("--layout '{other}' is not one of grid, coverage"),
+    };
     let options = SweepOptions {
+        layout,
         columns: a.columns,
         rows: a.rows,
         span_m: a.span_m,

@@ -74,6 +74,8 @@ pub struct SweepView {
     pub standoff_m: f64,
     /// Tilt of the pass from the face normal, degrees.
     pub tilt_deg: f64,
+    /// The surface point the view is aimed at, metres.
+    pub target: nalgebra::Point3<f64>,
 }
 
 /// The sweep and how it was found.
@@ -163,6 +165,7 @@ pub fn plan_coverage_sweep(
                     added: 0,
                     standoff_m: job.standoff_m,
                     tilt_deg: job.tilt_deg,
+                    target: v.target,
                 })
             })
         })

@@ -132,6 +132,38 @@ impl Reachability for ArmReach {
     }
 }
 
+/// An arm whose base sits at `base_to_world` in a world frame: poses in and out are in the
+/// world frame (for planning over a structure described in its own frame).
+#[derive(Debug, Clone)]
+pub struct PlacedArm<R> {
+    /// The arm, in its base frame.
+    pub arm: R,
+    /// Robot base frame → world frame.
+    pub base_to_world: Isometry3<f64>,
+}
+
+impl<R: Reachability> Reachability for PlacedArm<R> {
+    fn joint_names(&self) -> Vec<String> {
+        self.arm.joint_names()
+    }
+    fn reach(
+        &self,
+        camera_to_world: &Isometry3<f64>,
+        seed: Option<&JointValues>,
+    ) -> Option<Reached> {
+        let r = self
+            .arm
+            .reach(&(self.base_to_world.inverse() * camera_to_world), seed)?;
+        Some(Reached {
+            camera_to_base: self.base_to_world * r.camera_to_base,
+            joints: r.joints,
+        })
+    }
+    fn forward(&self, joints: &JointValues) -> Isometry3<f64> {
+        self.base_to_world * self.arm.forward(joints)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -166,6 +198,31 @@ mod tests {
         // 3 m away: out of reach.
         let far = Isometry3::translation(3.0, 0.0, 0.5);
         assert!(arm.reach(&far, None).is_none());
+    }
+
+    #[test]
+    fn a_placed_arm_answers_in_the_world_frame() {
+        let base_to_world = Isometry3::new(
+            nalgebra::Vector3::new(0.5, -0.2, 0.1),
+            nalgebra::Vector3::new(0.0, 0.0, 0.7),
+        );
+        let placed = PlacedArm {
+            arm: FreeCamera,
+            base_to_world,
+        };
+        let in_world = Isometry3::new(
+            nalgebra::Vector3::new(0.1, 0.2, 0.3),
+            nalgebra::Vector3::new(0.3, -0.2, 1.0),
+        );
+        let r = placed.reach(&in_world, None).unwrap();
+        assert!((r.camera_to_base.to_homogeneous() - in_world.to_homogeneous()).norm() < 1e-12);
+        // The joints are the pose in the base frame.
+        let in_base = FreeCamera.forward(&r.joints);
+        let expect = base_to_world.inverse() * in_world;
+        assert!((in_base.to_homogeneous() - expect.to_homogeneous()).norm() < 1e-12);
+        assert!(
+            (placed.forward(&r.joints).to_homogeneous() - in_world.to_homogeneous()).norm() < 1e-12
+        );
     }
 
     #[test]

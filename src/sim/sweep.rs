@@ -1,10 +1,14 @@
-//! A simulated inspection sweep written as a ROS 2 log (`surfmap simulate sweep`). Views are laid
-//! out over the structure's view target (`maps/*.json` `view`): a boustrophedon of `columns ×
-//! rows` target points on the face (along `tilt_towards`, then along `up`), each looked at from a
-//! standoff cycling through `distances_m` (0.5–1.0 m) and tilts cycling through `tilts_deg`. Each
-//! camera pose is put in the robot base frame (`base_to_world`) and solved by IK for the camera
-//! link, seeded with the previous view's joints; a view no standoff can reach is skipped and
-//! reported. The arm follows a [`DwellTrajectory`] through the solutions; joint states are written
+//! A simulated inspection sweep written as a ROS 2 log (`surfmap simulate sweep`). Two layouts:
+//! **grid** lays views out over the structure's view target (`maps/*.json` `view`): a
+//! boustrophedon of `columns × rows` target points on the face (along `tilt_towards`, then along
+//! `up`), each looked at from a standoff cycling through `distances_m` (0.5–1.0 m) and tilts
+//! cycling through `tilts_deg`; each camera pose is put in the robot base frame (`base_to_world`)
+//! and solved by IK for the camera link, seeded with the previous view's joints; a view no
+//! standoff can reach is skipped and reported. **coverage** flies the coverage sweep of the whole
+//! structure that the planner plans from scratch ([`crate::plan::coverage`]: boustrophedon passes
+//! per face at several standoffs and tilts, chosen by set cover until every surfel a feasible view
+//! sees is seen, `layers` times), over the part of the structure a pool of random feasible views
+//! sees. The arm follows a [`DwellTrajectory`] through the solutions; joint states are written
 //! at `joint_rate_hz`, and each image (rendered from the FK pose of the logged joints, so log and
 //! truth agree exactly) in the middle of its dwell, with camera info and ground-truth labels.
 //! The truth sidecar ([`SweepTruth`]) records the structure, the poses and the light.
@@ -25,9 +29,21 @@ use crate::log::{header::Time, DepthEncoding, LogWriter, Topics};
 use crate::reflectance::LightSource;
 use crate::robot::{DwellTrajectory, IkOptions, JointPositions, RobotModel};
 
+/// How the views of a sweep are laid out.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SweepLayout {
+    /// A boustrophedon grid over the view target (`columns`, `rows`, `span_m`, `distances_m`,
+    /// `tilts_deg`).
+    Grid,
+    /// The planner's coverage sweep of the whole structure.
+    Coverage(crate::plan::coverage::CoverageOptions),
+}
+
 /// Settings of a sweep.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SweepOptions {
+    /// How views are laid out.
+    pub layout: SweepLayout,
     /// Target points along the face (`tilt_towards`).
     pub columns: usize,
     /// Rows of target points (along `up`).
@@ -66,6 +82,7 @@ pub struct SweepOptions {
 impl Default for SweepOptions {
     fn default() -> Self {
         SweepOptions {
+            layout: SweepLayout::Grid,
             columns: 15,
             rows: 2,
             span_m: 1.6,
@@ -164,41 +181,12 @@ struct View {
     joints: Vec<f64>,
 }
 
-/// Render a sweep of `scene` with `robot` into the log `out` (written atomically). Returns the
-/// truth; the caller writes it beside the log.
-pub fn simulate_sweep(
+/// The views of the grid layout and the grid points no standoff reaches (see the module doc).
+fn grid_views(
     scene: &Scene,
-    structure_path: &Path,
-    robot: &RobotModel,
-    robot_path: &Path,
-    out: &Path,
-    options: &SweepOptions,
-) -> Result<SweepTruth> {
-    let o = options;
-    if o.columns == 0 || o.rows == 0 || o.distances_m.is_empty() || o.tilts_deg.is_empty() {
-        return Err(Error::InvalidInput(
-            "a sweep needs at least one view, distance and tilt".into(),
-        ));
-    }
-    o.camera.validate().map_err(Error::InvalidInput)?;
-    let chain = robot.chain(&o.camera_link)?;
-    let light = match &o.light_link {
-        Some(l) if robot.has_link(l) => {
-            let lc = robot.chain_between(&o.camera_link, l)?;
-            LightSource {
-                position_m: lc.forward_vec(&vec![0.0; lc.dof()]).translation.vector,
-            }
-        }
-        Some(l) => {
-            return Err(Error::Robot(format!(
-                "light link '{l}' is not in the URDF (pass no light link to use the default offset)"
-            )))
-        }
-        None => {
-            let [x, y, z] = super::render::DEFAULT_LIGHT_OFFSET_M;
-            LightSource::at(x, y, z)
-        }
-    };
+    chain: &crate::robot::Chain,
+    o: &SweepOptions,
+) -> (Vec<View>, Vec<SkippedView>) {
     let view = scene.view();
     let n = Vector3::from(view.normal).normalize();
     let up_w = view.up.map(Vector3::from).unwrap_or_else(Vector3::z);
@@ -272,6 +260,110 @@ pub fn simulate_sweep(
             }
         }
     }
+    (views, skipped)
+}
+
+/// The views of the coverage layout (see the module doc), in the structure's world frame.
+fn coverage_views(
+    scene: &Scene,
+    chain: &crate::robot::Chain,
+    light: &LightSource,
+    o: &SweepOptions,
+    coverage: &crate::plan::coverage::CoverageOptions,
+) -> Result<(Vec<View>, Vec<SkippedView>)> {
+    use crate::plan::candidates::{feasible_candidates, propose_poses, CandidateOptions};
+    use crate::plan::reach::{ArmReach, PlacedArm};
+    let prior = crate::plan::prior::prior_from_scene(scene, 0.02)?;
+    let surfels = &prior.surfels.surfels;
+    let occluder = crate::plan::prior::occluder_of(scene);
+    let sensor = crate::plan::Sensor {
+        camera: o.camera,
+        light: *light,
+        border_px: 4.0,
+    };
+    let rules = crate::plan::VisibilityRules::default();
+    let arm = PlacedArm {
+        arm: ArmReach::new(chain.clone()),
+        base_to_world: o.base_to_world,
+    };
+    let poses = propose_poses(
+        surfels,
+        &rules,
+        &CandidateOptions {
+            proposals: 600,
+            seed: 0x5eed,
+            cone_fraction: 1.0,
+        },
+    );
+    let (pool, _) = feasible_candidates(&poses, surfels, &sensor, &occluder, &rules, &arm);
+    let mut reachable = vec![false; surfels.len()];
+    for c in &pool {
+        for v in &c.seen {
+            reachable[v.surfel] = true;
+        }
+    }
+    let plan = crate::plan::coverage::plan_coverage_sweep(
+        surfels,
+        Some(&reachable),
+        &sensor,
+        &occluder,
+        &rules,
+        &arm,
+        None,
+        coverage,
+    );
+    let views = plan
+        .views
+        .into_iter()
+        .map(|v| View {
+            target: v.target,
+            distance: v.standoff_m,
+            tilt: v.tilt_deg,
+            joints: v.reached.joints.0,
+        })
+        .collect();
+    Ok((views, Vec::new()))
+}
+
+/// Render a sweep of `scene` with `robot` into the log `out` (written atomically). Returns the
+/// truth; the caller writes it beside the log.
+pub fn simulate_sweep(
+    scene: &Scene,
+    structure_path: &Path,
+    robot: &RobotModel,
+    robot_path: &Path,
+    out: &Path,
+    options: &SweepOptions,
+) -> Result<SweepTruth> {
+    let o = options;
+    if o.columns == 0 || o.rows == 0 || o.distances_m.is_empty() || o.tilts_deg.is_empty() {
+        return Err(Error::InvalidInput(
+            "a sweep needs at least one view, distance and tilt".into(),
+        ));
+    }
+    o.camera.validate().map_err(Error::InvalidInput)?;
+    let chain = robot.chain(&o.camera_link)?;
+    let light = match &o.light_link {
+        Some(l) if robot.has_link(l) => {
+            let lc = robot.chain_between(&o.camera_link, l)?;
+            LightSource {
+                position_m: lc.forward_vec(&vec![0.0; lc.dof()]).translation.vector,
+            }
+        }
+        Some(l) => {
+            return Err(Error::Robot(format!(
+                "light link '{l}' is not in the URDF (pass no light link to use the default offset)"
+            )))
+        }
+        None => {
+            let [x, y, z] = super::render::DEFAULT_LIGHT_OFFSET_M;
+            LightSource::at(x, y, z)
+        }
+    };
+    let (views, skipped) = match &o.layout {
+        SweepLayout::Grid => grid_views(scene, &chain, o),
+        SweepLayout::Coverage(c) => coverage_views(scene, &chain, &light, o, c)?,
+    };
     if views.is_empty() {
         return Err(Error::Robot(format!(
             "no view of '{}' is reachable by '{}' from the base pose given: {}",
