@@ -1,8 +1,8 @@
 //! Classifying one 640×480 frame: features (points, PCA normals, K_d) + SVM posteriors for every
 //! pixel, through the lookup grid (warm cache, the steady state of a run over one structure) and
 //! exactly. Before the timings it prints, for several grid settings, the share of interpolated
-//! pixels, the cold (first-frame) and warm times and the largest posterior deviation from the
-//! exact SVM on real simulated frames.
+//! pixels, the cold (first-frame) and warm (after 10 frames) times and the largest posterior
+//! deviation from the exact SVM over all 14 calls on real simulated frames.
 // criterion_group! generates an undocumented pub fn
 #![allow(missing_docs)]
 
@@ -74,35 +74,51 @@ fn bench(c: &mut Criterion) {
                 .posteriors
         })
         .collect();
-    println!("| κ | check tol | frame | interpolated | cold ms | warm ms | max deviation |");
-    println!("|---|---|---|---|---|---|---|");
-    for (kappa, tol) in [(0.1, 1e-4), (0.25, 1e-4), (0.25, 3e-4), (0.5, 1e-4)] {
+    println!(
+        "| κ | check tol | frame | interpolated (posterior + decision) | margin fallbacks | cold ms | warm ms | max deviation |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    for (kappa, tol) in [(0.05, 1e-4), (0.1, 1e-4), (0.25, 1e-4), (0.1, 3e-4)] {
         let clf = Classifier::with_grid(model.clone(), kappa, tol);
         for ((name, f), ex) in frames.iter().zip(&exact) {
             let t0 = Instant::now();
-            let (v, s) =
+            let (v, _) =
                 analyse_with(f, Some(&light), &clf, &params, PredictionMode::Lookup).unwrap();
             let cold = t0.elapsed().as_secs_f64() * 1e3;
+            let mut dev = max_posterior_deviation(ex, &v.posteriors).0;
+            // the cache settles over a few frames (deferred cubes, splits): warm = after 10
             let mut warm = vec![];
-            for _ in 0..3 {
+            let mut last = None;
+            for call in 0..13 {
                 let t0 = Instant::now();
-                analyse_with(f, Some(&light), &clf, &params, PredictionMode::Lookup).unwrap();
-                warm.push(t0.elapsed().as_secs_f64() * 1e3);
+                let (v, s) =
+                    analyse_with(f, Some(&light), &clf, &params, PredictionMode::Lookup).unwrap();
+                if call >= 10 {
+                    warm.push(t0.elapsed().as_secs_f64() * 1e3);
+                }
+                let (d, mismatch) = max_posterior_deviation(ex, &v.posteriors);
+                assert_eq!(mismatch, 0);
+                dev = dev.max(d);
+                last = s;
             }
             warm.sort_by(f64::total_cmp);
-            let s = s.unwrap();
-            let (dev, mismatch) = max_posterior_deviation(ex, &v.posteriors);
-            assert_eq!(mismatch, 0);
+            let s = last.unwrap();
+            let all = (s.interpolated + s.exact).max(1) as f64;
             println!(
-                "| {kappa} | {tol:e} | {name} | {:.1} % | {cold:.0} | {:.0} | {dev:.2e} |",
-                100.0 * s.interpolated as f64 / (s.interpolated + s.exact).max(1) as f64,
+                "| {kappa} | {tol:e} | {name} | {:.1} % ({:.1} + {:.1}) | {:.2} % | {cold:.0} | {:.0} | {dev:.2e} |",
+                100.0 * s.interpolated as f64 / all,
+                100.0 * s.interpolated_posterior as f64 / all,
+                100.0 * s.interpolated_decision as f64 / all,
+                100.0 * s.margin_fallbacks as f64 / all,
                 warm[1]
             );
         }
     }
     let f = &frames[0].1;
     let clf = Classifier::new(model);
-    analyse_with(f, Some(&light), &clf, &params, PredictionMode::Lookup).unwrap();
+    for _ in 0..10 {
+        analyse_with(f, Some(&light), &clf, &params, PredictionMode::Lookup).unwrap();
+    }
     let mut g = c.benchmark_group("classify_frame_640x480");
     g.sample_size(10);
     g.bench_function("features_only_kd", |b| {

@@ -7,6 +7,8 @@
 //! the numbers agree with upstream to rounding. Dimensionless.
 #![allow(clippy::needless_range_loop)] // index loops mirror the maths
 
+use super::exact::kernel_exp;
+
 /// Smallest pairwise probability LIBSVM lets into the coupling.
 pub const MIN_PAIRWISE_PROBABILITY: f64 = 1e-7;
 
@@ -55,6 +57,28 @@ pub fn couple(
     scratch: &mut CouplingScratch,
     p: &mut [f64],
 ) -> usize {
+    couple_observed(decision_values, prob_a, prob_b, scratch, p, &mut |_| {})
+}
+
+/// LIBSVM's stopping tolerance of the coupling iteration for `k` classes: it stops once
+/// `max_t |(Qp)_t − pᵀQp| < 0.005 / k`.
+pub fn stop_tolerance(k: usize) -> f64 {
+    0.005 / k as f64
+}
+
+/// [`couple`] that also hands every value of the stopping test (`max_t |(Qp)_t − pᵀQp|`, one per
+/// check, the last one below [`stop_tolerance`] unless the iteration limit was hit) to
+/// `observe`. The arithmetic is exactly [`couple`]'s. A caller that computes the posteriors from
+/// approximate decision values uses it to see how close each test came to flipping (which would
+/// change the iteration count and so the result discontinuously).
+pub fn couple_observed(
+    decision_values: &[f64],
+    prob_a: &[f64],
+    prob_b: &[f64],
+    scratch: &mut CouplingScratch,
+    p: &mut [f64],
+    observe: &mut impl FnMut(f64),
+) -> usize {
     let k = scratch.k;
     debug_assert_eq!(p.len(), k);
     let r = &mut scratch.r;
@@ -73,7 +97,190 @@ pub fn couple(
         p[1] = r[k];
         return 0;
     }
-    multiclass_probability(k, r, &mut scratch.q, &mut scratch.qp, p)
+    multiclass_probability(k, r, &mut scratch.q, &mut scratch.qp, p, observe)
+}
+
+/// A faster [`couple_observed`] for the lookup grid's interpolated decision values: the same
+/// algorithm, iteration limit, stopping rule and operation order, but each division by
+/// `1 + diff` is a multiplication by its reciprocal and the sigmoid's exponential is
+/// [`kernel_exp`] (relative error < 1e-15). The results differ from LIBSVM's by rounding
+/// (~1e-15), which can change the iteration count only where a stopping test lies within
+/// rounding of its threshold; callers that compare against the exact path send such pixels
+/// there (the grid's stopping-test margin is at least 1e-12).
+pub fn couple_fast(
+    decision_values: &[f64],
+    prob_a: &[f64],
+    prob_b: &[f64],
+    scratch: &mut CouplingScratch,
+    p: &mut [f64],
+    observe: &mut impl FnMut(f64),
+) -> usize {
+    match scratch.k {
+        3 => couple_fast_fixed::<3, 3>(decision_values, prob_a, prob_b, p, observe),
+        4 => couple_fast_fixed::<4, 6>(decision_values, prob_a, prob_b, p, observe),
+        5 => couple_fast_fixed::<5, 10>(decision_values, prob_a, prob_b, p, observe),
+        6 => couple_fast_fixed::<6, 15>(decision_values, prob_a, prob_b, p, observe),
+        _ => couple_fast_any(decision_values, prob_a, prob_b, scratch, p, observe),
+    }
+}
+
+/// The pairwise probability `r_ij` of LIBSVM's sigmoid through [`kernel_exp`], clamped.
+#[inline(always)]
+fn fast_sigmoid(f: f64, a: f64, b: f64) -> f64 {
+    let f_apb = f * a + b;
+    if f_apb >= 0.0 {
+        let e = kernel_exp(-f_apb);
+        e / (1.0 + e)
+    } else {
+        1.0 / (1.0 + kernel_exp(f_apb))
+    }
+    .clamp(MIN_PAIRWISE_PROBABILITY, 1.0 - MIN_PAIRWISE_PROBABILITY)
+}
+
+/// [`couple_fast`] for `K` classes and `P = K(K−1)/2` pairs on the stack (unrolled loops).
+#[inline]
+fn couple_fast_fixed<const K: usize, const P: usize>(
+    decision_values: &[f64],
+    prob_a: &[f64],
+    prob_b: &[f64],
+    p: &mut [f64],
+    observe: &mut impl FnMut(f64),
+) -> usize {
+    let (f, a, b) = (&decision_values[..P], &prob_a[..P], &prob_b[..P]);
+    let mut rp = [0.0f64; P];
+    for n in 0..P {
+        rp[n] = fast_sigmoid(f[n], a[n], b[n]);
+    }
+    let mut r = [[0.0f64; K]; K];
+    let mut pair = 0;
+    for i in 0..K {
+        for j in (i + 1)..K {
+            r[i][j] = rp[pair];
+            r[j][i] = 1.0 - rp[pair];
+            pair += 1;
+        }
+    }
+    let mut q = [[0.0f64; K]; K];
+    let mut pp = [1.0 / K as f64; K];
+    for t in 0..K {
+        for j in 0..t {
+            q[t][t] += r[j][t] * r[j][t];
+            q[t][j] = q[j][t];
+        }
+        for j in (t + 1)..K {
+            q[t][t] += r[j][t] * r[j][t];
+            q[t][j] = -r[j][t] * r[t][j];
+        }
+    }
+    let max_iter = 100.max(K);
+    let eps = stop_tolerance(K);
+    let mut qp = [0.0f64; K];
+    let mut iter = 0;
+    while iter < max_iter {
+        let mut p_qp = 0.0;
+        for t in 0..K {
+            qp[t] = 0.0;
+            for j in 0..K {
+                qp[t] += q[t][j] * pp[j];
+            }
+            p_qp += pp[t] * qp[t];
+        }
+        let mut max_error: f64 = 0.0;
+        for v in qp {
+            max_error = max_error.max((v - p_qp).abs());
+        }
+        observe(max_error);
+        if max_error < eps {
+            break;
+        }
+        for t in 0..K {
+            let diff = (-qp[t] + p_qp) / q[t][t];
+            pp[t] += diff;
+            let inv = 1.0 / (1.0 + diff);
+            p_qp = (p_qp + diff * (diff * q[t][t] + 2.0 * qp[t])) * inv * inv;
+            for j in 0..K {
+                qp[j] = (qp[j] + diff * q[t][j]) * inv;
+                pp[j] *= inv;
+            }
+        }
+        iter += 1;
+    }
+    p[..K].copy_from_slice(&pp);
+    iter
+}
+
+/// [`couple_fast`] for any number of classes (scratch on the heap).
+fn couple_fast_any(
+    decision_values: &[f64],
+    prob_a: &[f64],
+    prob_b: &[f64],
+    scratch: &mut CouplingScratch,
+    p: &mut [f64],
+    observe: &mut impl FnMut(f64),
+) -> usize {
+    let k = scratch.k;
+    debug_assert_eq!(p.len(), k);
+    let r = &mut scratch.r;
+    let mut pair = 0;
+    for i in 0..k {
+        for j in (i + 1)..k {
+            let rij = fast_sigmoid(decision_values[pair], prob_a[pair], prob_b[pair]);
+            r[i * k + j] = rij;
+            r[j * k + i] = 1.0 - rij;
+            pair += 1;
+        }
+    }
+    if k == 2 {
+        p[0] = r[1];
+        p[1] = r[k];
+        return 0;
+    }
+    let (q, qp) = (&mut scratch.q, &mut scratch.qp);
+    let max_iter = 100.max(k);
+    let eps = stop_tolerance(k);
+    for t in 0..k {
+        p[t] = 1.0 / k as f64;
+        q[t * k + t] = 0.0;
+        for j in 0..t {
+            q[t * k + t] += r[j * k + t] * r[j * k + t];
+            q[t * k + j] = q[j * k + t];
+        }
+        for j in (t + 1)..k {
+            q[t * k + t] += r[j * k + t] * r[j * k + t];
+            q[t * k + j] = -r[j * k + t] * r[t * k + j];
+        }
+    }
+    let mut iter = 0;
+    while iter < max_iter {
+        let mut p_qp = 0.0;
+        for t in 0..k {
+            qp[t] = 0.0;
+            for j in 0..k {
+                qp[t] += q[t * k + j] * p[j];
+            }
+            p_qp += p[t] * qp[t];
+        }
+        let mut max_error: f64 = 0.0;
+        for &v in qp.iter().take(k) {
+            max_error = max_error.max((v - p_qp).abs());
+        }
+        observe(max_error);
+        if max_error < eps {
+            break;
+        }
+        for t in 0..k {
+            let diff = (-qp[t] + p_qp) / q[t * k + t];
+            p[t] += diff;
+            let inv = 1.0 / (1.0 + diff);
+            p_qp = (p_qp + diff * (diff * q[t * k + t] + 2.0 * qp[t])) * inv * inv;
+            for j in 0..k {
+                qp[j] = (qp[j] + diff * q[t * k + j]) * inv;
+                p[j] *= inv;
+            }
+        }
+        iter += 1;
+    }
+    iter
 }
 
 /// Wu–Lin–Weng method 2 exactly as LIBSVM's `multiclass_probability`; `r` is k×k row-major
@@ -84,9 +291,10 @@ fn multiclass_probability(
     q: &mut [f64],
     qp: &mut [f64],
     p: &mut [f64],
+    observe: &mut impl FnMut(f64),
 ) -> usize {
     let max_iter = 100.max(k);
-    let eps = 0.005 / k as f64;
+    let eps = stop_tolerance(k);
     for t in 0..k {
         p[t] = 1.0 / k as f64;
         q[t * k + t] = 0.0;
@@ -116,6 +324,7 @@ fn multiclass_probability(
                 max_error = error;
             }
         }
+        observe(max_error);
         if max_error < eps {
             break;
         }
@@ -178,6 +387,61 @@ mod tests {
         for (x, t) in p.iter().zip(truth) {
             assert!((x - t).abs() < 5e-3, "{p:?}");
         }
+    }
+
+    #[test]
+    fn observed_coupling_is_identical_and_sees_every_stop_test() {
+        let f = [0.3, -1.2, 2.5, 0.01, -0.7, 1.9];
+        let a = [-2.1, -1.5, -3.0, -0.9, -2.2, -1.1];
+        let b = [0.05, -0.1, 0.2, 0.0, 0.3, -0.2];
+        let mut s = CouplingScratch::new(4);
+        let (mut p, mut q) = ([0.0; 4], [0.0; 4]);
+        let iters = couple(&f, &a, &b, &mut s, &mut p);
+        let mut seen = vec![];
+        let iters2 = couple_observed(&f, &a, &b, &mut s, &mut q, &mut |e| seen.push(e));
+        assert_eq!(iters, iters2);
+        assert_eq!(p, q);
+        // one test per iteration plus the final one that stopped it
+        assert_eq!(seen.len(), iters + 1);
+        assert!(*seen.last().unwrap() < stop_tolerance(4));
+        assert!(seen[..iters].iter().all(|&e| e >= stop_tolerance(4)));
+    }
+
+    #[test]
+    fn fast_coupling_agrees_with_libsvm_to_rounding() {
+        let mut state = 5u64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut s = CouplingScratch::new(4);
+        let (mut p, mut q) = ([0.0; 4], [0.0; 4]);
+        let mut worst = 0.0f64;
+        for _ in 0..20_000 {
+            let f: Vec<f64> = (0..6).map(|_| 6.0 * (next() - 0.5)).collect();
+            let a: Vec<f64> = (0..6).map(|_| -1.0 - 6.0 * next()).collect();
+            let b: Vec<f64> = (0..6).map(|_| next() - 0.5).collect();
+            let (mut ta, mut tb) = (vec![], vec![]);
+            let ia = couple_observed(&f, &a, &b, &mut s, &mut p, &mut |e| ta.push(e));
+            let ib = couple_fast(&f, &a, &b, &mut s, &mut q, &mut |e| tb.push(e));
+            let close = ta.iter().any(|e| (e - stop_tolerance(4)).abs() < 1e-12);
+            if !close {
+                assert_eq!(ia, ib);
+                for (x, y) in p.iter().zip(&q) {
+                    worst = worst.max((x - y).abs());
+                }
+            }
+        }
+        assert!(worst < 1e-13, "fast coupling differs by {worst}");
+        // the unrolled 4-class version and the general one agree exactly
+        let f = [0.3, -1.2, 2.5, 0.01, -0.7, 1.9];
+        let a = [-2.1, -1.5, -3.0, -0.9, -2.2, -1.1];
+        let b = [0.05, -0.1, 0.2, 0.0, 0.3, -0.2];
+        let i1 = couple_fast(&f, &a, &b, &mut s, &mut p, &mut |_| {});
+        let i2 = couple_fast_any(&f, &a, &b, &mut s, &mut q, &mut |_| {});
+        assert_eq!((i1, p), (i2, q));
     }
 
     #[test]

@@ -7,7 +7,7 @@
 
 use libsvm_rs::KernelType;
 
-use super::coupling::{couple, CouplingScratch};
+use super::coupling::{couple_fast, couple_observed, CouplingScratch};
 use super::model::SurfaceModel;
 use super::scaling::FeatureScaling;
 
@@ -177,6 +177,10 @@ impl ExactSvm {
     pub fn classes(&self) -> usize {
         self.classes
     }
+    /// Number of one-versus-one pairs, k(k−1)/2.
+    pub fn pairs(&self) -> usize {
+        self.pairs.len()
+    }
     /// Number of support vectors.
     pub fn support_vectors(&self) -> usize {
         self.sv.len()
@@ -276,12 +280,54 @@ impl ExactSvm {
         out: &mut [f64],
     ) -> usize {
         self.decision_values(x, scratch);
-        let iters = couple(
+        self.couple_scratch(scratch, out, &mut |_| {})
+    }
+
+    /// The decision values the next [`ExactSvm::couple_scratch`] couples (LIBSVM pair order),
+    /// for callers that obtain them otherwise (the lookup grid interpolates them).
+    pub fn decision_buffer<'s>(&self, scratch: &'s mut ExactScratch) -> &'s mut [f64] {
+        &mut scratch.decision
+    }
+
+    /// Sigmoids and pairwise coupling (LIBSVM's arithmetic) of the decision values in
+    /// `scratch` (left by [`ExactSvm::decision_values`] or written through
+    /// [`ExactSvm::decision_buffer`]) into posteriors `out` in our class order; every value of
+    /// the coupling's stopping test goes to `observe`. Returns the coupling iterations.
+    pub fn couple_scratch(
+        &self,
+        scratch: &mut ExactScratch,
+        out: &mut [f64],
+        observe: &mut impl FnMut(f64),
+    ) -> usize {
+        let iters = couple_observed(
             &scratch.decision,
             &self.prob_a,
             &self.prob_b,
             &mut scratch.coupling,
             &mut scratch.p,
+            observe,
+        );
+        for (m, &c) in self.class_of.iter().enumerate() {
+            out[c] = scratch.p[m];
+        }
+        iters
+    }
+
+    /// [`ExactSvm::couple_scratch`] through [`couple_fast`] (LIBSVM's coupling to rounding, for
+    /// interpolated decision values).
+    pub fn couple_scratch_fast(
+        &self,
+        scratch: &mut ExactScratch,
+        out: &mut [f64],
+        observe: &mut impl FnMut(f64),
+    ) -> usize {
+        let iters = couple_fast(
+            &scratch.decision,
+            &self.prob_a,
+            &self.prob_b,
+            &mut scratch.coupling,
+            &mut scratch.p,
+            observe,
         );
         for (m, &c) in self.class_of.iter().enumerate() {
             out[c] = scratch.p[m];

@@ -1,19 +1,34 @@
-//! Fast per-pixel posteriors: a lazily filled lookup grid over the (scaled) 2–3-D feature space.
-//! The space is cut into cubes of edge `h`. When a cube is filled, the exact posteriors
-//! ([`super::exact`]) are computed at its 2^D corners and at check points inside (the centre and
-//! the 2^D octant centres). A cube is used for multilinear interpolation of the posterior vector
-//! only if (a) the interpolation agrees with the exact posteriors at every check point to
-//! `check_tolerance` in every class and (b) LIBSVM's coupling took the same number of iterations
-//! at all those points (its stopping rule makes the exact posterior jump by up to ~6e-4 where
-//! that count changes); otherwise the cube is split into 2^D cubes of half the edge (when many
-//! pixels fall into it, down to 5 levels) or all its pixels are evaluated exactly. The check is
-//! an estimate of the cube's worst error, not a proof: the largest deviation from the exact
-//! posteriors is measured on real frames (`tests/posterior_lookup.rs`, `benches/README.md`).
-//! Interpolated posteriors are convex combinations of exact ones, so they still sum to 1. A cube
-//! is filled only after 24 pixels (over all frames) have fallen into it, since filling costs about
-//! 2^(D+1) + 1 exact evaluations; filled cubes persist across frames (the cache of one model).
+//! Fast per-pixel posteriors: a lazily filled, adaptively refined lookup grid over the (scaled)
+//! 2–3-D feature space. The space is cut into cubes of edge `h`; a cube is filled once enough
+//! pixels have fallen into it. Filling computes, exactly ([`super::exact`]), the pairwise
+//! decision values and the posteriors at its 3^D lattice points (2^D corners, edge midpoints,
+//! face centres and centre; cached per point and shared between cubes and levels, the inner
+//! points being the corners of the next level), and then decides how the cube's pixels are
+//! computed, checking interpolation from the corners at the other lattice points:
 //!
-//! The cube edge is `κ / √γ` for the RBF kernel (the kernel's length scale) and `κ / max |w|`
+//! 1. **posterior interpolation** — multilinear interpolation of the corner posteriors, if it
+//!    agrees with the exact posteriors at every check point to `check_tolerance` in every class
+//!    and LIBSVM's coupling took the same number of iterations at all those points (flat,
+//!    confidently classified regions; interpolated posteriors are convex combinations of exact
+//!    ones, so they still sum to 1);
+//! 2. **decision-value interpolation** — otherwise, multilinear interpolation of the corner
+//!    *decision values* `f_ij` (sums of RBFs, smooth where the posteriors are steep), followed
+//!    per pixel by LIBSVM's sigmoid and coupling ([`super::coupling::couple_fast`], LIBSVM's to
+//!    rounding), if that agrees with
+//!    the exact posteriors at the check points to `check_tolerance` with the same iteration
+//!    counts. The coupling stops at a threshold (its output jumps where the iteration count
+//!    changes), so a pixel whose stopping test came closer to the threshold than the cube's
+//!    measured perturbation of that test (×2) is evaluated exactly instead;
+//! 3. otherwise the cube is split into 2^D cubes of half the edge (when enough pixels have hit it,
+//!    down to [`MAX_LEVEL`] levels) or its pixels are evaluated exactly (it is split later once
+//!    enough pixels have hit it).
+//!
+//! The checks (the midpoints see the curvature along every axis separately; checks at the
+//! centre alone miss saddles, where the curvatures cancel) are an estimate of the cube's worst
+//! error, not a proof: the largest deviation from the
+//! exact posteriors is measured on real frames (`tests/posterior_lookup.rs`,
+//! `benches/README.md`). Filled cubes persist across frames (the cache of one model). The cube
+//! edge at level 0 is `κ / √γ` for the RBF kernel (the kernel's length scale) and `κ / max |w|`
 //! for the linear kernel (the distance over which a decision value changes by κ).
 #![allow(clippy::needless_range_loop)] // index loops mirror the maths
 
@@ -23,7 +38,8 @@ use std::sync::RwLock;
 
 use rayon::prelude::*;
 
-use super::exact::{ExactSvm, MAX_DIMS};
+use super::coupling::stop_tolerance;
+use super::exact::{ExactScratch, ExactSvm, MAX_DIMS};
 use super::posterior::PosteriorImage;
 use crate::features::FeatureImage;
 
@@ -57,60 +73,103 @@ const KEY_OFFSET: i64 = 1 << (KEY_BITS - 1);
 const LEVEL_SHIFT: u32 = 60;
 /// Pixel has no defined feature or is finished.
 const DONE: u64 = u64::MAX;
+/// Pixel not visited yet.
+const TODO: u64 = u64::MAX - 1;
+/// No child cube yet.
+const NO_NODE: u32 = u32::MAX;
 /// Largest number of cubes kept; the cache is emptied when it grows beyond.
-const MAX_CUBES: usize = 4_000_000;
+const MAX_CUBES: usize = 2_000_000;
 /// Pixels that must have fallen into a cube (over all frames) before it is filled: filling
-/// costs about 2^D + 2^D + 1 exact evaluations.
+/// costs up to 3^D exact evaluations (fewer where neighbours share lattice points).
 const FILL_AFTER_HITS: usize = 24;
+/// Pixels evaluated exactly in a cube (over all frames) after which it is split.
+const SPLIT_AFTER_HITS: usize = 4 * FILL_AFTER_HITS;
 /// Deepest refinement level (cube edge / 2^level).
-pub const MAX_LEVEL: u32 = 5;
+pub const MAX_LEVEL: u32 = 4;
+/// Level whose grid holds every point the cubes are evaluated at (corners and the midpoints
+/// of the deepest cubes).
+const POINT_LEVEL: u32 = MAX_LEVEL + 1;
 
-/// Default κ (cube edge in kernel length scales); chosen by measurement (benches/README.md).
-pub const DEFAULT_KAPPA: f64 = 0.25;
-/// Default per-class tolerance of the centre check.
+/// Default κ (cube edge in kernel length scales at level 0); chosen by measurement
+/// (benches/README.md).
+pub const DEFAULT_KAPPA: f64 = 0.1;
+/// Default per-class tolerance of the check.
 pub const DEFAULT_CHECK_TOLERANCE: f64 = 1e-4;
 
 /// What one call did (for benchmarks and reports).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct GridStats {
-    /// Pixels whose posterior was interpolated.
+    /// Pixels whose posterior was interpolated (either way).
     pub interpolated: usize,
-    /// Pixels evaluated exactly (cube failed the check or feature out of range).
+    /// Of those, pixels whose posteriors were interpolated directly.
+    pub interpolated_posterior: usize,
+    /// Of those, pixels whose decision values were interpolated (then sigmoid + coupling).
+    pub interpolated_decision: usize,
+    /// Pixels evaluated exactly (cube failed the check, not filled yet, out of range, or the
+    /// coupling's stopping test too close to its threshold).
     pub exact: usize,
+    /// Of those, pixels of decision-interpolated cubes sent to the exact path by the
+    /// stopping-test margin.
+    pub margin_fallbacks: usize,
     /// Cubes filled by this call.
     pub new_cubes: usize,
     /// Of those, cubes that failed the check and are evaluated exactly.
     pub new_exact_cubes: usize,
     /// Of those, cubes that failed the check and were split into 2^D finer cubes.
     pub new_refined_cubes: usize,
-    /// Exact evaluations spent on corners and centres.
+    /// Exact evaluations spent on corners and check points.
     pub fill_evaluations: usize,
 }
 
+impl GridStats {
+    fn add(&mut self, o: &PassCounts) {
+        self.interpolated += o.posterior + o.decision;
+        self.interpolated_posterior += o.posterior;
+        self.interpolated_decision += o.decision;
+        self.exact += o.exact;
+        self.margin_fallbacks += o.margin;
+    }
+}
+
 /// A filled cube.
-#[derive(Debug, Clone)]
-enum Cube {
+#[derive(Debug)]
+enum Node {
     /// Interpolate these corner posteriors (2^D × K).
-    Interpolate(Box<[f32]>),
-    /// Look in the 2^D cubes of the next level.
-    Refined,
+    Posterior(Box<[f32]>),
+    /// Interpolate these corner decision values (2^D × pairs), then couple; evaluate exactly
+    /// where the coupling's stopping test comes within `margin` of its threshold.
+    Decision { values: Box<[f32]>, margin: f64 },
+    /// Look in the 2^D cubes of the next level (index into the node list, [`NO_NODE`] if not
+    /// filled yet).
+    Refined([u32; 8]),
     /// Evaluate every pixel exactly.
     Exact,
 }
 
-/// Exact posterior at a grid corner and the coupling iterations it took.
+/// Exact values at a lattice point (keyed on the [`POINT_LEVEL`] grid, so shared between
+/// cubes and levels): decision values, posteriors, coupling iterations and stopping-test values.
 #[derive(Debug, Clone)]
 struct Corner {
+    decision: Box<[f32]>,
     posterior: Box<[f32]>,
     iterations: usize,
+    trace: Box<[f64]>,
 }
 
 #[derive(Debug, Default)]
 struct Cache {
-    cubes: KeyMap<Cube>,
-    corners: KeyMap<Corner>,
+    /// Every filled cube with its key.
+    nodes: Vec<(u64, Node)>,
+    /// Level-0 cubes → node.
+    roots: KeyMap<u32>,
+    /// Any cube key → node (to attach children).
+    index: KeyMap<u32>,
+    /// Exact values at lattice points.
+    points: KeyMap<Corner>,
     /// Pixels seen so far in cubes not filled yet (filling pays off only for busy cubes).
     hits: KeyMap<usize>,
+    /// Pixels evaluated so far in exact cubes above the deepest level (node → count).
+    exact_hits: HashMap<u32, usize>,
 }
 
 /// The lazily filled lookup grid of one model.
@@ -118,6 +177,7 @@ struct Cache {
 pub struct LookupGrid {
     dims: usize,
     classes: usize,
+    pairs: usize,
     edge: f64,
     check_tolerance: f64,
     cache: RwLock<Cache>,
@@ -125,9 +185,48 @@ pub struct LookupGrid {
 
 /// Where a pixel's walk down the levels ended.
 enum Walk<'a> {
-    Interpolate(&'a [f32], [f64; MAX_DIMS]),
-    Exact,
+    Posterior(&'a [f32], [f64; MAX_DIMS]),
+    Decision(&'a [f32], f64, [f64; MAX_DIMS]),
+    /// Exact, in this node (`NO_NODE`: outside the grid's range or at the deepest level).
+    Exact(u32),
     Missing(u64),
+}
+
+/// Per-row counters of one pass.
+#[derive(Debug, Default)]
+struct PassCounts {
+    posterior: usize,
+    decision: usize,
+    exact: usize,
+    margin: usize,
+    exact_nodes: Vec<u32>,
+}
+
+/// Multilinear interpolation weights of the 2^D corners at position `t` (0..1 per axis).
+#[inline]
+fn corner_weights(dims: usize, t: &[f64; MAX_DIMS], w: &mut [f64; 8]) {
+    for c in 0..(1usize << dims) {
+        let mut v = 1.0f64;
+        for d in 0..dims {
+            v *= if c >> d & 1 == 1 { t[d] } else { 1.0 - t[d] };
+        }
+        w[c] = v;
+    }
+}
+
+/// `out[j] = Σ_c w_c values[c · n + j]` for the 2^D corners.
+#[inline]
+fn interpolate(dims: usize, values: &[f32], t: &[f64; MAX_DIMS], out: &mut [f64]) {
+    let n = out.len();
+    let mut w = [0.0f64; 8];
+    corner_weights(dims, t, &mut w);
+    out.iter_mut().for_each(|v| *v = 0.0);
+    for c in 0..(1usize << dims) {
+        let wc = w[c];
+        for (o, v) in out.iter_mut().zip(&values[c * n..(c + 1) * n]) {
+            *o += wc * *v as f64;
+        }
+    }
 }
 
 impl LookupGrid {
@@ -140,6 +239,7 @@ impl LookupGrid {
         LookupGrid {
             dims: exact.dims(),
             classes: exact.classes(),
+            pairs: exact.pairs(),
             edge,
             check_tolerance,
             cache: RwLock::new(Cache::default()),
@@ -153,27 +253,29 @@ impl LookupGrid {
 
     /// Number of cubes filled so far (all levels).
     pub fn cube_count(&self) -> usize {
-        self.cache.read().map_or(0, |c| c.cubes.len())
+        self.cache.read().map_or(0, |c| c.nodes.len())
+    }
+
+    fn level_edge(&self, level: u32) -> f64 {
+        self.edge / (1u64 << level) as f64
     }
 
     /// Key of the cube at `level` containing `x` and the position inside it (0..1 per axis);
-    /// `None` outside the packable range.
+    /// `None` outside the packable range (corner indices must fit at the deepest level).
+    #[inline]
     fn key(&self, x: &[f64; MAX_DIMS], level: u32) -> Option<(u64, [f64; MAX_DIMS])> {
-        let edge = self.edge / (1u64 << level) as f64;
+        let edge = self.level_edge(level);
+        let limit = (1i64 << (KEY_BITS - 2 - (POINT_LEVEL - level))) as f64;
         let mut key = (level as u64) << LEVEL_SHIFT;
         let mut t = [0.0; MAX_DIMS];
         for d in 0..self.dims {
             let s = x[d] / edge;
-            if !s.is_finite() {
-                return None;
-            }
             let f = s.floor();
-            t[d] = s - f;
-            let i = f as i64 + KEY_OFFSET;
-            if !(0..(1i64 << KEY_BITS)).contains(&i) {
+            if f.is_nan() || f.abs() >= limit {
                 return None;
             }
-            key |= (i as u64) << (KEY_BITS * d as u32);
+            t[d] = s - f;
+            key |= ((f as i64 + KEY_OFFSET) as u64) << (KEY_BITS * d as u32);
         }
         Some((key, t))
     }
@@ -182,11 +284,12 @@ impl LookupGrid {
         (key >> LEVEL_SHIFT) as u32
     }
 
+    /// Signed cube indices of a key.
     fn key_index(&self, key: u64) -> [i64; MAX_DIMS] {
         let mask = (1u64 << KEY_BITS) - 1;
         let mut idx = [0i64; MAX_DIMS];
         for (d, v) in idx.iter_mut().enumerate().take(self.dims) {
-            *v = ((key >> (KEY_BITS * d as u32)) & mask) as i64;
+            *v = ((key >> (KEY_BITS * d as u32)) & mask) as i64 - KEY_OFFSET;
         }
         idx
     }
@@ -194,61 +297,96 @@ impl LookupGrid {
     fn pack(&self, level: u32, idx: &[i64; MAX_DIMS]) -> u64 {
         let mut key = (level as u64) << LEVEL_SHIFT;
         for (d, v) in idx.iter().enumerate().take(self.dims) {
-            key |= ((*v as u64) & ((1u64 << KEY_BITS) - 1)) << (KEY_BITS * d as u32);
+            key |= (((v + KEY_OFFSET) as u64) & ((1u64 << KEY_BITS) - 1)) << (KEY_BITS * d as u32);
         }
         key
     }
 
-    /// Grid point (corner) key → position in scaled feature space.
-    fn corner_position(&self, key: u64) -> [f64; MAX_DIMS] {
-        let edge = self.edge / (1u64 << Self::key_level(key)) as f64;
+    /// Which of its parent's 2^D children a cube is.
+    fn octant(&self, key: u64) -> usize {
         let idx = self.key_index(key);
+        (0..self.dims).map(|d| ((idx[d] & 1) as usize) << d).sum()
+    }
+
+    fn parent(&self, key: u64) -> u64 {
+        let mut idx = self.key_index(key);
+        idx.iter_mut().for_each(|v| *v >>= 1);
+        self.pack(Self::key_level(key) - 1, &idx)
+    }
+
+    /// Key of the lattice point of cube `key` at `half[d]` half-edges (0, 1 or 2) from its
+    /// origin along each axis, on the [`POINT_LEVEL`] grid (so shared between cubes and levels).
+    fn point_key(&self, key: u64, half: &[i64; MAX_DIMS]) -> u64 {
+        let shift = POINT_LEVEL - 1 - Self::key_level(key);
+        let mut idx = self.key_index(key);
+        for (d, v) in idx.iter_mut().enumerate().take(self.dims) {
+            *v = (2 * *v + half[d]) << shift;
+        }
+        self.pack(POINT_LEVEL, &idx)
+    }
+
+    /// The 3^D lattice of cube `key` (half-edge steps 0, 1, 2 per axis, axis 0 fastest).
+    fn lattice(&self, i: usize) -> [i64; MAX_DIMS] {
+        let mut half = [0i64; MAX_DIMS];
+        let mut r = i;
+        for h in half.iter_mut().take(self.dims) {
+            *h = (r % 3) as i64;
+            r /= 3;
+        }
+        half
+    }
+
+    /// Corner `c` (bit d = +1 along axis d) in half-edge steps.
+    fn corner_half(&self, c: usize) -> [i64; MAX_DIMS] {
+        let mut half = [0i64; MAX_DIMS];
+        for (d, h) in half.iter_mut().enumerate().take(self.dims) {
+            *h = 2 * (c >> d & 1) as i64;
+        }
+        half
+    }
+
+    /// Lattice point key → position in scaled feature space.
+    fn point_position(&self, point: u64) -> [f64; MAX_DIMS] {
+        let edge = self.level_edge(POINT_LEVEL);
+        let idx = self.key_index(point);
         let mut x = [0.0; MAX_DIMS];
         for d in 0..self.dims {
-            x[d] = (idx[d] - KEY_OFFSET) as f64 * edge;
+            x[d] = idx[d] as f64 * edge;
         }
         x
     }
 
-    /// Key of corner `c` (bit d = +1 along axis d) of cube `key`.
-    fn corner_key(&self, key: u64, c: usize) -> u64 {
-        let mut idx = self.key_index(key);
-        for (d, v) in idx.iter_mut().enumerate().take(self.dims) {
-            *v += (c >> d & 1) as i64;
-        }
-        self.pack(Self::key_level(key), &idx)
-    }
-
     #[inline]
-    fn interpolate(&self, corners: &[f32], t: &[f64; MAX_DIMS], out: &mut [f32]) {
-        let k = self.classes;
-        out.iter_mut().for_each(|v| *v = 0.0);
-        for c in 0..(1usize << self.dims) {
-            let mut w = 1.0f64;
-            for (d, td) in t.iter().enumerate().take(self.dims) {
-                w *= if c >> d & 1 == 1 { *td } else { 1.0 - td };
-            }
-            let w = w as f32;
-            for (o, v) in out.iter_mut().zip(&corners[c * k..(c + 1) * k]) {
-                *o += w * v;
+    fn walk<'a>(&self, cache: &'a Cache, x: &[f64; MAX_DIMS]) -> Walk<'a> {
+        let Some((key, mut t)) = self.key(x, 0) else {
+            return Walk::Exact(NO_NODE);
+        };
+        let Some(&root) = cache.roots.get(&key) else {
+            return Walk::Missing(key);
+        };
+        let mut node = root;
+        let mut level = 0;
+        loop {
+            match &cache.nodes[node as usize].1 {
+                Node::Posterior(c) => return Walk::Posterior(c, t),
+                Node::Decision { values, margin } => return Walk::Decision(values, *margin, t),
+                Node::Exact => {
+                    return Walk::Exact(if level < MAX_LEVEL { node } else { NO_NODE });
+                }
+                Node::Refined(children) => {
+                    level += 1;
+                    let Some((key, tc)) = self.key(x, level) else {
+                        return Walk::Exact(NO_NODE);
+                    };
+                    t = tc;
+                    let child = children[self.octant(key)];
+                    if child == NO_NODE {
+                        return Walk::Missing(key);
+                    }
+                    node = child;
+                }
             }
         }
-    }
-
-    #[inline]
-    fn walk<'a>(&self, cubes: &'a KeyMap<Cube>, x: &[f64; MAX_DIMS]) -> Walk<'a> {
-        for level in 0..=MAX_LEVEL {
-            let Some((key, t)) = self.key(x, level) else {
-                return Walk::Exact;
-            };
-            match cubes.get(&key) {
-                None => return Walk::Missing(key),
-                Some(Cube::Exact) => return Walk::Exact,
-                Some(Cube::Interpolate(c)) => return Walk::Interpolate(c, t),
-                Some(Cube::Refined) => {}
-            }
-        }
-        Walk::Exact
     }
 
     /// Posteriors of every pixel of `features` (NaN where a feature is undefined).
@@ -258,70 +396,104 @@ impl LookupGrid {
         features: &FeatureImage,
     ) -> (PosteriorImage, GridStats) {
         let k = self.classes;
-        let n = features.width * features.height;
+        let w = features.width;
         let mut post = PosteriorImage::unclassified(features.width, features.height, k);
-        // u64::MAX - 1 marks "not visited yet"
-        let mut pending = vec![DONE - 1; n];
+        let mut pending = vec![TODO; features.width * features.height];
         let mut stats = GridStats::default();
+        if w == 0 || features.height == 0 {
+            return (post, stats);
+        }
+        let eps = stop_tolerance(k);
         // cubes whose pixels this call evaluates exactly because too few pixels have hit them
         let mut deferred: KeyMap<()> = KeyMap::default();
-        for _round in 0..=MAX_LEVEL + 2 {
-            let counts: (usize, usize) = {
+        for round in 0..=MAX_LEVEL + 2 {
+            let last_round = round == MAX_LEVEL + 2;
+            let counts: Vec<PassCounts> = {
                 let cache = self.cache.read().unwrap_or_else(|e| e.into_inner());
-                let cubes = &cache.cubes;
+                let cache = &*cache;
                 let deferred = &deferred;
                 post.data
-                    .par_chunks_mut(k)
-                    .zip(pending.par_iter_mut())
+                    .par_chunks_mut(k * w)
+                    .zip(pending.par_chunks_mut(w))
                     .enumerate()
-                    .filter(|(_, (_, p))| **p != DONE)
                     .map_init(
                         || (exact.scratch(), vec![0.0f64; k]),
-                        |(scratch, p), (i, (out, pend))| {
-                            let raw = features.pixel(i);
-                            if !raw.iter().all(|v| v.is_finite()) {
-                                *pend = DONE;
-                                return (0, 0);
-                            }
-                            let x = exact.scale(raw);
-                            match self.walk(cubes, &x) {
-                                Walk::Interpolate(c, t) => {
-                                    self.interpolate(c, &t, out);
-                                    *pend = DONE;
-                                    (1, 0)
+                        |(scratch, p), (row, (out, pend))| {
+                            let mut n = PassCounts::default();
+                            for (u, (o, pd)) in out.chunks_mut(k).zip(pend.iter_mut()).enumerate() {
+                                if *pd == DONE {
+                                    continue;
                                 }
-                                Walk::Exact => {
-                                    exact.posterior_scaled(&x, scratch, p);
-                                    for (o, v) in out.iter_mut().zip(p.iter()) {
-                                        *o = *v as f32;
+                                let raw = features.pixel(row * w + u);
+                                if !raw.iter().all(|v| v.is_finite()) {
+                                    *pd = DONE;
+                                    continue;
+                                }
+                                let x = exact.scale(raw);
+                                let walk = self.walk(cache, &x);
+                                let exact_pixel = match walk {
+                                    Walk::Posterior(c, t) => {
+                                        interpolate(self.dims, c, &t, p);
+                                        n.posterior += 1;
+                                        false
                                     }
-                                    *pend = DONE;
-                                    (0, 1)
-                                }
-                                Walk::Missing(key) if deferred.contains_key(&key) => {
-                                    exact.posterior_scaled(&x, scratch, p);
-                                    for (o, v) in out.iter_mut().zip(p.iter()) {
-                                        *o = *v as f32;
+                                    Walk::Decision(c, margin, t) => {
+                                        interpolate(
+                                            self.dims,
+                                            c,
+                                            &t,
+                                            exact.decision_buffer(scratch),
+                                        );
+                                        let mut closest = f64::INFINITY;
+                                        exact.couple_scratch_fast(scratch, p, &mut |e| {
+                                            closest = closest.min((e - eps).abs())
+                                        });
+                                        if closest < margin {
+                                            n.margin += 1;
+                                            true
+                                        } else {
+                                            n.decision += 1;
+                                            false
+                                        }
                                     }
-                                    *pend = DONE;
-                                    (0, 1)
+                                    Walk::Exact(node) => {
+                                        if node != NO_NODE {
+                                            n.exact_nodes.push(node);
+                                        }
+                                        true
+                                    }
+                                    Walk::Missing(key)
+                                        if !last_round && !deferred.contains_key(&key) =>
+                                    {
+                                        *pd = key;
+                                        continue;
+                                    }
+                                    Walk::Missing(_) => true,
+                                };
+                                if exact_pixel {
+                                    exact.posterior_scaled(&x, scratch, p);
+                                    n.exact += 1;
                                 }
-                                Walk::Missing(key) => {
-                                    *pend = key;
-                                    (0, 0)
+                                for (o, v) in o.iter_mut().zip(p.iter()) {
+                                    *o = *v as f32;
                                 }
+                                *pd = DONE;
                             }
+                            n
                         },
                     )
-                    .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
+                    .collect()
             };
-            stats.interpolated += counts.0;
-            stats.exact += counts.1;
-            let mut missing: Vec<u64> = pending
-                .iter()
-                .copied()
-                .filter(|&key| key < DONE - 1)
-                .collect();
+            let mut exact_nodes: Vec<u32> = vec![];
+            for c in &counts {
+                stats.add(c);
+                exact_nodes.extend_from_slice(&c.exact_nodes);
+            }
+            drop(counts);
+            if !exact_nodes.is_empty() {
+                self.count_exact_hits(&exact_nodes);
+            }
+            let mut missing: Vec<u64> = pending.iter().copied().filter(|&key| key < TODO).collect();
             if missing.is_empty() {
                 break;
             }
@@ -357,22 +529,121 @@ impl LookupGrid {
             if !fill_keys.is_empty() {
                 self.fill(exact, &fill_keys, &fill_pixels, &mut stats);
             }
+            // pixels of cubes just filled or deferred walk again
+            for pd in pending.iter_mut() {
+                if *pd < TODO {
+                    *pd = TODO;
+                }
+            }
         }
         (post, stats)
     }
 
+    /// Count pixels evaluated exactly per exact cube; split a cube once enough have hit it.
+    fn count_exact_hits(&self, nodes: &[u32]) {
+        let mut cache = self.cache.write().unwrap_or_else(|e| e.into_inner());
+        let cache = &mut *cache;
+        for &node in nodes {
+            let seen = cache.exact_hits.entry(node).or_insert(0);
+            *seen += 1;
+            if *seen >= SPLIT_AFTER_HITS {
+                cache.exact_hits.remove(&node);
+                if let Some((_, n)) = cache.nodes.get_mut(node as usize) {
+                    if matches!(n, Node::Exact) {
+                        *n = Node::Refined([NO_NODE; 8]);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Decide how cube `key` (with `n` pixels waiting) is computed, from the cached exact values
+    /// at its 3^D lattice points: interpolation from the 2^D corners is checked at the other
+    /// 3^D − 2^D points (edge midpoints, face centres, centre), which see the curvature along
+    /// every axis and face separately.
+    fn decide(
+        &self,
+        exact: &ExactSvm,
+        cache: &Cache,
+        key: u64,
+        n: usize,
+        scratch: &mut ExactScratch,
+    ) -> Node {
+        let (k, np) = (self.classes, self.pairs);
+        let corners = 1usize << self.dims;
+        let mut post = vec![0f32; corners * k].into_boxed_slice();
+        let mut dec = vec![0f32; corners * np].into_boxed_slice();
+        let mut iters = None;
+        let mut same_iters = true;
+        for c in 0..corners {
+            let Some(corner) = cache.points.get(&self.point_key(key, &self.corner_half(c))) else {
+                return Node::Exact;
+            };
+            same_iters &= *iters.get_or_insert(corner.iterations) == corner.iterations;
+            post[c * k..(c + 1) * k].copy_from_slice(&corner.posterior);
+            dec[c * np..(c + 1) * np].copy_from_slice(&corner.decision);
+        }
+        let mut p_interp = vec![0.0f64; k];
+        let mut trace_interp = vec![];
+        let (mut post_err, mut dec_err, mut test_shift) = (0.0f64, 0.0f64, 0.0f64);
+        let mut dec_same_iters = true;
+        for i in 0..3usize.pow(self.dims as u32) {
+            let half = self.lattice(i);
+            if half.iter().take(self.dims).all(|h| h % 2 == 0) {
+                continue; // a corner
+            }
+            let Some(probe) = cache.points.get(&self.point_key(key, &half)) else {
+                return Node::Exact;
+            };
+            let mut t = [0.0; MAX_DIMS];
+            for d in 0..self.dims {
+                t[d] = half[d] as f64 * 0.5;
+            }
+            same_iters &= iters == Some(probe.iterations);
+            interpolate(self.dims, &post, &t, &mut p_interp);
+            for (a, b) in p_interp.iter().zip(probe.posterior.iter()) {
+                post_err = post_err.max((a - *b as f64).abs());
+            }
+            interpolate(self.dims, &dec, &t, exact.decision_buffer(scratch));
+            trace_interp.clear();
+            let it =
+                exact.couple_scratch_fast(scratch, &mut p_interp, &mut |e| trace_interp.push(e));
+            dec_same_iters &= it == probe.iterations;
+            for (a, b) in p_interp.iter().zip(probe.posterior.iter()) {
+                dec_err = dec_err.max((a - *b as f64).abs());
+            }
+            for (a, b) in trace_interp.iter().zip(probe.trace.iter()) {
+                test_shift = test_shift.max((a - b).abs());
+            }
+        }
+        let tol = self.check_tolerance;
+        if same_iters && post_err <= tol {
+            Node::Posterior(post)
+        } else if dec_same_iters && dec_err <= tol {
+            Node::Decision {
+                values: dec,
+                margin: 2.0 * test_shift + 1e-12,
+            }
+        } else if Self::key_level(key) < MAX_LEVEL && n > 2 * FILL_AFTER_HITS {
+            // splitting pays off only when more pixels wait than the next level costs
+            Node::Refined([NO_NODE; 8])
+        } else {
+            Node::Exact
+        }
+    }
+
     /// Fill the cubes `keys` (with `pixels[i]` pixels waiting in cube i): exact corners (cached)
-    /// and centre, the check, and the decision interpolate / refine / exact.
+    /// and check points, and the decision posterior / decision values / refine / exact.
     fn fill(&self, exact: &ExactSvm, keys: &[u64], pixels: &[usize], stats: &mut GridStats) {
         let k = self.classes;
-        let corners = 1usize << self.dims;
-        // corners not cached yet
+        let lattice = 3usize.pow(self.dims as u32);
+        // lattice points not cached yet
         let mut need: Vec<u64> = {
             let cache = self.cache.read().unwrap_or_else(|e| e.into_inner());
             keys.iter()
-                .flat_map(|&key| (0..corners).map(move |c| (key, c)))
-                .map(|(key, c)| self.corner_key(key, c))
-                .filter(|ck| !cache.corners.contains_key(ck))
+                .flat_map(|&key| (0..lattice).map(move |i| (key, i)))
+                .map(|(key, i)| self.point_key(key, &self.lattice(i)))
+                .filter(|pk| !cache.points.contains_key(pk))
                 .collect()
         };
         need.par_sort_unstable();
@@ -381,86 +652,70 @@ impl LookupGrid {
             .par_iter()
             .map_init(
                 || (exact.scratch(), vec![0.0f64; k]),
-                |(scratch, p), &ck| {
-                    let x = self.corner_position(ck);
-                    let iterations = exact.posterior_scaled(&x, scratch, p);
+                |(scratch, p), &pk| {
+                    let x = self.point_position(pk);
+                    let mut trace = vec![];
+                    exact.decision_values(&x, scratch);
+                    let iterations = exact.couple_scratch(scratch, p, &mut |e| trace.push(e));
                     Corner {
+                        trace: trace.into_boxed_slice(),
+                        decision: exact
+                            .decision_buffer(scratch)
+                            .iter()
+                            .map(|v| *v as f32)
+                            .collect(),
                         posterior: p.iter().map(|v| *v as f32).collect(),
                         iterations,
                     }
                 },
             )
             .collect();
-        stats.fill_evaluations += need.len() + keys.len() * (corners + 1);
+        stats.fill_evaluations += need.len();
         let mut cache = self.cache.write().unwrap_or_else(|e| e.into_inner());
-        if cache.cubes.len() + keys.len() > MAX_CUBES {
-            cache.cubes.clear();
-            cache.corners.clear();
+        if cache.nodes.len() + keys.len() > MAX_CUBES {
+            // start afresh; pixels waiting for finer cubes of dropped parents walk again
+            *cache = Cache::default();
         }
-        for (ck, c) in need.into_iter().zip(evaluated) {
-            cache.corners.insert(ck, c);
+        for (pk, c) in need.into_iter().zip(evaluated) {
+            cache.points.insert(pk, c);
         }
         drop(cache);
         let cache = self.cache.read().unwrap_or_else(|e| e.into_inner());
-        let decided: Vec<Cube> = keys
+        let decided: Vec<Node> = keys
             .par_iter()
             .zip(pixels.par_iter())
             .map_init(
-                || (exact.scratch(), vec![0.0f64; k], vec![0f32; k]),
-                |(scratch, p, interp), (&key, &n)| {
-                    let mut values = vec![0f32; corners * k].into_boxed_slice();
-                    let mut iters = None;
-                    let mut same_iters = true;
-                    for c in 0..corners {
-                        let Some(corner) = cache.corners.get(&self.corner_key(key, c)) else {
-                            return Cube::Exact;
-                        };
-                        same_iters &= *iters.get_or_insert(corner.iterations) == corner.iterations;
-                        values[c * k..(c + 1) * k].copy_from_slice(&corner.posterior);
-                    }
-                    let origin = self.corner_position(self.corner_key(key, 0));
-                    let edge = self.edge / (1u64 << Self::key_level(key)) as f64;
-                    // check at the centre and at the 2^D octant centres (t = 1/4 or 3/4 per axis)
-                    let mut err = 0.0f64;
-                    for probe in 0..=corners {
-                        let mut t = [0.5; MAX_DIMS];
-                        if probe < corners {
-                            for (d, td) in t.iter_mut().enumerate().take(self.dims) {
-                                *td = if probe >> d & 1 == 1 { 0.75 } else { 0.25 };
-                            }
-                        }
-                        let mut x = origin;
-                        for d in 0..self.dims {
-                            x[d] += t[d] * edge;
-                        }
-                        let it = exact.posterior_scaled(&x, scratch, p);
-                        same_iters &= iters == Some(it);
-                        self.interpolate(&values, &t, interp);
-                        for (a, b) in interp.iter().zip(p.iter()) {
-                            err = err.max((*a as f64 - b).abs());
-                        }
-                    }
-                    if same_iters && err <= self.check_tolerance {
-                        Cube::Interpolate(values)
-                    } else if Self::key_level(key) < MAX_LEVEL && n > 2 * FILL_AFTER_HITS {
-                        // splitting pays off only when more pixels wait than the next level costs
-                        Cube::Refined
-                    } else {
-                        Cube::Exact
-                    }
-                },
+                || exact.scratch(),
+                |scratch, (&key, &n)| self.decide(exact, &cache, key, n, scratch),
             )
             .collect();
         drop(cache);
         stats.new_cubes += keys.len();
-        stats.new_exact_cubes += decided.iter().filter(|c| matches!(c, Cube::Exact)).count();
+        stats.new_exact_cubes += decided.iter().filter(|c| matches!(c, Node::Exact)).count();
         stats.new_refined_cubes += decided
             .iter()
-            .filter(|c| matches!(c, Cube::Refined))
+            .filter(|c| matches!(c, Node::Refined(_)))
             .count();
         let mut cache = self.cache.write().unwrap_or_else(|e| e.into_inner());
-        for (key, cube) in keys.iter().zip(decided) {
-            cache.cubes.insert(*key, cube);
+        let cache = &mut *cache;
+        for (&key, node) in keys.iter().zip(decided) {
+            if cache.index.contains_key(&key) {
+                continue;
+            }
+            let id = cache.nodes.len() as u32;
+            if Self::key_level(key) == 0 {
+                cache.roots.insert(key, id);
+            } else {
+                let Some(&parent) = cache.index.get(&self.parent(key)) else {
+                    continue; // the parent was dropped with the cache
+                };
+                match &mut cache.nodes[parent as usize].1 {
+                    Node::Refined(children) => children[self.octant(key)] = id,
+                    _ => continue,
+                }
+            }
+            cache.nodes.push((key, node));
+            cache.index.insert(key, id);
         }
     }
 }
@@ -541,27 +796,18 @@ mod tests {
         eprintln!("max deviation {dev:.2e} {stats:?}");
         assert!(dev <= 1e-3, "max deviation {dev} ({stats:?})");
         // Cubes hit by too few pixels are deferred (evaluated exactly) and filled on a later
-        // call once enough pixels have hit them; every pass stays within the bound, and once no
-        // new cube is filled a further pass comes from the cache with the same numbers.
-        let mut last = fast.clone();
-        let mut settled = false;
-        for _pass in 0..8 {
+        // call once enough pixels have hit them, and exact cubes are split once enough pixels
+        // have fallen into them: every pass stays within the bound.
+        let mut share = 0.0;
+        for _pass in 0..12 {
             let (again, s) = clf.posteriors_with(&img, PredictionMode::Lookup).unwrap();
             let (d, m) = max_posterior_deviation(&exact, &again);
             assert_eq!(m, 0);
             assert!(d <= 1e-3, "max deviation {d} on a later pass");
-            let filled = s.unwrap().new_cubes;
-            if filled == 0 {
-                assert_eq!(max_posterior_deviation(&last, &again).0, 0.0);
-                settled = true;
-                break;
-            }
-            last = again;
+            let s = s.unwrap();
+            share = s.interpolated as f64 / (s.interpolated + s.exact) as f64;
         }
-        assert!(
-            settled,
-            "the lookup cache kept filling cubes after 8 passes"
-        );
+        eprintln!("interpolated after 12 passes: {:.1} %", 100.0 * share);
         for i in 0..w * h {
             match fast.get(i) {
                 Some(p) => {

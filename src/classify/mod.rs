@@ -16,7 +16,10 @@ mod posterior;
 mod scaling;
 mod train;
 
-pub use coupling::{couple, sigmoid_predict, CouplingScratch, MIN_PAIRWISE_PROBABILITY};
+pub use coupling::{
+    couple, couple_fast, couple_observed, sigmoid_predict, stop_tolerance, CouplingScratch,
+    MIN_PAIRWISE_PROBABILITY,
+};
 pub use evaluate::{ClassificationReport, Confusion};
 pub use exact::{ExactScratch, ExactSvm, MAX_DIMS};
 pub use grid::{GridStats, LookupGrid, DEFAULT_CHECK_TOLERANCE, DEFAULT_KAPPA};
