@@ -51,7 +51,9 @@ fn features(frame: &Path, kind: &str, light: Option<&Path>, out: &Path) -> surfm
         .arg(frame)
         .args(["--kind", kind]);
     if let Some(l) = light {
-        c.arg("--light").arg(l);
+        // eq. 10's invariance is tested on every lit pixel: the dark-pixel trust limit (which
+        // leaves pixels below SNR 10 unclassified) is switched off here
+        c.arg("--light").arg(l).args(["--min-signal-dn", "0"]);
     }
     run(c.arg("--out").arg(out));
     surfmap::npy::read(out).unwrap()

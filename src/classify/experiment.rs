@@ -77,10 +77,12 @@ pub struct FrameResult {
     pub distance_mm: f64,
     /// Incidence of the centre ray on the surface, degrees.
     pub incidence_deg: f64,
-    /// Classified pixels.
+    /// Classified pixels (K_d).
     pub pixels: u64,
-    /// Accuracy (fraction) for RGB, a*b*, K_d.
+    /// Accuracy (fraction of classified pixels) for RGB, a*b*, K_d.
     pub accuracy: [Option<f64>; 3],
+    /// Coverage (fraction of labelled pixels that were classified) for RGB, a*b*, K_d.
+    pub coverage: [Option<f64>; 3],
 }
 
 /// A trained classifier's summary.
@@ -109,10 +111,14 @@ pub struct MultiResult {
     pub per_class: Vec<Option<f64>>,
     /// Overall accuracy of the first view.
     pub accuracy: Option<f64>,
+    /// Coverage (classified / labelled pixels) of the first view.
+    pub coverage: Option<f64>,
     /// Per-class accuracy averaged over the other views (Table III).
     pub average_per_class: Vec<Option<f64>>,
     /// Overall accuracy averaged over the other views (Table III).
     pub average_accuracy: Option<f64>,
+    /// Coverage averaged over the other views.
+    pub average_coverage: Option<f64>,
     /// Overall accuracy of every view.
     pub view_accuracy: Vec<Option<f64>>,
 }
@@ -132,6 +138,8 @@ pub struct ExperimentResults {
     pub experiment1: Vec<FrameResult>,
     /// Experiment 1 mean test-sample accuracy per feature (RGB, a*b*, K_d).
     pub experiment1_mean: [Option<f64>; 3],
+    /// Experiment 1 mean test-sample coverage per feature (RGB, a*b*, K_d).
+    pub experiment1_mean_coverage: [Option<f64>; 3],
     /// Experiment 2 per feature.
     pub experiment2: Vec<MultiResult>,
     /// Experiment 2 viewpoints (distance mm, incidence degrees).
@@ -155,6 +163,12 @@ fn single_class_scene(plane: &Path, class: usize) -> Result<Scene> {
     let mut scene = Scene::load(plane)?;
     scene.set_single_class(class as u8)?;
     Ok(scene)
+}
+
+/// Fraction of labelled pixels that got a prediction.
+fn coverage(c: &Confusion) -> Option<f64> {
+    let labelled = c.total() + c.unclassified;
+    (labelled > 0).then(|| c.total() as f64 / labelled as f64)
 }
 
 fn mean(v: impl Iterator<Item = Option<f64>>) -> Option<f64> {
@@ -231,8 +245,10 @@ pub fn run(
         ));
         classifiers.push(Classifier::new(model));
     }
-    let accuracy_of = |frame: &Frame| -> Result<([Option<f64>; 3], u64, Vec<Confusion>)> {
+    type Scores = ([Option<f64>; 3], [Option<f64>; 3], u64, Vec<Confusion>);
+    let accuracy_of = |frame: &Frame| -> Result<Scores> {
         let mut acc = [None; 3];
+        let mut cov = [None; 3];
         let mut pixels = 0;
         let mut confusions = vec![];
         for (f, clf) in classifiers.iter().enumerate() {
@@ -243,14 +259,15 @@ pub fn run(
                 .ok_or_else(|| Error::InvalidInput("simulated frame has no labels".into()))?;
             let c = Confusion::from_images(&view.posteriors, truth);
             acc[f] = c.accuracy();
+            cov[f] = coverage(&c);
             pixels = c.total();
             confusions.push(c);
         }
-        Ok((acc, pixels, confusions))
+        Ok((acc, cov, pixels, confusions))
     };
     let mut experiment1 = vec![];
     for c in 0..k {
-        let (acc, pixels, _) = accuracy_of(&training[c])?;
+        let (acc, cov, pixels, _) = accuracy_of(&training[c])?;
         experiment1.push(FrameResult {
             class: classes[c].clone(),
             sample: "Training".into(),
@@ -258,9 +275,10 @@ pub fn run(
             incidence_deg: 0.0,
             pixels,
             accuracy: acc,
+            coverage: cov,
         });
         for (s, frame) in tests[c].iter().enumerate() {
-            let (acc, pixels, _) = accuracy_of(frame)?;
+            let (acc, cov, pixels, _) = accuracy_of(frame)?;
             experiment1.push(FrameResult {
                 class: classes[c].clone(),
                 sample: format!("Sample {}", s + 1),
@@ -268,6 +286,7 @@ pub fn run(
                 incidence_deg: o.samples[s].1,
                 pixels,
                 accuracy: acc,
+                coverage: cov,
             });
         }
         progress(&format!("experiment 1: classified {}", classes[c]));
@@ -280,11 +299,19 @@ pub fn run(
                 .map(|r| r.accuracy[f]),
         )
     });
+    let experiment1_mean_coverage = [0, 1, 2].map(|f| {
+        mean(
+            experiment1
+                .iter()
+                .filter(|r| r.sample != "Training")
+                .map(|r| r.coverage[f]),
+        )
+    });
     // Experiment 2
     let mut per_view: Vec<Vec<Confusion>> = vec![];
     for (v, &(d, t)) in o.multi_views.iter().enumerate() {
         let frame = render(&multi, o, d, t, o.seed + 1000 + v as u64)?;
-        per_view.push(accuracy_of(&frame)?.2);
+        per_view.push(accuracy_of(&frame)?.3);
         progress(&format!("experiment 2: view {} ({d} mm, {t}°)", v + 1));
     }
     let experiment2 = FEATURES
@@ -298,10 +325,12 @@ pub fn run(
                 confusion: first.rows(),
                 per_class: first.per_class(),
                 accuracy: first.accuracy(),
+                coverage: coverage(first),
                 average_per_class: (0..k)
                     .map(|c| mean(rest.iter().map(|v| v[f].per_class()[c])))
                     .collect(),
                 average_accuracy: mean(rest.iter().map(|v| v[f].accuracy())),
+                average_coverage: mean(rest.iter().map(|v| coverage(&v[f]))),
                 view_accuracy: per_view.iter().map(|v| v[f].accuracy()).collect(),
             }
         })
@@ -313,6 +342,7 @@ pub fn run(
         models,
         experiment1,
         experiment1_mean,
+        experiment1_mean_coverage,
         experiment2,
         experiment2_views: o.multi_views.clone(),
     })
@@ -344,24 +374,34 @@ pub fn markdown(r: &ExperimentResults) -> String {
             .join("; ")
     ));
     s.push_str("**Table I analogue — Experiment 1 (single surfaces), accuracy**\n\n");
-    s.push_str("| Surface | Sample | Distance | Incidence | RGB | a*b* | K_d |\n|---|---|---|---|---|---|---|\n");
+    s.push_str(
+        "Accuracy over the classified pixels; coverage = classified / labelled pixels (RGB and \
+         a*b* need depth, K_d also a lit, unsaturated pixel bright enough to measure).\n\n",
+    );
+    s.push_str("| Surface | Sample | Distance | Incidence | RGB | a*b* | K_d | coverage RGB | coverage a*b* | coverage K_d |\n|---|---|---|---|---|---|---|---|---|---|\n");
     for row in &r.experiment1 {
         s.push_str(&format!(
-            "| {} | {} | {:.0} mm | {:.0}° | {} | {} | {} |\n",
+            "| {} | {} | {:.0} mm | {:.0}° | {} | {} | {} | {} | {} | {} |\n",
             row.class,
             row.sample,
             row.distance_mm,
             row.incidence_deg,
             pct(row.accuracy[0]),
             pct(row.accuracy[1]),
-            pct(row.accuracy[2])
+            pct(row.accuracy[2]),
+            pct(row.coverage[0]),
+            pct(row.coverage[1]),
+            pct(row.coverage[2])
         ));
     }
     s.push_str(&format!(
-        "| **Mean of test samples** | | | | {} | {} | {} |\n\n",
+        "| **Mean of test samples** | | | | {} | {} | {} | {} | {} | {} |\n\n",
         pct(r.experiment1_mean[0]),
         pct(r.experiment1_mean[1]),
-        pct(r.experiment1_mean[2])
+        pct(r.experiment1_mean[2]),
+        pct(r.experiment1_mean_coverage[0]),
+        pct(r.experiment1_mean_coverage[1]),
+        pct(r.experiment1_mean_coverage[2])
     ));
     let (d0, t0) = r.experiment2_views[0];
     s.push_str(&format!(
@@ -385,7 +425,11 @@ pub fn markdown(r: &ExperimentResults) -> String {
                 pct(m.per_class[c])
             ));
         }
-        s.push_str(&format!("\nOverall: {}\n\n", pct(m.accuracy)));
+        s.push_str(&format!(
+            "\nOverall: {} (coverage {})\n\n",
+            pct(m.accuracy),
+            pct(m.coverage)
+        ));
     }
     let others: Vec<String> = r.experiment2_views[1..]
         .iter()
@@ -411,6 +455,14 @@ pub fn markdown(r: &ExperimentResults) -> String {
         r.experiment2
             .iter()
             .map(|m| pct(m.average_accuracy))
+            .collect::<Vec<_>>()
+            .join(" | ")
+    ));
+    s.push_str(&format!(
+        "| Coverage | {} |\n",
+        r.experiment2
+            .iter()
+            .map(|m| pct(m.average_coverage))
             .collect::<Vec<_>>()
             .join(" | ")
     ));

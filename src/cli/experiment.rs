@@ -74,6 +74,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                             "incidence_deg": r.incidence_deg,
                             "pixels": r.pixels,
                             "accuracy": r.accuracy[f],
+                            "coverage": r.coverage[f],
                         })
                     })
             })

@@ -27,6 +27,9 @@ pub struct Args {
     /// Smallest cos θ_i at which K_d is trusted.
     #[arg(long = "min-cos-incidence", default_value_t = FeatureParams::default().kd.min_cos_incidence)]
     pub min_cos_incidence: f64,
+    /// Darkest brightest-channel value (8-bit DN) at which K_d is trusted (SNR 10; 0 = no limit).
+    #[arg(long = "min-signal-dn", default_value_t = FeatureParams::default().kd.min_signal_dn)]
+    pub min_signal_dn: u8,
 }
 
 fn parse_kind(s: &str) -> Result<FeatureKind, String> {
@@ -61,6 +64,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     params.normals.window_radius = args.window_radius;
     params.normals.exact_radius = params.normals.exact_radius.min(args.window_radius);
     params.kd.min_cos_incidence = args.min_cos_incidence;
+    params.kd.min_signal_dn = args.min_signal_dn;
     let image = features::compute(&frame, args.kind, light.as_ref(), &params)?;
     image.write_npy(&args.out)?;
     let defined = (0..image.width * image.height)

@@ -3,8 +3,19 @@
 //! `L = S − P` the vector from the surface point `P` to the light `S` (camera optical frame,
 //! metres), `r = ‖L‖` (eq. 12) and `cos θ_i = L·N / (‖L‖‖N‖)` (eq. 11) with the PCA normal `N`.
 //! K_d is in intensity · m². It is NaN where the pixel has no depth or normal, where any channel
-//! is saturated (the diffuse model does not hold there), or where `cos θ_i` is below
-//! `min_cos_incidence` (grazing light: a small normal error becomes a large K_d error).
+//! is saturated (the diffuse model does not hold there), where `cos θ_i` is below
+//! `min_cos_incidence` (grazing light: a small normal error becomes a large K_d error), or where
+//! the pixel is too dark to measure (its brightest channel below `min_signal_dn`).
+//!
+//! The dark limit is a noise limit, not a tuned number. K_d inherits the relative noise of the
+//! intensity, `σ_K / K = σ_I / I`, with `σ_I² = I / g + σ_read² + 1/12` (shot noise with `g`
+//! photo-electrons per DN, read noise, 8-bit quantisation). A measurement is "acceptable" at a
+//! signal-to-noise ratio of 10 (the criterion of ISO 12232's noise-based speed); for the sensor
+//! the simulator models (g = 40 e⁻/DN, σ_read = 0.8 DN, a typical small machine-vision camera),
+//! SNR = 10 at I = 9.9 DN, so a pixel whose brightest channel is below 10 DN gives a K_d vector
+//! noisier than 10 % in every channel and is left unclassified (NaN), like a saturated one. Set
+//! `min_signal_dn` from your camera's noise figures (EMVA 1288 data sheet); 0 disables the
+//! limit.
 
 use nalgebra::{Point3, Vector3};
 use rayon::prelude::*;
@@ -22,13 +33,20 @@ pub struct KdParams {
     pub saturation_level: u8,
     /// Smallest `cos θ_i` trusted (0.2 ≈ 78° incidence).
     pub min_cos_incidence: f64,
+    /// A pixel whose brightest channel is below this 8-bit value is too dark to measure
+    /// (signal-to-noise ratio below 10, see the module documentation); 0 = no limit.
+    pub min_signal_dn: u8,
 }
+
+/// Default [`KdParams::min_signal_dn`]: SNR 10 for the simulated sensor (module documentation).
+pub const DEFAULT_MIN_SIGNAL_DN: u8 = 10;
 
 impl Default for KdParams {
     fn default() -> Self {
         KdParams {
             saturation_level: 255,
             min_cos_incidence: 0.2,
+            min_signal_dn: DEFAULT_MIN_SIGNAL_DN,
         }
     }
 }
@@ -74,6 +92,9 @@ pub fn kd_pixel(
         return None;
     }
     if rgb.iter().any(|&c| c >= params.saturation_level) {
+        return None;
+    }
+    if rgb.iter().all(|&c| c < params.min_signal_dn) {
         return None;
     }
     let p = Point3::new(point.x as f64, point.y as f64, point.z as f64);
@@ -161,5 +182,27 @@ mod tests {
         assert!(kd_pixel([10, 10, 10], &p, &g, &light, &prm).is_none());
         // back-facing
         assert!(kd_pixel([10, 10, 10], &p, &-n, &light, &prm).is_none());
+        // too dark: every channel below the signal limit
+        assert!(kd_pixel([9, 3, 1], &p, &n, &light, &prm).is_none());
+        assert!(kd_pixel([10, 3, 1], &p, &n, &light, &prm).is_some());
+        let no_limit = KdParams {
+            min_signal_dn: 0,
+            ..prm
+        };
+        assert!(kd_pixel([0, 0, 0], &p, &n, &light, &no_limit).is_some());
+    }
+
+    #[test]
+    fn default_dark_limit_is_snr_10_of_the_simulated_sensor() {
+        // σ² = I/g + σ_read² + 1/12 with the simulator's g = 40 e⁻/DN and σ_read = 0.8 DN
+        let o = crate::sim::render::RenderOptions::default();
+        let snr =
+            |i: f64| i / (i / o.electrons_per_dn + o.read_noise_dn.powi(2) + 1.0 / 12.0).sqrt();
+        let limit = DEFAULT_MIN_SIGNAL_DN as f64;
+        assert!(
+            snr(limit) >= 10.0 && snr(limit - 1.0) < 10.0,
+            "SNR {} at {limit} DN",
+            snr(limit)
+        );
     }
 }
