@@ -74,9 +74,15 @@ fn inputs(root: &Path) -> (PathBuf, LightSource, SurfaceModel) {
         let t = Instant::now();
         let robot = RobotModel::from_file(&urdf).unwrap();
         let scene = Scene::load(&structure).unwrap();
-        let truth =
-            simulate_sweep(&scene, &structure, &robot, &urdf, &log, &SweepOptions::default())
-                .unwrap();
+        let truth = simulate_sweep(
+            &scene,
+            &structure,
+            &robot,
+            &urdf,
+            &log,
+            &SweepOptions::default(),
+        )
+        .unwrap();
         surfmap::atomic::write_json(&truth_path, &truth).unwrap();
         eprintln!(
             "set-up: rendered the sweep log ({} images, {} views unreachable) in {:.1} s",

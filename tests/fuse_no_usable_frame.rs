@@ -1,5 +1,5 @@
-//! `surfmap fuse` on real files that cannot give a map: a log whose colour images all lack a
-//! depth image (the depth topic is not in the log), a log whose images were all taken while the
+//! `surfmap fuse` on real files that cannot give a map: a log without the depth topic asked for
+//! (so no colour image has a depth image) or with depth too far in time from every colour image, a log whose images were all taken while the
 //! arm moved (every image dropped by the motion threshold), and a model whose classes differ
 //! from the map it should be fused into. Each is a one-line error naming the file, exit status 2,
 //! and the `--out` map is neither created nor overwritten (nor the `--into` map changed).
@@ -15,7 +15,6 @@ use surfmap::frame::CameraIntrinsics;
 use surfmap::log::{ChunkCompression, DepthEncoding, LogWriter, Topics};
 use surfmap::map::{MapConfig, SurfelMap};
 use surfmap::robot::JointPositions;
-use surfmap::LightSource;
 
 const CLASSES: [&str; 4] = ["painted", "timber", "rusted", "blasted"];
 
@@ -40,7 +39,8 @@ fn model_and_light(dir: &Path) -> (PathBuf, PathBuf) {
     let model_path = dir.join("model.json");
     model.write(&model_path).unwrap();
     let light_path = dir.join("light.json");
-    LightSource::at(0.06, -0.04, 0.0).write(&light_path).unwrap();
+    // the light position as `surfmap calibrate` writes it (its other keys are not read)
+    std::fs::write(&light_path, br#"{"position_m": [0.06, -0.04, 0.0]}"#).unwrap();
     (model_path, light_path)
 }
 
@@ -48,8 +48,7 @@ fn model_and_light(dir: &Path) -> (PathBuf, PathBuf) {
 /// states are all there, but every image is taken while moving.
 fn write_moving_log(path: &Path, n: usize) {
     let (w, h) = (32, 24);
-    let mut wr =
-        LogWriter::create_with(path, &Topics::default(), ChunkCompression::Zstd).unwrap();
+    let mut wr = LogWriter::create_with(path, &Topics::default(), ChunkCompression::Zstd).unwrap();
     let cam = CameraIntrinsics::centred(w as u32, h as u32, 0.8 * w as f64);
     for step in 0..(n * 50 + 1) {
         let t = step as f64 * 0.02;
@@ -111,6 +110,22 @@ fn log_without_a_usable_frame_is_one_line_error_and_writes_no_map() {
     let out = dir.path().join("new.map");
     let mut args = fuse_args(log.to_str().unwrap(), model, light, out.to_str().unwrap());
     args.extend(["--depth-topic", "/camera/aligned_depth/image_raw"]);
+    let (code, err) = run_surfmap(&args);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains(log.to_str().unwrap())
+            && err.contains("no depth images on '/camera/aligned_depth/image_raw'"),
+        "{err}"
+    );
+    assert!(
+        err.contains("/camera/depth/image_raw"),
+        "lists the log's topics: {err}"
+    );
+    assert!(!out.exists(), "no map may be written");
+
+    // 1b. Depth is logged 3 ms after colour; with a 1 ms tolerance no image has depth.
+    let mut args = fuse_args(log.to_str().unwrap(), model, light, out.to_str().unwrap());
+    args.extend(["--depth-tolerance-ms", "1"]);
     let (code, err) = run_surfmap(&args);
     assert_eq!(code, 2, "{err}");
     assert!(
@@ -226,6 +241,9 @@ fn model_with_other_classes_than_the_map_is_refused_and_changes_nothing() {
         merged.to_str().unwrap(),
     ]);
     assert_eq!(code, 2, "{err}");
-    assert!(err.contains("steel_wood.map") && err.contains("classes"), "{err}");
+    assert!(
+        err.contains("steel_wood.map") && err.contains("classes"),
+        "{err}"
+    );
     assert!(!merged.exists());
 }
