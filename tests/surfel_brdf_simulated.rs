@@ -44,6 +44,9 @@ struct Measured {
     /// Over surfels without a lobe: median |relative error| of R_d against the diffuse-only fit of
     /// the noise-free simulated values at the same geometry.
     rd_rel_diffuse: f64,
+    /// Over surfels without a lobe: median signed relative difference of R_d from the Lambertian
+    /// equivalent of the albedo (the lobe's light the diffuse term takes up).
+    rd_over_lambert: f64,
     /// Medians over the surfels with a lobe.
     rs: f64,
     /// Median R_s over all fitted surfels.
@@ -132,6 +135,7 @@ fn fuse_and_fit(class: &str, o: MaterialOverride, views: usize) -> Measured {
     let mut rs_all = vec![];
     let mut lobes = 0;
     let mut rd_rel_diffuse = vec![];
+    let mut rd_over_lambert = vec![];
     for (s, f) in map.surfels().iter().zip(&fits) {
         if s.position().coords.norm() > 0.04 {
             continue;
@@ -152,6 +156,7 @@ fn fuse_and_fit(class: &str, o: MaterialOverride, views: usize) -> Measured {
             // no lobe resolved: the diffuse-only fit of the noise-free simulated values
             let truth = diffuse_only_truth(&material, &light_samples(&s.samples, &opts), &frame);
             rd_rel_diffuse.push((b.params.rd - truth) / truth);
+            rd_over_lambert.push((b.params.rd - want) / want);
         }
     }
     Measured {
@@ -159,6 +164,7 @@ fn fuse_and_fit(class: &str, o: MaterialOverride, views: usize) -> Measured {
         lobes,
         rd_rel: median(rd_rel.iter().map(|x| x.abs()).collect()),
         rs_all: median(rs_all),
+        rd_over_lambert: median(rd_over_lambert),
         rd_rel_diffuse: median(rd_rel_diffuse.iter().map(|x| x.abs()).collect()),
         rs: median(rs),
         nx: median(nx),
@@ -284,8 +290,8 @@ fn weak_broad_lobe_of_grit_blasted_steel() {
     let m = fuse_and_fit("blasted", uniform(None, None), 30);
     let want = torrance_sparrow_equivalent(m.material.specular, m.material.roughness_rad);
     println!(
-        "blasted: {} surfels ({} with a lobe), R_d median rel. error vs diffuse-only truth {:.4}, R_s {:.4} (lobe-equivalent {:.4}, n {:.2})",
-        m.fitted, m.lobes, m.rd_rel_diffuse, m.rs_all, want.rs, want.nx
+        "blasted: {} surfels ({} with a lobe), R_d median rel. error vs diffuse-only truth {:.4}, R_d over the Lambertian equivalent {:+.4}, R_s {:.4} (lobe-equivalent {:.4}, n {:.2})",
+        m.fitted, m.lobes, m.rd_rel_diffuse, m.rd_over_lambert, m.rs_all, want.rs, want.nx
     );
     assert!(
         m.fitted >= 30,

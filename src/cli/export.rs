@@ -203,9 +203,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     if let Some(b) = &report.brdf {
         println!(
-            "{:<12} {:>8} {:>22} {:>22} {:>22} {:>22}",
+            "{:<12} {:>8} {:>6} {:>22} {:>22} {:>22} {:>22}",
             "class",
             "fitted",
+            "lobe",
             "R_d median (q1-q3)",
             "R_s median (q1-q3)",
             "n_x median (q1-q3)",
@@ -218,9 +219,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 })
             };
             println!(
-                "{:<12} {:>8} {:>22} {:>22} {:>22} {:>22}",
+                "{:<12} {:>8} {:>6} {:>22} {:>22} {:>22} {:>22}",
                 c.class,
                 c.fitted,
+                c.lobes,
                 cell("R_d"),
                 cell("R_s"),
                 cell("n_x"),
