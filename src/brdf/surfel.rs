@@ -615,4 +615,64 @@ mod tests {
         let g = surfel_frame(&Vector3::new(0.0, 1.0, 0.1), &axes);
         assert!(g.tangent_x.dot(&Vector3::z()) > 0.99);
     }
+
+    /// Sweep-like samples of a surface facing +z: cameras uniformly 0–40° off the normal (so some
+    /// are inside a lobe of n ≈ 30, some outside), the light beside the camera, values from
+    /// `value(l, v, e)`.
+    fn sweep_samples(value: impl Fn(&Vector3<f64>, &Vector3<f64>, f64) -> f64) -> Vec<LightSample> {
+        let mut rng = SplitMix64::new(5);
+        (0..16)
+            .map(|_| {
+                let theta = 40f64.to_radians() * rng.range(0.0, 1.0);
+                let phi = rng.range(0.0, std::f64::consts::TAU);
+                let cam = Vector3::new(
+                    theta.sin() * phi.cos(),
+                    theta.sin() * phi.sin(),
+                    theta.cos(),
+                ) * 0.6;
+                let light = cam + Vector3::new(-phi.sin(), phi.cos(), 0.0) * 0.06;
+                let (l, v) = (light.normalize(), cam.normalize());
+                let e = 0.35 / light.norm_squared();
+                LightSample {
+                    light_dir: l,
+                    view_dir: v,
+                    intensity: e,
+                    value: value(&l, &v, e),
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn lambertian_surface_is_fitted_diffuse_only_and_a_glossy_one_keeps_its_lobe() {
+        let frame = TangentFrame::from_normal(Vector3::z(), Vector3::x());
+        let opts = SurfelFitOptions::default();
+        // Lambert, albedo 0.3: i = E ρ cos θ_i
+        let lambert = sweep_samples(|l, _, e| e * 0.3 * l.z);
+        let r = fit_light_samples(&lambert, &frame, &opts, 3);
+        let f = r.fit.unwrap();
+        assert!(!r.lobe, "{f:?}");
+        assert_eq!(f.params.rs, 0.0);
+        assert!(f.params.nx.is_nan() && f.params.ny.is_nan());
+        let want = lambertian_rd(0.3, &lambert, &frame);
+        assert!(
+            (f.params.rd - want).abs() < 1e-9,
+            "{} vs {want}",
+            f.params.rd
+        );
+        // the model's own glossy lobe is resolved and recovered
+        let truth = BrdfParams {
+            rs: 0.1,
+            rd: 0.3,
+            nx: 20.0,
+            ny: 40.0,
+        };
+        let glossy = sweep_samples(|l, v, e| pixel_value(&truth, &frame, l, v, e));
+        let r = fit_light_samples(&glossy, &frame, &opts, 3);
+        let p = r.fit.unwrap().params;
+        assert!(r.lobe);
+        let rel = |a: f64, b: f64| (a - b).abs() / b;
+        assert!(rel(p.rd, 0.3) < 0.01 && rel(p.rs, 0.1) < 0.02, "{p:?}");
+        assert!(rel(p.nx, 20.0) < 0.05 && rel(p.ny, 40.0) < 0.05, "{p:?}");
+    }
 }
