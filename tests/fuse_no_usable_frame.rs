@@ -6,43 +6,13 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-use common::{images, run_surfmap, write_log, JOINTS, T0};
-use surfmap::classify::{train, PixelClasses, TrainOptions, TrainingSet};
-use surfmap::features::{FeatureImage, FeatureKind};
+use common::{images, model_and_light, run_surfmap, write_log, JOINTS, T0};
 use surfmap::frame::CameraIntrinsics;
 use surfmap::log::{ChunkCompression, DepthEncoding, LogWriter, Topics};
 use surfmap::map::{MapConfig, SurfelMap};
 use surfmap::robot::JointPositions;
-
-const CLASSES: [&str; 4] = ["painted", "timber", "rusted", "blasted"];
-
-/// A K_d model of the four classes (trained on well separated synthetic K_d values, fixed C
-/// and γ), and the light file, written with the crate's writers.
-fn model_and_light(dir: &Path) -> (PathBuf, PathBuf) {
-    let mut set = TrainingSet::new(3);
-    for c in 0..CLASSES.len() {
-        let mut f = FeatureImage::nan(8, 8, 3);
-        for (i, v) in f.data.iter_mut().enumerate() {
-            *v = 0.1 + 0.2 * c as f32 + 0.01 * ((i * 7) % 5) as f32;
-        }
-        set.add_frame(&f, PixelClasses::All(c), CLASSES.len(), 1);
-    }
-    let classes: Vec<String> = CLASSES.iter().map(|s| s.to_string()).collect();
-    let options = TrainOptions {
-        c: Some(1.0),
-        gamma: Some(1.0),
-        ..TrainOptions::default()
-    };
-    let model = train(&set, FeatureKind::Kd, &classes, &options).unwrap();
-    let model_path = dir.join("model.json");
-    model.write(&model_path).unwrap();
-    let light_path = dir.join("light.json");
-    // the light position as `surfmap calibrate` writes it (its other keys are not read)
-    std::fs::write(&light_path, br#"{"position_m": [0.06, -0.04, 0.0]}"#).unwrap();
-    (model_path, light_path)
-}
 
 /// A log whose arm never stops (0.3 rad/s on every joint): colour, depth, camera info and joint
 /// states are all there, but every image is taken while moving.

@@ -2,22 +2,27 @@
 //! depth, joint states at the image stamp), the camera pose by forward kinematics from the URDF
 //! root to the camera link (`camera_to_base`; composed with the base's tf pose when a world frame
 //! is asked for), the single-view core unchanged (`single_view::analyse`: points, PCA normals,
-//! K_d, SVM posteriors) and [`integrate`](super::integrate::integrate) per frame. Frames run one
-//! after the other; each is parallel inside (rayon).
+//! K_d, SVM posteriors) and [`integrate`](super::integrate::integrate) per frame. The log is read
+//! and decoded on one thread while a few frames at a time are analysed in parallel (rayon, which
+//! also runs each frame's pixels in parallel); the frame records are added in log order, so the
+//! map does not depend on the thread count.
 
 use std::collections::BTreeMap;
 use std::path::Path;
+use std::sync::Mutex;
 use std::time::Instant;
+
+use rayon::prelude::*;
 
 use serde::Serialize;
 
 use super::integrate::{integrate, Observation};
-use super::record::FrameId;
+use super::record::{FrameId, FrameRecord};
 use super::{MapSummary, RunInfo, SurfelMap};
 use crate::classify::Classifier;
 use crate::error::{Error, Result};
 use crate::frame::IGNORE_LABEL;
-use crate::log::{InspectionLog, SyncOptions, Topics};
+use crate::log::{InspectionLog, SyncOptions, SyncedFrame, Topics};
 use crate::reflectance::LightSource;
 use crate::robot::RobotModel;
 
@@ -88,14 +93,14 @@ pub struct FuseInputs<'a> {
 }
 
 /// Fuse every usable frame of the log at `path` into `map`. `on_frame(report, total)` is called
-/// after each frame. Fails (leaving `map` unchanged) when the model's classes are not the map's,
+/// after each frame (in the order the frames finish, which is not always the log's order). Fails (leaving `map` unchanged) when the model's classes are not the map's,
 /// or when the log has no usable frame.
 pub fn fuse_log(
     map: &mut SurfelMap,
     path: &Path,
     inputs: &FuseInputs<'_>,
     options: &FuseOptions,
-    mut on_frame: impl FnMut(&FrameReport, usize),
+    mut on_frame: impl FnMut(&FrameReport, usize) + Send,
 ) -> Result<FuseReport> {
     let start = Instant::now();
     let model = inputs.classifier.model();
@@ -143,9 +148,11 @@ pub fn fuse_log(
         return Err(no_usable(&dropped));
     }
     let mut work = map.clone();
-    let mut reports = Vec::with_capacity(total);
-    for synced in log.frames(&plan)? {
-        let synced = synced?;
+    let cell_size_m = work.config().cell_size_m;
+    let classes = work.class_count();
+    let rule = work.config().rule;
+    // One frame: FK, the single-view core, integration and its statistics.
+    let process = |synced: SyncedFrame| -> Result<(FrameRecord, FrameReport)> {
         let t0 = Instant::now();
         let mut camera_to_base = chain.forward(&synced.joints)?;
         if let Some(b) = synced.base_to_world {
@@ -166,12 +173,7 @@ pub fn fuse_log(
             light: *inputs.light,
             pixel_quality: None,
         };
-        let record = integrate(
-            &obs,
-            work.config().cell_size_m,
-            work.class_count(),
-            &work.config().rule,
-        )?;
+        let record = integrate(&obs, cell_size_m, classes, &rule)?;
         let (mut conf, mut n, mut right, mut labelled) = (0.0, 0usize, 0usize, 0usize);
         for i in 0..view.posteriors.width * view.posteriors.height {
             if let Some((c, p)) = view.posteriors.argmax(i) {
@@ -195,13 +197,62 @@ pub fn fuse_log(
             single_view_accuracy: (labelled > 0).then(|| right as f64 / labelled as f64),
             millis: t0.elapsed().as_secs_f64() * 1e3,
         };
+        Ok((record, report))
+    };
+    // Frames are decoded on this thread and analysed a few at a time (rayon: the frames and
+    // the pixels inside each share the pool); the records are added in log order afterwards,
+    // so the map is the one a frame-by-frame run gives, bit for bit.
+    let in_flight = rayon::current_num_threads().max(1) + 1;
+    let on_frame = Mutex::new(&mut on_frame);
+    let (read_error, mut done) = std::thread::scope(|scope| -> Result<_> {
+        let (tx, rx) = std::sync::mpsc::sync_channel::<SyncedFrame>(in_flight);
+        let workers = scope.spawn(|| {
+            rx.into_iter()
+                .par_bridge()
+                .map(|synced| {
+                    let index = synced.index;
+                    let out = process(synced);
+                    if let Ok((_, report)) = &out {
+                        let mut f = on_frame.lock().unwrap_or_else(|e| e.into_inner());
+                        (*f)(report, total);
+                    }
+                    (index, out)
+                })
+                .collect::<Vec<_>>()
+        });
+        let mut read_error = None;
+        for synced in log.frames(&plan)? {
+            match synced {
+                Ok(f) => {
+                    if tx.send(f).is_err() {
+                        break; // the workers stopped (a panic, reported below)
+                    }
+                }
+                Err(e) => {
+                    read_error = Some(e);
+                    break;
+                }
+            }
+        }
+        drop(tx);
+        let done = workers
+            .join()
+            .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        Ok((read_error, done))
+    })?;
+    done.sort_by_key(|d| d.0);
+    let mut reports = Vec::with_capacity(done.len());
+    for (_, out) in done {
+        let (record, report) = out?;
         if record.is_empty() {
             *dropped.entry("nothing_classified".into()).or_default() += 1;
         } else {
             work.add_frame(record)?;
-            reports.push(report.clone());
+            reports.push(report);
         }
-        on_frame(&report, total);
+    }
+    if let Some(e) = read_error {
+        return Err(e);
     }
     if reports.is_empty() {
         return Err(no_usable(&dropped));

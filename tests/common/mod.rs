@@ -171,3 +171,39 @@ pub fn image_bytes(encoding: &str, width: u32, height: u32, step: u32, data: &[u
     };
     surfmap::log::cdr::encode(&msg).unwrap()
 }
+
+/// A K_d model of the four classes (trained on well separated synthetic K_d values, fixed C
+/// and γ), and the light file, written with the crate's writers.
+pub fn model_and_light(dir: &Path) -> (std::path::PathBuf, std::path::PathBuf) {
+    let mut set = surfmap::classify::TrainingSet::new(3);
+    for c in 0..MODEL_CLASSES.len() {
+        let mut f = surfmap::features::FeatureImage::nan(8, 8, 3);
+        for (i, v) in f.data.iter_mut().enumerate() {
+            *v = 0.1 + 0.2 * c as f32 + 0.01 * ((i * 7) % 5) as f32;
+        }
+        set.add_frame(
+            &f,
+            surfmap::classify::PixelClasses::All(c),
+            MODEL_CLASSES.len(),
+            1,
+        );
+    }
+    let classes: Vec<String> = MODEL_CLASSES.iter().map(|s| s.to_string()).collect();
+    let options = surfmap::classify::TrainOptions {
+        c: Some(1.0),
+        gamma: Some(1.0),
+        ..surfmap::classify::TrainOptions::default()
+    };
+    let model =
+        surfmap::classify::train(&set, surfmap::features::FeatureKind::Kd, &classes, &options)
+            .unwrap();
+    let model_path = dir.join("model.json");
+    model.write(&model_path).unwrap();
+    let light_path = dir.join("light.json");
+    // the light position as `surfmap calibrate` writes it (its other keys are not read)
+    std::fs::write(&light_path, br#"{"position_m": [0.06, -0.04, 0.0]}"#).unwrap();
+    (model_path, light_path)
+}
+
+/// The classes of [`model_and_light`]'s model.
+pub const MODEL_CLASSES: [&str; 4] = ["painted", "timber", "rusted", "blasted"];
