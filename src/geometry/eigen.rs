@@ -220,8 +220,11 @@ impl SymMat3 {
     }
 }
 
-/// Newton steps of the batched solver (enough for λ0/λ1 up to ~0.2; the rest are re-solved).
-const BATCH_NEWTON_STEPS: usize = 5;
+/// Newton steps of the batched solver (enough for λ0/λ1 up to ~0.1; the rest are re-solved).
+const BATCH_NEWTON_STEPS: usize = 4;
+/// The batched solver's λ0 is settled when its last Newton step is below this fraction of the
+/// trace (the step after it would be far smaller: the error is squared each step).
+const BATCH_SETTLED: f64 = 1e-8;
 
 /// Many symmetric 3×3 matrices as a structure of arrays (one `Vec` per entry, equal lengths),
 /// the input of [`normals_batch`], and its outputs.
@@ -330,9 +333,10 @@ pub fn normals_batch(batch: &mut CovarianceBatch) {
             let a01 = c * e - b * f_;
             let a02 = b * e - c * d_;
             let det = a * a00 + b * a01 + c * a02;
-            let mut lambda = 0.0f64;
-            let mut step = 0.0f64;
-            for _ in 0..BATCH_NEWTON_STEPS {
+            // the first Newton step from 0 is d/m
+            let mut lambda = det / m;
+            let mut step = lambda;
+            for _ in 1..BATCH_NEWTON_STEPS {
                 let fl = ((lambda - t) * lambda + m) * lambda - det;
                 let df = (3.0 * lambda - 2.0 * t) * lambda + m;
                 step = fl / df;
@@ -352,8 +356,10 @@ pub fn normals_batch(batch: &mut CovarianceBatch) {
             let (best, nb) = if pick2 { (c2, n2) } else { (ca, na) };
             let inv = 1.0 / nb.sqrt();
             let t2 = t * t;
-            let settled =
-                (t > 0.0) & (m > 1e-14 * t2) & (step.abs() <= 1e-10 * t) & (nb > 1e-16 * t2 * t2);
+            let settled = (t > 0.0)
+                & (m > 1e-14 * t2)
+                & (step.abs() <= BATCH_SETTLED * t)
+                & (nb > 1e-16 * t2 * t2);
             // NaN marks the matrices left to the one-at-a-time solver
             let mark = if settled { 0.0 } else { f64::NAN };
             nx[i] = best[0] * inv + mark;

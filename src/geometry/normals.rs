@@ -386,12 +386,18 @@ impl Band<'_> {
                     sub(&mut acc, &col0[u - r0 - 1]);
                 }
             }
-            let pt = self.cloud.points[v * w + u];
             if self.state[v * w + u] == 0 {
                 normals[u] = nan;
                 curvature[u] = f32::NAN;
                 continue;
             }
+            // the common case: the largest window has no jump and enough points
+            if !col0.is_empty() && acc[FLAG] == 0.0 && acc[0] >= p.min_neighbours as f64 {
+                batch.push(&covariance(&acc));
+                pending.push(u);
+                continue;
+            }
+            let pt = self.cloud.points[v * w + u];
             let mut deferred = false;
             let mut sparse = false;
             for (k, &r) in self.radii.iter().enumerate() {

@@ -79,7 +79,9 @@ impl Incidence {
     }
 }
 
-/// K_d of one pixel from its 8-bit colour, point and unit normal; `None` where undefined.
+/// K_d of one pixel from its 8-bit colour, point and normal; `None` where undefined. The same
+/// eqs. 10–12 as [`Incidence`] in f32 (K_d needs 1e-4, f32 gives 1e-7) with one square root
+/// and one division: `r²/cos θ_i = r² · √(r² |N|²) / (L·N)`.
 #[inline]
 pub fn kd_pixel(
     rgb: [u8; 3],
@@ -97,14 +99,22 @@ pub fn kd_pixel(
     if rgb.iter().all(|&c| c < params.min_signal_dn) {
         return None;
     }
-    let p = Point3::new(point.x as f64, point.y as f64, point.z as f64);
-    let n = Vector3::new(normal.x as f64, normal.y as f64, normal.z as f64);
-    let inc = Incidence::at(&p, &n, &light.position_m);
-    if inc.cos_incidence.is_nan() || inc.cos_incidence < params.min_cos_incidence {
+    let s = &light.position_m;
+    let l = Vector3::new(
+        s.x as f32 - point.x,
+        s.y as f32 - point.y,
+        s.z as f32 - point.z,
+    );
+    let r2 = l.norm_squared();
+    let ln = l.dot(normal);
+    let rn = (r2 * normal.norm_squared()).sqrt();
+    // cos θ_i = ln / rn; `!(≥)` also rejects NaN
+    let trusted = ln >= params.min_cos_incidence as f32 * rn;
+    if !trusted {
         return None;
     }
-    let k = inc.kd_factor() / 255.0;
-    Some(rgb.map(|c| (c as f64 * k) as f32))
+    let k = r2 * rn / (ln * 255.0);
+    Some(rgb.map(|c| c as f32 * k))
 }
 
 /// The K_d image (3 channels) of a frame's colour, points and normals.
@@ -138,13 +148,26 @@ pub fn kd_image_into(
     if rgb.data.len() != 3 * n || normals.normals.len() != n || cloud.points.len() != n {
         return;
     }
+    let w = cloud.width.max(1);
     out.data
-        .par_chunks_mut(3)
-        .zip(rgb.data.par_chunks(3))
-        .zip(cloud.points.par_iter().zip(normals.normals.par_iter()))
-        .for_each(|((o, c), (p, nrm))| {
-            if let Some(k) = kd_pixel([c[0], c[1], c[2]], p, nrm, light, params) {
-                o.copy_from_slice(&k);
+        .par_chunks_mut(3 * w)
+        .zip(rgb.data.par_chunks(3 * w))
+        .zip(
+            cloud
+                .points
+                .par_chunks(w)
+                .zip(normals.normals.par_chunks(w)),
+        )
+        .for_each(|((orow, crow), (prow, nrow))| {
+            for (((o, c), p), nrm) in orow
+                .chunks_exact_mut(3)
+                .zip(crow.chunks_exact(3))
+                .zip(prow)
+                .zip(nrow)
+            {
+                if let Some(k) = kd_pixel([c[0], c[1], c[2]], p, nrm, light, params) {
+                    o.copy_from_slice(&k);
+                }
             }
         });
 }
@@ -164,6 +187,33 @@ mod tests {
         let factor = 1.01 * 1.01f64.sqrt();
         for (c, v) in [51.0, 102.0, 204.0].iter().zip(k) {
             assert!((v as f64 - c / 255.0 * factor).abs() < 1e-6);
+        }
+    }
+
+    proptest::proptest! {
+        /// The f32 pixel path equals eq. 10 through the f64 [`Incidence`] within 1e-5.
+        #[test]
+        fn f32_pixel_agrees_with_incidence(
+            px in -0.5f32..0.5, py in -0.4f32..0.4, pz in 0.3f32..2.0,
+            a in -1.0f32..1.0, b in -1.0f32..1.0, lx in -0.1f64..0.1, ly in -0.1f64..0.1,
+            c in 10u8..250,
+        ) {
+            let p = Point3::new(px, py, pz);
+            let n = Vector3::new(a, b, -1.5).normalize();
+            let light = LightSource::at(lx, ly, 0.0);
+            let prm = KdParams::default();
+            let inc = Incidence::at(
+                &Point3::new(px as f64, py as f64, pz as f64),
+                &Vector3::new(n.x as f64, n.y as f64, n.z as f64),
+                &light.position_m,
+            );
+            match kd_pixel([c, c, c], &p, &n, &light, &prm) {
+                Some(k) => {
+                    let truth = c as f64 / 255.0 * inc.kd_factor();
+                    proptest::prop_assert!((k[0] as f64 / truth - 1.0).abs() < 1e-5);
+                }
+                None => proptest::prop_assert!(inc.cos_incidence < prm.min_cos_incidence + 1e-6),
+            }
         }
     }
 
