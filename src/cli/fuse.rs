@@ -4,7 +4,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{bail, Context};
+use anyhow::bail;
 use indicatif::{ProgressBar, ProgressStyle};
 use surfmap::classify::{Classifier, SurfaceModel};
 use surfmap::log::{SyncOptions, Topics};
@@ -172,7 +172,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             f.index, f.stamp_ns, f.pixels_fused, f.surfels, f.mean_pixel_confidence, f.millis
         ));
     })
-    .with_context(|| format!("fusing {}", args.log.display()))?;
+    .map_err(|e| {
+        // Most library errors already name the log; say which log only where they do not.
+        let log = args.log.display().to_string();
+        let message = e.to_string();
+        if message.contains(&log) {
+            anyhow::Error::new(e)
+        } else {
+            anyhow::Error::new(e).context(format!("fusing {log}"))
+        }
+    })?;
     bar.finish_and_clear();
     map.write(&args.out)?;
     let dropped: usize = report.frames_dropped.values().sum();
