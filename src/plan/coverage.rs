@@ -368,18 +368,12 @@ fn reseed_ik(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::frame::CameraIntrinsics;
     use crate::plan::reach::FreeCamera;
     use crate::plan::visibility::{MeshOccluder, NoOcclusion};
-    use crate::reflectance::LightSource;
     use nalgebra::{Point3, Vector3};
 
     fn sensor() -> Sensor {
-        Sensor {
-            camera: CameraIntrinsics::centred(640, 480, 525.0),
-            light: LightSource::at(0.0, -0.05, 0.0),
-            border_px: 4.0,
-        }
+        Sensor::test_640x480(0.05)
     }
 
     /// A 2 m × 0.5 m plate facing +z at 2 cm.

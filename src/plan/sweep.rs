@@ -305,17 +305,11 @@ pub fn plan_passes(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::frame::CameraIntrinsics;
     use crate::plan::model::WorkingRange;
     use crate::plan::view::{look_at, surfel_in_view};
-    use crate::reflectance::LightSource;
 
     fn sensor() -> Sensor {
-        Sensor {
-            camera: CameraIntrinsics::centred(640, 480, 525.0),
-            light: LightSource::at(0.0, -0.05, 0.0),
-            border_px: 4.0,
-        }
+        Sensor::test_640x480(0.05)
     }
 
     /// A 2 m × 0.6 m plate facing +z, a 2 m × 0.3 m plate facing +y, and a 0.2 m × 0.2 m plate

@@ -25,6 +25,19 @@ pub struct Sensor {
     pub border_px: f64,
 }
 
+#[cfg(test)]
+impl Sensor {
+    /// The planner tests' sensor: 640×480 at f = 525 px, the light `light_up_m` above the lens
+    /// in the optical frame, a 4 px border.
+    pub(crate) fn test_640x480(light_up_m: f64) -> Self {
+        Sensor {
+            camera: CameraIntrinsics::centred(640, 480, 525.0),
+            light: LightSource::at(0.0, -light_up_m, 0.0),
+            border_px: 4.0,
+        }
+    }
+}
+
 /// How one surfel appears in one view (only for surfels inside the image and the working range).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SurfelInView {
@@ -109,11 +122,7 @@ mod tests {
     use super::*;
 
     fn sensor() -> Sensor {
-        Sensor {
-            camera: CameraIntrinsics::centred(640, 480, 525.0),
-            light: LightSource::at(0.0, -0.08, 0.0),
-            border_px: 4.0,
-        }
+        Sensor::test_640x480(0.08)
     }
 
     #[test]

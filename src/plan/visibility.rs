@@ -187,9 +187,7 @@ pub fn visible_surfels(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::frame::CameraIntrinsics;
     use crate::plan::view::look_at;
-    use crate::reflectance::LightSource;
 
     fn square(z: f64, half: f64) -> Vec<[Point3<f64>; 3]> {
         let p = |x: f64, y: f64| Point3::new(x, y, z);
@@ -200,11 +198,7 @@ mod tests {
     }
 
     fn sensor() -> Sensor {
-        Sensor {
-            camera: CameraIntrinsics::centred(640, 480, 525.0),
-            light: LightSource::at(0.0, -0.08, 0.0),
-            border_px: 4.0,
-        }
+        Sensor::test_640x480(0.08)
     }
 
     #[test]
