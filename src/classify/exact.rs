@@ -307,9 +307,7 @@ impl ExactSvm {
             &mut scratch.p,
             observe,
         );
-        for (m, &c) in self.class_of.iter().enumerate() {
-            out[c] = scratch.p[m];
-        }
+        self.to_class_order(&scratch.p, out);
         iters
     }
 
@@ -329,10 +327,15 @@ impl ExactSvm {
             &mut scratch.p,
             observe,
         );
-        for (m, &c) in self.class_of.iter().enumerate() {
-            out[c] = scratch.p[m];
-        }
+        self.to_class_order(&scratch.p, out);
         iters
+    }
+
+    /// Posteriors `p` in LIBSVM's label order written into `out` in our class order.
+    fn to_class_order(&self, p: &[f64], out: &mut [f64]) {
+        for (m, &c) in self.class_of.iter().enumerate() {
+            out[c] = p[m];
+        }
     }
 
     /// Class posteriors of a raw feature vector (scaling applied here).
