@@ -191,6 +191,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             &s(&light),
             "--out",
             &s(&map),
+            "--stats",
+            &s(&out.join("fuse.json")),
         ]),
         fuse::run,
     )?;
@@ -265,11 +267,44 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         report::run,
     )?;
 
+    print_accuracy(out)?;
     println!(
         "\ndemo finished in {:.0} s; everything is in {} (open {} in a browser)",
         total.elapsed().as_secs_f64(),
         out.display(),
         out.join("report.html").display()
+    );
+    Ok(())
+}
+
+/// The accuracy figures of this run side by side, read back from the files the steps wrote:
+/// the map per surfel against the structure (`evaluation.json`), and the single view against the
+/// map on the same labelled pixels (`fuse.json`, key `same_pixel`).
+fn print_accuracy(out: &Path) -> anyhow::Result<()> {
+    let evaluation: serde_json::Value = surfmap::atomic::read_json(&out.join("evaluation.json"))?;
+    let fuse: serde_json::Value = surfmap::atomic::read_json(&out.join("fuse.json"))?;
+    let pct = |v: &serde_json::Value| {
+        v.as_f64()
+            .map_or("-".into(), |a| format!("{:.2} %", 100.0 * a))
+    };
+    let sp = &fuse["same_pixel"];
+    println!("\n== Accuracy of this run");
+    println!(
+        "   per surfel vs the true surface (evaluation.json): fused {}; mean single-view per frame (fuse.json): {}",
+        pct(&evaluation["point_accuracy"]),
+        pct(&fuse["mean_single_view_accuracy"])
+    );
+    println!(
+        "   same {} labelled pixels the single view classified (fuse.json same_pixel): single-view {}, fused map {}",
+        sp["counts"]["classified"],
+        pct(&sp["single_view_accuracy"]),
+        pct(&sp["fused_accuracy"])
+    );
+    println!(
+        "   all {} labelled pixels with depth: single-view {} (unclassified = wrong), fused map {} (no surfel = wrong)",
+        sp["counts"]["labelled"],
+        pct(&sp["single_view_accuracy_all"]),
+        pct(&sp["fused_accuracy_all"])
     );
     Ok(())
 }

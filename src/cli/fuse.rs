@@ -9,6 +9,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use surfmap::classify::{Classifier, SurfaceModel};
 use surfmap::log::{SyncOptions, Topics};
 use surfmap::map::fuse::{fuse_log, FuseInputs, FuseOptions};
+use surfmap::map::same_pixel::SamePixelComparison;
 use surfmap::map::{FusionRule, MapConfig, SurfelMap};
 use surfmap::robot::RobotModel;
 use surfmap::LightSource;
@@ -37,7 +38,8 @@ pub struct Args {
     /// Add the log to this existing map instead of starting an empty one.
     #[arg(long)]
     into: Option<PathBuf>,
-    /// Per-frame statistics and the summary as JSON.
+    /// Per-frame statistics and the summary as JSON (with `same_pixel`, the single-view and the
+    /// fused class of the same labelled pixels, when the log has label images).
     #[arg(long)]
     stats: Option<PathBuf>,
     /// Name of the run in the map (default: the log's file name).
@@ -208,6 +210,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             100.0 * a
         );
     }
+    if let Some(c) = &report.same_pixel {
+        print_same_pixel(c);
+    }
     let s = &report.summary;
     println!(
         "{}: {} frames, {} surfels, observed area {:.3} m², mean entropy {:.3} nats ({:.1} s)",
@@ -223,4 +228,29 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         println!("{}", p.display());
     }
     Ok(())
+}
+
+/// The same-pixel comparison, two lines: the classified pixels, then every labelled pixel.
+fn print_same_pixel(c: &SamePixelComparison) {
+    let pct = |a: Option<f64>| a.map_or("-".to_string(), |a| format!("{:.2} %", 100.0 * a));
+    let n = &c.counts;
+    println!(
+        "same pixels ({} labelled pixels the single view classified, {} frames): single-view {}, \
+         fused map {} (per-frame means {} / {}; {} px without a surfel count wrong)",
+        n.classified,
+        c.frames,
+        pct(c.single_view_accuracy),
+        pct(c.fused_accuracy),
+        pct(c.mean_frame_single_view_accuracy),
+        pct(c.mean_frame_fused_accuracy),
+        n.classified_without_surfel
+    );
+    println!(
+        "all {} labelled pixels with depth: single-view {} (unclassified count wrong), fused map {} \
+         ({} px without a surfel count wrong)",
+        n.labelled,
+        pct(c.single_view_accuracy_all),
+        pct(c.fused_accuracy_all),
+        n.without_surfel
+    );
 }

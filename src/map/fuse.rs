@@ -5,7 +5,9 @@
 //! K_d, SVM posteriors) and [`integrate`](super::integrate::integrate) per frame. The log is read
 //! and decoded on one thread while a few frames at a time are analysed in parallel (rayon, which
 //! also runs each frame's pixels in parallel); the frame records are added in log order, so the
-//! map does not depend on the thread count.
+//! map does not depend on the thread count. Frames with label images (simulated logs) are also
+//! tallied per pixel, and once the whole log is fused their pixels are compared with the final
+//! map ([`super::same_pixel`]).
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -18,6 +20,7 @@ use serde::Serialize;
 
 use super::integrate::{integrate, Observation};
 use super::record::{FrameId, FrameRecord};
+use super::same_pixel::{self, PixelTally, SamePixelComparison};
 use super::{MapSummary, RunInfo, SurfelMap};
 use crate::classify::Classifier;
 use crate::error::{Error, Result};
@@ -74,6 +77,9 @@ pub struct FuseReport {
     pub frames: Vec<FrameReport>,
     /// Mean single-view accuracy over the frames with labels.
     pub mean_single_view_accuracy: Option<f64>,
+    /// The single-view and the fused class of the same labelled pixels, the fused class taken
+    /// from the final map (`None` when no fused frame has labels).
+    pub same_pixel: Option<SamePixelComparison>,
     /// The map afterwards.
     pub summary: MapSummary,
     /// Wall time, s.
@@ -152,7 +158,8 @@ pub fn fuse_log(
     let classes = work.class_count();
     let rule = work.config().rule;
     // One frame: FK, the single-view core, integration and its statistics.
-    let process = |synced: SyncedFrame| -> Result<(FrameRecord, FrameReport)> {
+    type Processed = (FrameRecord, FrameReport, Option<PixelTally>);
+    let process = |synced: SyncedFrame| -> Result<Processed> {
         let t0 = Instant::now();
         let mut camera_to_base = chain.forward(&synced.joints)?;
         if let Some(b) = synced.base_to_world {
@@ -174,6 +181,10 @@ pub fn fuse_log(
             pixel_quality: None,
         };
         let record = integrate(&obs, cell_size_m, classes, &rule)?;
+        let tally = match &synced.frame.labels {
+            Some(l) => Some(PixelTally::of_observation(&obs, &l.data, cell_size_m)?),
+            None => None,
+        };
         let (mut conf, mut n, mut right, mut labelled) = (0.0, 0usize, 0usize, 0usize);
         for i in 0..view.posteriors.width * view.posteriors.height {
             if let Some((c, p)) = view.posteriors.argmax(i) {
@@ -197,7 +208,7 @@ pub fn fuse_log(
             single_view_accuracy: (labelled > 0).then(|| right as f64 / labelled as f64),
             millis: t0.elapsed().as_secs_f64() * 1e3,
         };
-        Ok((record, report))
+        Ok((record, report, tally))
     };
     // Frames are decoded on this thread and analysed a few at a time (rayon: the frames and
     // the pixels inside each share the pool); the records are added in log order afterwards,
@@ -212,7 +223,7 @@ pub fn fuse_log(
                 .map(|synced| {
                     let index = synced.index;
                     let out = process(synced);
-                    if let Ok((_, report)) = &out {
+                    if let Ok((_, report, _)) = &out {
                         let mut f = on_frame.lock().unwrap_or_else(|e| e.into_inner());
                         (*f)(report, total);
                     }
@@ -242,12 +253,16 @@ pub fn fuse_log(
     })?;
     done.sort_by_key(|d| d.0);
     let mut reports = Vec::with_capacity(done.len());
+    let mut tallies = Vec::new();
     for (_, out) in done {
-        let (record, report) = out?;
+        let (record, report, tally) = out?;
         if record.is_empty() {
             *dropped.entry("nothing_classified".into()).or_default() += 1;
         } else {
             work.add_frame(record)?;
+            if let Some(t) = tally {
+                tallies.push((report.index, t));
+            }
             reports.push(report);
         }
     }
@@ -291,6 +306,7 @@ pub fn fuse_log(
             .insert("fused_at_unix_s".into(), t.as_secs().to_string());
     }
     work.set_run_info(info);
+    let same_pixel = (!tallies.is_empty()).then(|| same_pixel::compare(&work, &tallies));
     *map = work;
     Ok(FuseReport {
         run,
@@ -299,6 +315,7 @@ pub fn fuse_log(
         frames_dropped: dropped,
         mean_single_view_accuracy: (!accuracies.is_empty())
             .then(|| accuracies.iter().sum::<f64>() / accuracies.len() as f64),
+        same_pixel,
         frames: reports,
         summary: map.summary(),
         seconds: start.elapsed().as_secs_f64(),

@@ -11,7 +11,7 @@
 //! blocks' sums are then gathered by voxel and combined in block order, in parallel over voxels.
 //! Blocks are fixed by the image, so the result does not depend on the thread count.
 
-use nalgebra::{Isometry3, Point3, Vector3};
+use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
 use rayon::prelude::*;
 
 use super::belief::FusionRule;
@@ -89,6 +89,43 @@ impl Observation<'_> {
             ));
         }
         Ok(n)
+    }
+}
+
+/// The association rule of integration: a pixel's point in the camera optical frame (metres)
+/// belongs to the voxel `round(T p / cell)` of the URDF root frame, `T = camera_to_base`. Used by
+/// [`integrate`] and by everything that must find the surfel a pixel went into (e.g.
+/// [`super::same_pixel`]), so that the rule exists once.
+#[derive(Debug, Clone, Copy)]
+pub struct Association {
+    rot: Matrix3<f64>,
+    trans: Vector3<f64>,
+    cell_size_m: f64,
+}
+
+impl Association {
+    /// The rule for a camera at `camera_to_base` and a map with cells of `cell_size_m`.
+    pub fn new(camera_to_base: &Isometry3<f64>, cell_size_m: f64) -> Self {
+        Association {
+            rot: camera_to_base.rotation.to_rotation_matrix().into_inner(),
+            trans: camera_to_base.translation.vector,
+            cell_size_m,
+        }
+    }
+
+    /// The packed voxel key of a point in the optical frame (metres, already in f64), `None`
+    /// when it is not finite or outside the representable grid.
+    #[inline]
+    pub fn voxel_of(&self, point_camera: &Vector3<f64>) -> Option<u64> {
+        let pb = Point3::from(self.rot * point_camera + self.trans);
+        VoxelKey::of(&pb, self.cell_size_m).map(VoxelKey::pack)
+    }
+
+    /// The packed voxel key of an f32 point of the single-view core's cloud.
+    #[inline]
+    pub fn voxel_of_point(&self, point_camera: &Point3<f32>) -> Option<u64> {
+        let p = point_camera;
+        self.voxel_of(&Vector3::new(p.x as f64, p.y as f64, p.z as f64))
     }
 }
 
@@ -171,8 +208,8 @@ pub fn integrate(
     let k = classes;
     let width = obs.posteriors.width.max(1);
     let t = obs.camera_to_base;
-    let rot = t.rotation.to_rotation_matrix().into_inner();
-    let trans = t.translation.vector;
+    let association = Association::new(&t, cell_size_m);
+    let (rot, trans) = (association.rot, association.trans);
     let quality = rule.view_quality_fn();
 
     // 1. Per block of rows (parallel): key every usable pixel and sum it into its voxel.
@@ -209,8 +246,7 @@ pub fn integrate(
                 if q <= 0.0 || q.is_nan() {
                     continue;
                 }
-                let pb = Point3::from(rot * po + trans);
-                let Some(key) = VoxelKey::of(&pb, cell_size_m).map(VoxelKey::pack) else {
+                let Some(key) = association.voxel_of(&po) else {
                     continue;
                 };
                 let slot = match last {

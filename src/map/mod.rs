@@ -4,7 +4,9 @@
 //! added by [`integrate::integrate`] + [`SurfelMap::add_frame`], removed by
 //! [`SurfelMap::remove_frame`] / [`SurfelMap::remove_source`], re-integrated after a pose
 //! correction by [`SurfelMap::reintegrate_frame`], and maps merge exactly like fusing all their
-//! frames ([`merge`]). Files: [`file`].
+//! frames ([`merge`]). Files: [`file`]. Accuracy: against a known structure per surfel
+//! ([`evaluate`]), and per labelled pixel against the single view of the same pixels
+//! ([`same_pixel`]).
 //!
 //! ```
 //! use surfmap::map::{MapConfig, SurfelMap};
@@ -19,6 +21,7 @@ pub mod fuse;
 pub mod integrate;
 pub mod merge;
 pub mod record;
+pub mod same_pixel;
 pub mod surfel;
 pub mod synthetic;
 
@@ -29,7 +32,7 @@ use nalgebra::{Isometry3, Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
 pub use belief::FusionRule;
-pub use integrate::{integrate, Observation};
+pub use integrate::{integrate, Association, Observation};
 pub use record::{FrameId, FrameRecord, FrameStats};
 pub use surfel::{Contribution, ReflectanceSample, Surfel, VoxelKey};
 
