@@ -106,6 +106,14 @@ pub struct InspectArgs {
     /// Sweep overlap between neighbouring views of a pass (0–0.9).
     #[arg(long, default_value_t = 0.2)]
     pub overlap: f64,
+    /// What NBV draws candidates from besides entropy-weighted proposals, comma separated:
+    /// `sweep` (every feasible view of the sweep's laid-out passes), `aimed` (proposals aimed at
+    /// not yet confident surfels some known feasible view sees); `none` for neither.
+    #[arg(long, value_delimiter = ',', default_value = "sweep,aimed")]
+    pub nbv_candidates: Vec<String>,
+    /// Share of NBV's aimed proposals left to plain entropy-weighted proposals (0–1).
+    #[arg(long, default_value_t = 0.2)]
+    pub explore_fraction: f64,
 }
 
 /// The light in the optical frame from the URDF's `light_link`, if the mount has one.
@@ -364,11 +372,29 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             added.join(" ")
         );
     }
+    let (mut sweep_views, mut aimed_proposals) = (false, false);
+    for c in &args.nbv_candidates {
+        match c.trim() {
+            "sweep" => sweep_views = true,
+            "aimed" => aimed_proposals = true,
+            "none" => {}
+            other => bail!("--nbv-candidates '{other}' is not one of sweep, aimed, none"),
+        }
+    }
+    if !(0.0..=1.0).contains(&args.explore_fraction) {
+        bail!(
+            "--explore-fraction {} must be within 0–1",
+            args.explore_fraction
+        );
+    }
     let options = InspectOptions {
         views: args.views,
         candidates: args.candidates,
         confident: args.confident,
         seed: args.seed,
+        sweep_views,
+        aimed_proposals,
+        explore_fraction: args.explore_fraction,
         ..Default::default()
     };
     if let Some(path) = &args.measure_model {

@@ -19,7 +19,7 @@ use super::view::{look_at, Sensor, SurfelInView};
 use super::visibility::{camera_is_clear, visible_surfels, Occluder, VisibilityRules};
 
 /// A feasible view and what it sees.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Candidate {
     /// The joints and their FK.
     pub reached: Reached,
@@ -64,20 +64,33 @@ impl Default for CandidateOptions {
     }
 }
 
-/// Draw `options.proposals` camera poses looking at uncertain surfels (see the module doc).
+/// Draw `options.proposals` camera poses looking at uncertain surfels (see the module doc):
+/// targets with probability proportional to their class entropy.
 pub fn propose_poses(
     surfels: &[PlanSurfel],
     rules: &VisibilityRules,
     options: &CandidateOptions,
 ) -> Vec<Isometry3<f64>> {
     let weights: Vec<f64> = surfels.iter().map(|s| s.entropy_bits()).collect();
+    propose_poses_weighted(surfels, &weights, rules, options)
+}
+
+/// Draw `options.proposals` camera poses looking at targets drawn with probability proportional
+/// to `weights` (one per surfel, ≥ 0; none if they sum to 0), each from a distance and direction
+/// drawn as the module doc says.
+pub fn propose_poses_weighted(
+    surfels: &[PlanSurfel],
+    weights: &[f64],
+    rules: &VisibilityRules,
+    options: &CandidateOptions,
+) -> Vec<Isometry3<f64>> {
     let total: f64 = weights.iter().sum();
-    if surfels.is_empty() || total <= 0.0 {
+    if surfels.is_empty() || weights.len() != surfels.len() || !(total > 0.0) {
         return Vec::new();
     }
     let mut cumulative = Vec::with_capacity(weights.len());
     let mut acc = 0.0;
-    for w in &weights {
+    for w in weights {
         acc += w;
         cumulative.push(acc);
     }
@@ -123,6 +136,128 @@ pub fn propose_poses(
         }
     }
     poses
+}
+
+/// Feasible views known before a planning step — e.g. every feasible view of the coverage
+/// sweep's passes ([`super::coverage::feasible_pass_views`]: lawnmower passes at several
+/// standoffs and tilts, IK-checked) — and the surfels that some known feasible view sees.
+///
+/// The library's views are offered to the greedy selection as ready candidates next to the
+/// freshly proposed ones, and it steers the proposals ([`CandidateLibrary::propose`]): most are
+/// aimed at surfels some feasible view is known to see and that are not yet confident (the tail
+/// of an inspection: surfels one view left unsure), the rest, `explore_fraction`, at any
+/// uncertain surfel as in [`propose_poses`], so that surfels no known view sees are still
+/// tried. Whatever feasible views a step finds are learned ([`CandidateLibrary::learn`]).
+/// Nothing here looks at a true class: only geometry, kinematics and the current belief.
+#[derive(Debug, Clone, Default)]
+pub struct CandidateLibrary {
+    /// The ready feasible views.
+    pub views: Vec<Candidate>,
+    /// `reachable[i]`: some known feasible view sees surfel `i`.
+    pub reachable: Vec<bool>,
+}
+
+/// How a [`CandidateLibrary`] steers the proposals.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LibraryProposals {
+    /// Share of the proposals aimed at any uncertain surfel (entropy-weighted over all), 0–1.
+    pub explore_fraction: f64,
+    /// A surfel whose most probable class has at least this probability counts as confident;
+    /// the other proposals aim at reachable surfels below it (entropy-weighted; at every
+    /// reachable surfel by entropy once all are confident, and like [`propose_poses`] while no
+    /// reachable surfel is known).
+    pub confident: f64,
+}
+
+impl Default for LibraryProposals {
+    fn default() -> Self {
+        LibraryProposals {
+            explore_fraction: 0.2,
+            confident: 0.9,
+        }
+    }
+}
+
+impl CandidateLibrary {
+    /// A library of `views` over a set of `surfel_count` surfels.
+    pub fn new(views: Vec<Candidate>, surfel_count: usize) -> Self {
+        let mut lib = CandidateLibrary {
+            views: Vec::new(),
+            reachable: vec![false; surfel_count],
+        };
+        lib.learn(&views);
+        lib.views = views;
+        lib
+    }
+
+    /// Mark the surfels the feasible views `found` see as reachable (the views are not added).
+    pub fn learn(&mut self, found: &[Candidate]) {
+        for c in found {
+            for v in &c.seen {
+                if let Some(r) = self.reachable.get_mut(v.surfel) {
+                    *r = true;
+                }
+            }
+        }
+    }
+
+    /// Number of surfels some known feasible view sees.
+    pub fn reachable_count(&self) -> usize {
+        self.reachable.iter().filter(|&&r| r).count()
+    }
+
+    /// Draw `options.proposals` poses (see the type doc): `explore_fraction` of them as
+    /// [`propose_poses`] does, the rest at reachable, not yet confident surfels by entropy. The
+    /// two parts use different seeds derived from `options.seed`.
+    pub fn propose(
+        &self,
+        surfels: &[PlanSurfel],
+        rules: &VisibilityRules,
+        options: &CandidateOptions,
+        steer: &LibraryProposals,
+    ) -> Vec<Isometry3<f64>> {
+        let explore = ((options.proposals as f64 * steer.explore_fraction.clamp(0.0, 1.0))
+            .round() as usize)
+            .min(options.proposals);
+        let mut poses = propose_poses(
+            surfels,
+            rules,
+            &CandidateOptions {
+                proposals: explore,
+                ..*options
+            },
+        );
+        let aimed = CandidateOptions {
+            proposals: options.proposals - explore,
+            seed: options.seed ^ 0x7a11_5eed,
+            ..*options
+        };
+        let reachable = |i: usize| self.reachable.get(i).copied().unwrap_or(false);
+        let mut weights: Vec<f64> = surfels
+            .iter()
+            .enumerate()
+            .map(|(i, s)| {
+                if reachable(i) && s.confidence() < steer.confident {
+                    s.entropy_bits()
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        if !weights.iter().any(|&w| w > 0.0) {
+            weights = surfels
+                .iter()
+                .enumerate()
+                .map(|(i, s)| if reachable(i) { s.entropy_bits() } else { 0.0 })
+                .collect();
+        }
+        if !weights.iter().any(|&w| w > 0.0) {
+            // Nothing reachable is known yet: aim as the plain proposals do.
+            weights = surfels.iter().map(|s| s.entropy_bits()).collect();
+        }
+        poses.extend(propose_poses_weighted(surfels, &weights, rules, &aimed));
+        poses
+    }
 }
 
 /// Why a pose is not a feasible view.

@@ -24,7 +24,7 @@
 
 use rayon::prelude::*;
 
-use super::candidates::feasible_view;
+use super::candidates::{feasible_view, Candidate};
 use super::reach::{JointValues, Reachability, Reached};
 use super::surfels::PlanSurfel;
 use super::sweep::{plan_passes, SweepOptions};
@@ -99,11 +99,120 @@ pub struct CoverageSweep {
     pub coverable: usize,
 }
 
+/// A feasible view of a laid-out pass: what it sees, and where in the layout it comes from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PassCandidate {
+    /// The view (joints, FK pose, the surfels it sees with their distance and incidence).
+    pub candidate: Candidate,
+    /// Index of its pass.
+    pub pass: usize,
+    /// Position in the pass's boustrophedon order.
+    pub slot: usize,
+    /// Standoff of the pass, metres.
+    pub standoff_m: f64,
+    /// Tilt of the pass from the face normal, degrees.
+    pub tilt_deg: f64,
+    /// The surface point the view is aimed at, metres.
+    pub target: nalgebra::Point3<f64>,
+}
+
+/// Every feasible view of the passes laid out over a structure (steps 1 and 2 of the module
+/// doc), before any is chosen. The next-best-view planner draws on these as ready, IK-checked
+/// candidates ([`super::candidates::CandidateLibrary`]).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PassCandidates {
+    /// The feasible views, in pass order.
+    pub views: Vec<PassCandidate>,
+    /// Faces found.
+    pub faces: usize,
+    /// Passes laid out.
+    pub passes: usize,
+    /// Views laid out (feasible or not).
+    pub proposed: usize,
+}
+
+impl PassCandidates {
+    /// The views as plain candidates (for the next-best-view planner).
+    pub fn candidates(&self) -> Vec<Candidate> {
+        self.views.iter().map(|v| v.candidate.clone()).collect()
+    }
+}
+
 struct Job {
     pass: usize,
     slot: usize,
     standoff_m: f64,
     tilt_deg: f64,
+}
+
+/// Lay out the passes over the surfels with `layout_over[i]` true (all when `None`) and keep the
+/// feasible views (steps 1 and 2 of the module doc); each view is tried at each roll of
+/// `rolls_deg` (none: 0°) and the first feasible one is kept. Visibility counts every surfel.
+/// Parallel over views (rayon).
+#[allow(clippy::too_many_arguments)]
+pub fn feasible_pass_views(
+    surfels: &[PlanSurfel],
+    layout_over: Option<&[bool]>,
+    sensor: &Sensor,
+    occ: &dyn Occluder,
+    rules: &VisibilityRules,
+    robot: &dyn Reachability,
+    layout: &SweepOptions,
+    rolls_deg: &[f64],
+) -> PassCandidates {
+    let layout_surfels: Vec<PlanSurfel> = match layout_over {
+        Some(mask) => surfels
+            .iter()
+            .zip(mask)
+            .filter(|(_, &m)| m)
+            .map(|(s, _)| s.clone())
+            .collect(),
+        None => surfels.to_vec(),
+    };
+    let (faces, passes) = plan_passes(&layout_surfels, sensor, layout);
+    let mut jobs = Vec::new();
+    let mut eyes = Vec::new();
+    for (pi, p) in passes.iter().enumerate() {
+        for (slot, v) in p.views.iter().enumerate() {
+            jobs.push(Job {
+                pass: pi,
+                slot,
+                standoff_m: p.standoff_m,
+                tilt_deg: p.tilt_deg,
+            });
+            eyes.push(*v);
+        }
+    }
+    let rolls: &[f64] = if rolls_deg.is_empty() {
+        &[0.0]
+    } else {
+        rolls_deg
+    };
+    let feasible: Vec<Option<PassCandidate>> = jobs
+        .par_iter()
+        .zip(eyes.par_iter())
+        .map(|(job, v)| {
+            rolls.iter().find_map(|roll| {
+                let pose = look_at(&v.eye, &v.target, &v.down, roll.to_radians())?;
+                let candidate =
+                    feasible_view(&pose, None, surfels, sensor, occ, rules, robot).ok()?;
+                Some(PassCandidate {
+                    candidate,
+                    pass: job.pass,
+                    slot: job.slot,
+                    standoff_m: job.standoff_m,
+                    tilt_deg: job.tilt_deg,
+                    target: v.target,
+                })
+            })
+        })
+        .collect();
+    PassCandidates {
+        views: feasible.into_iter().flatten().collect(),
+        faces: faces.len(),
+        passes: passes.len(),
+        proposed: jobs.len(),
+    }
 }
 
 /// Plan the coverage sweep of `surfels` (see the module doc). Faces are laid out over the
@@ -121,63 +230,52 @@ pub fn plan_coverage_sweep(
     start: Option<&JointValues>,
     options: &CoverageOptions,
 ) -> CoverageSweep {
-    let layout: Vec<PlanSurfel> = match layout_over {
-        Some(mask) => surfels
-            .iter()
-            .zip(mask)
-            .filter(|(_, &m)| m)
-            .map(|(s, _)| s.clone())
-            .collect(),
-        None => surfels.to_vec(),
-    };
-    let (faces, passes) = plan_passes(&layout, sensor, &options.layout);
-    let mut jobs = Vec::new();
-    let mut eyes = Vec::new();
-    for (pi, p) in passes.iter().enumerate() {
-        for (slot, v) in p.views.iter().enumerate() {
-            jobs.push(Job {
-                pass: pi,
-                slot,
-                standoff_m: p.standoff_m,
-                tilt_deg: p.tilt_deg,
-            });
-            eyes.push(*v);
-        }
-    }
-    let rolls: Vec<f64> = if options.rolls_deg.is_empty() {
-        vec![0.0]
-    } else {
-        options.rolls_deg.clone()
-    };
-    let feasible: Vec<Option<SweepView>> = jobs
-        .par_iter()
-        .zip(eyes.par_iter())
-        .map(|(job, v)| {
-            rolls.iter().find_map(|roll| {
-                let pose = look_at(&v.eye, &v.target, &v.down, roll.to_radians())?;
-                let c = feasible_view(&pose, None, surfels, sensor, occ, rules, robot).ok()?;
-                Some(SweepView {
-                    reached: c.reached,
-                    seen: c.seen.iter().map(|s| s.surfel).collect(),
-                    pass: job.pass,
-                    slot: job.slot,
-                    layer: 0,
-                    added: 0,
-                    standoff_m: job.standoff_m,
-                    tilt_deg: job.tilt_deg,
-                    target: v.target,
-                })
-            })
+    let pass_views = feasible_pass_views(
+        surfels,
+        layout_over,
+        sensor,
+        occ,
+        rules,
+        robot,
+        &options.layout,
+        &options.rolls_deg,
+    );
+    cover_pass_views(&pass_views, surfels.len(), occ, rules, robot, start, options)
+}
+
+/// Steps 3 and 4 of the module doc over the feasible pass views of
+/// [`feasible_pass_views`] of a set of `surfel_count` surfels.
+pub fn cover_pass_views(
+    pass_views: &PassCandidates,
+    surfel_count: usize,
+    occ: &dyn Occluder,
+    rules: &VisibilityRules,
+    robot: &dyn Reachability,
+    start: Option<&JointValues>,
+    options: &CoverageOptions,
+) -> CoverageSweep {
+    let mut cands: Vec<SweepView> = pass_views
+        .views
+        .iter()
+        .map(|v| SweepView {
+            reached: v.candidate.reached.clone(),
+            seen: v.candidate.seen.iter().map(|s| s.surfel).collect(),
+            pass: v.pass,
+            slot: v.slot,
+            layer: 0,
+            added: 0,
+            standoff_m: v.standoff_m,
+            tilt_deg: v.tilt_deg,
+            target: v.target,
         })
         .collect();
-    let mut cands: Vec<SweepView> = feasible.into_iter().flatten().collect();
-    let mut coverable = vec![false; surfels.len()];
+    let mut coverable = vec![false; surfel_count];
     for c in &cands {
         for &s in &c.seen {
             coverable[s] = true;
         }
     }
-    let mut counts = vec![0u32; surfels.len()];
+    let mut counts = vec![0u32; surfel_count];
     let mut used = vec![false; cands.len()];
     let mut views: Vec<SweepView> = Vec::new();
     let mut layer_views = Vec::new();
@@ -203,9 +301,9 @@ pub fn plan_coverage_sweep(
         views,
         layer_views,
         layer_covered,
-        faces: faces.len(),
-        passes: passes.len(),
-        proposed: jobs.len(),
+        faces: pass_views.faces,
+        passes: pass_views.passes,
+        proposed: pass_views.proposed,
         feasible: cands.len(),
         coverable: coverable.iter().filter(|&&c| c).count(),
     }

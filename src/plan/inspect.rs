@@ -23,18 +23,19 @@ use nalgebra::Isometry3;
 use serde::Serialize;
 
 use super::candidates::{
-    feasible_candidates, feasible_view, propose_poses, Candidate, CandidateOptions,
+    feasible_candidates, feasible_view, propose_poses, Candidate, CandidateLibrary,
+    CandidateOptions, LibraryProposals,
 };
-use super::coverage::{plan_coverage_sweep, CoverageOptions, CoverageSweep};
+use super::coverage::{cover_pass_views, feasible_pass_views, CoverageOptions, CoverageSweep};
 use super::from_map::{matching_surfel, update_from_map};
 use super::greedy::{select_greedy, GreedyOptions};
 use super::measure::ConfusionCounter;
 use super::model::ObservationModel;
 use super::prior::{occluder_of, prior_from_scene, PriorStructure};
-use super::reach::{ArmReach, JointValues, Reached};
+use super::reach::{ArmReach, JointValues, Reachability, Reached};
 use super::rng::SplitMix64;
 use super::view::Sensor;
-use super::visibility::{MeshOccluder, VisibilityRules};
+use super::visibility::{camera_is_clear, MeshOccluder, VisibilityRules};
 use crate::classify::Classifier;
 use crate::error::{Error, Result};
 use crate::map::{integrate, FrameId, MapConfig, Observation, SurfelMap};
@@ -96,6 +97,9 @@ pub struct InspectWorld {
     pub sweep: Vec<Reached>,
     /// How the sweep was planned (its views, layers, candidates).
     pub sweep_plan: CoverageSweep,
+    /// Every feasible view of the sweep's laid-out passes (not only the chosen ones), as ready
+    /// candidates for the next-best-view policy.
+    pub library: CandidateLibrary,
 }
 
 /// Options of the loop.
@@ -111,6 +115,14 @@ pub struct InspectOptions {
     pub seed: u64,
     /// Joint travel that halves an NBV candidate's score, radians.
     pub travel_scale_rad: f64,
+    /// NBV also takes the sweep's feasible pass views as candidates ([`InspectWorld::library`]).
+    pub sweep_views: bool,
+    /// NBV aims most proposals at surfels some known feasible view sees that are not yet
+    /// confident ([`CandidateLibrary::propose`]); otherwise all are drawn by entropy over every
+    /// surfel ([`propose_poses`]).
+    pub aimed_proposals: bool,
+    /// Share of the aimed proposals' budget left to plain entropy-weighted proposals (0–1).
+    pub explore_fraction: f64,
     /// Map settings.
     pub map: MapConfig,
 }
@@ -123,6 +135,9 @@ impl Default for InspectOptions {
             confident: 0.9,
             seed: 1,
             travel_scale_rad: 1.0,
+            sweep_views: true,
+            aimed_proposals: true,
+            explore_fraction: LibraryProposals::default().explore_fraction,
             map: MapConfig::default(),
         }
     }
@@ -225,6 +240,7 @@ impl InspectWorld {
             inspectable: Vec::new(),
             sweep: Vec::new(),
             sweep_plan: CoverageSweep::default(),
+            library: CandidateLibrary::default(),
         };
         let surfels = &world.prior.surfels.surfels;
         let mut inspectable = vec![false; surfels.len()];
@@ -251,16 +267,26 @@ impl InspectWorld {
             }
         }
         // The sweep's passes are laid out over the part of the structure the arm can inspect.
-        let plan = plan_coverage_sweep(
+        let pass_views = feasible_pass_views(
             surfels,
             Some(&inspectable),
             &world.sensor,
             &world.occluder,
             &world.rules,
             &world.arm,
+            &sweep_options.layout,
+            &sweep_options.rolls_deg,
+        );
+        let plan = cover_pass_views(
+            &pass_views,
+            surfels.len(),
+            &world.occluder,
+            &world.rules,
+            &world.arm,
             None,
             sweep_options,
         );
+        world.library = CandidateLibrary::new(pass_views.candidates(), surfels.len());
         for v in &plan.views {
             for &s in &v.seen {
                 inspectable[s] = true;
@@ -296,6 +322,21 @@ impl InspectWorld {
             &self.arm,
         )
         .ok()
+    }
+
+    /// `reached` solved again by IK from `seed` if that stays clear of the structure and moves
+    /// the arm less (the camera pose is the same within the IK tolerance); else `reached`.
+    pub fn reseeded(&self, reached: Reached, seed: Option<&JointValues>) -> Reached {
+        let Some(q) = seed else { return reached };
+        match self.arm.reach(&reached.camera_to_base, Some(q)) {
+            Some(r)
+                if camera_is_clear(&r.camera_to_base, &self.occluder, &self.rules)
+                    && q.travel_to(&r.joints) < q.travel_to(&reached.joints) =>
+            {
+                r
+            }
+            _ => reached,
+        }
     }
 
     /// A random feasible view: a uniformly drawn inspectable surfel seen from a random distance
@@ -425,6 +466,15 @@ impl InspectWorld {
         let mut rng = SplitMix64::new(options.seed ^ 0x5a17);
         let mut planning = self.prior.surfels.clone();
         let mut previous: Option<JointValues> = None;
+        let mut library = if options.sweep_views {
+            self.library.clone()
+        } else {
+            CandidateLibrary::new(Vec::new(), planning.len())
+        };
+        let steer = LibraryProposals {
+            explore_fraction: options.explore_fraction,
+            confident: options.confident,
+        };
         let mut out = Vec::new();
         for step in 0..options.views {
             let (chosen, gain) = match policy {
@@ -440,22 +490,27 @@ impl InspectWorld {
                 },
                 Policy::Nbv => {
                     update_from_map(&mut planning, &map);
-                    let poses = propose_poses(
-                        &planning.surfels,
-                        &self.rules,
-                        &CandidateOptions {
-                            proposals: options.candidates,
-                            seed: rng.next_u64(),
-                            ..Default::default()
-                        },
-                    );
-                    let cands: Vec<Candidate> = {
+                    let proposal = CandidateOptions {
+                        proposals: options.candidates,
+                        seed: rng.next_u64(),
+                        ..Default::default()
+                    };
+                    let poses = if options.aimed_proposals {
+                        library.propose(&planning.surfels, &self.rules, &proposal, &steer)
+                    } else {
+                        propose_poses(&planning.surfels, &self.rules, &proposal)
+                    };
+                    let fresh: Vec<Candidate> = {
                         use rayon::prelude::*;
                         poses
                             .par_iter()
                             .filter_map(|p| self.feasible(p, previous.as_ref()))
                             .collect()
                     };
+                    library.learn(&fresh);
+                    let ready = library.views.len();
+                    let cands: Vec<Candidate> =
+                        library.views.iter().cloned().chain(fresh).collect();
                     let sel = select_greedy(
                         &cands,
                         &planning.surfels,
@@ -468,10 +523,15 @@ impl InspectWorld {
                         },
                     );
                     match sel.first() {
-                        Some(s) => (
-                            cands[s.candidate].reached.clone(),
-                            Some(s.expected_gain_bits),
-                        ),
+                        Some(s) => {
+                            let mut reached = cands[s.candidate].reached.clone();
+                            if s.candidate < ready {
+                                // A library view's IK was solved without a seed: solve it again
+                                // from the current joints and keep that if it moves the arm less.
+                                reached = self.reseeded(reached, previous.as_ref());
+                            }
+                            (reached, Some(s.expected_gain_bits))
+                        }
                         None => break,
                     }
                 }
