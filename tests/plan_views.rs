@@ -1,7 +1,8 @@
 //! `surfmap plan` end to end on the bundled structure: every returned view is reachable (the FK of
 //! its joints, computed here independently, equals its camera pose within 1 mm and 0.1°, joints
-//! within limits) and looks at the structure from inside the working range; bad input fails with
-//! one line and exit status 2, writing nothing.
+//! within limits) and looks at the structure from inside the working range, also when candidates
+//! come from the coverage passes and aimed proposals; bad input fails with one line and exit
+//! status 2, writing nothing.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -62,7 +63,13 @@ fn every_view_is_reachable_and_in_the_working_range() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let views = read_views(&dir.path().join("views.json")).unwrap();
+    check_views(&dir.path().join("views.json"));
+}
+
+/// Every view of views.json is reachable and looks at the structure from the working range
+/// (see the module doc).
+fn check_views(path: &Path) {
+    let views = read_views(path).unwrap();
     assert_eq!(views.len(), 6);
     let robot = RobotModel::from_file(&root().join("robots/ur5e_camera.urdf")).unwrap();
     let chain = robot.chain("camera_color_optical_frame").unwrap();
@@ -118,6 +125,55 @@ fn every_view_is_reachable_and_in_the_working_range() {
             hit.distance
         );
     }
+}
+
+#[test]
+fn views_from_the_coverage_passes_and_aimed_proposals_are_reachable_too() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = empty_map(dir.path());
+    let out = plan(
+        dir.path(),
+        &map,
+        &[
+            "--structure",
+            "maps/bridge_channel.json",
+            "--candidates",
+            "100",
+            "--nbv-candidates",
+            "sweep,aimed",
+            "--sweep-standoffs",
+            "0.75",
+            "--sweep-tilts",
+            "0,40",
+        ],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    // The coverage passes contributed ready feasible views.
+    let line = err
+        .lines()
+        .find(|l| l.starts_with("candidates:"))
+        .unwrap_or_else(|| panic!("{err}"));
+    let from_passes: usize = line
+        .split(", ")
+        .last()
+        .and_then(|t| t.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{line}"));
+    assert!(from_passes > 50, "{line}");
+    check_views(&dir.path().join("views.json"));
+}
+
+#[test]
+fn an_unknown_candidate_source_is_a_one_line_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = empty_map(dir.path());
+    let out = plan(dir.path(), &map, &["--nbv-candidates", "sweep,psychic"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(err.contains("psychic"), "{err}");
+    assert!(!dir.path().join("views.json").exists());
 }
 
 #[test]

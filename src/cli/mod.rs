@@ -13,6 +13,7 @@ pub mod fuse;
 pub mod log_info;
 pub mod merge;
 pub mod plan;
+pub mod planner_args;
 pub mod report;
 pub mod robot_fk;
 pub mod robot_ik;

@@ -6,18 +6,20 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Context};
 use surfmap::map::SurfelMap;
+use surfmap::plan::coverage::{feasible_pass_views, CoverageOptions};
 use surfmap::plan::from_map::{surfels_of_map, update_from_map};
-use surfmap::plan::planner::{plan_views, PlanOptions};
+use surfmap::plan::planner::{plan_views_with, PlanOptions};
 use surfmap::plan::prior::{occluder_of, prior_from_scene};
 use surfmap::plan::reach::ArmReach;
 use surfmap::plan::visibility::MeshOccluder;
 use surfmap::plan::{
-    output, CandidateOptions, GreedyOptions, ObservationModel, Sensor, VisibilityRules,
-    WorkingRange,
+    output, CandidateLibrary, CandidateOptions, GreedyOptions, ObservationModel, Sensor,
 };
 use surfmap::robot::RobotModel;
 use surfmap::sim::Scene;
 use surfmap::{CameraIntrinsics, LightSource};
+
+use super::planner_args::{light_from_urdf, CandidateSources, PlannerArgs};
 
 /// Arguments of `surfmap plan`.
 #[derive(clap::Args)]
@@ -41,36 +43,12 @@ pub struct Args {
     /// unobserved surfaces as targets.
     #[arg(long)]
     pub structure: Option<PathBuf>,
-    /// Calibrated light (light.json); default: the URDF's light_link under the camera frame.
-    #[arg(long)]
-    pub light: Option<PathBuf>,
     /// Camera intrinsics (camera.json); default 640×480, f = 525 px (the simulator's).
     #[arg(long)]
     pub camera: Option<PathBuf>,
-    /// The measured observation model.
-    #[arg(long, default_value = "datasets/observation_model.json")]
-    pub observation_model: PathBuf,
-    /// Candidate views proposed.
-    #[arg(long, default_value_t = 500)]
-    pub candidates: usize,
-    /// Grid of the prior structure's surfels, metres (with --structure).
-    #[arg(long, default_value_t = 0.02)]
-    pub cell: f64,
-    /// Joint travel (radians) that halves a view's score.
-    #[arg(long, default_value_t = 1.0)]
-    pub travel_scale: f64,
-    /// Nearest working distance, metres.
-    #[arg(long, default_value_t = 0.5)]
-    pub min_distance: f64,
-    /// Farthest working distance, metres.
-    #[arg(long, default_value_t = 1.0)]
-    pub max_distance: f64,
-    /// Largest view incidence, degrees.
-    #[arg(long, default_value_t = 45.0)]
-    pub max_incidence: f64,
-    /// Seed of candidate sampling.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
+    /// The planner options shared with `simulate inspect`.
+    #[command(flatten)]
+    pub planner: PlannerArgs,
 }
 
 /// Run the command.
@@ -78,34 +56,26 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if args.views == 0 {
         bail!("--views must be at least 1");
     }
-    if args.travel_scale.is_nan() || args.travel_scale <= 0.0 {
-        bail!("--travel-scale {} must be positive", args.travel_scale);
-    }
-    let range = WorkingRange {
-        min_distance_m: args.min_distance,
-        max_distance_m: args.max_distance,
-        max_incidence_deg: args.max_incidence,
-        ..Default::default()
-    };
-    range
-        .validate()
-        .map_err(|m| anyhow::anyhow!("working range: {m}"))?;
+    let p = &args.planner;
+    let rules = p.rules()?;
+    let sources = p.candidate_sources(CandidateSources::default())?;
+    let layout = p.pass_layout(&rules.range)?;
     let map = SurfelMap::read(&args.map)?;
     let robot = RobotModel::from_file(&args.robot)?;
     let arm = ArmReach::new(robot.chain(&args.camera_frame)?);
-    let light = match &args.light {
-        Some(p) => LightSource::read(p)?,
-        None => super::simulate_inspect::light_from_urdf(&robot, &args.camera_frame)?,
+    let light = match &p.light {
+        Some(path) => LightSource::read(path)?,
+        None => light_from_urdf(&robot, &args.camera_frame)?,
     };
     let camera = match &args.camera {
-        Some(p) => CameraIntrinsics::read(p)?,
+        Some(path) => CameraIntrinsics::read(path)?,
         None => CameraIntrinsics::centred(640, 480, 525.0),
     };
-    let model = ObservationModel::read(&args.observation_model)?;
+    let model = ObservationModel::read(&p.observation_model)?;
     if model.classes() != map.classes() {
         bail!(
             "{}: classes {:?} differ from the map's {:?}",
-            args.observation_model.display(),
+            p.observation_model.display(),
             model.classes(),
             map.classes()
         );
@@ -121,7 +91,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     map.classes()
                 );
             }
-            let mut prior = prior_from_scene(&scene, args.cell)?.surfels;
+            let mut prior = prior_from_scene(&scene, p.cell)?.surfels;
             let seen = update_from_map(&mut prior, &map);
             eprintln!(
                 "{}: {} surfels, {seen} observed in the map",
@@ -147,23 +117,42 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         light,
         border_px: 4.0,
     };
-    let rules = VisibilityRules {
-        range,
-        ..Default::default()
+    let library = if sources.sweep {
+        let pass_views = feasible_pass_views(
+            &surfels.surfels,
+            None,
+            &sensor,
+            occluder.as_ref(),
+            &rules,
+            &arm,
+            &layout,
+            &CoverageOptions::default().rolls_deg,
+        );
+        eprintln!(
+            "coverage passes: {} faces, {} passes, {} of {} laid-out views feasible",
+            pass_views.faces,
+            pass_views.passes,
+            pass_views.views.len(),
+            pass_views.proposed
+        );
+        CandidateLibrary::new(pass_views.candidates(), surfels.len())
+    } else {
+        CandidateLibrary::new(Vec::new(), surfels.len())
     };
     let options = PlanOptions {
         views: args.views,
         candidates: CandidateOptions {
-            proposals: args.candidates,
-            seed: args.seed,
+            proposals: p.candidates,
+            seed: p.seed,
             ..Default::default()
         },
         greedy: GreedyOptions {
-            travel_scale_rad: args.travel_scale,
+            travel_scale_rad: p.travel_scale,
             ..Default::default()
         },
+        aimed: sources.aimed.then(|| p.steer()),
     };
-    let plan = plan_views(
+    let plan = plan_views_with(
         &surfels,
         occluder.as_ref(),
         &sensor,
@@ -171,11 +160,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         &arm,
         &model,
         &options,
+        &library,
     )?;
     let s = plan.stats;
     eprintln!(
-        "candidates: {} proposed, {} kept ({} collide, {} unreachable, {} see nothing)",
-        s.proposed, s.kept, s.collision, s.unreachable, s.sees_nothing
+        "candidates: {} proposed, {} kept ({} collide, {} unreachable, {} see nothing), {} from the coverage passes",
+        s.proposed, s.kept, s.collision, s.unreachable, s.sees_nothing, s.library
     );
     for (i, v) in plan.views.iter().enumerate() {
         println!(

@@ -9,16 +9,17 @@ use std::time::Instant;
 
 use anyhow::{bail, Context};
 use surfmap::classify::{Classifier, SurfaceModel};
-use surfmap::plan::coverage::CoverageOptions;
+use surfmap::plan::coverage::{CoverageOptions, CoverageSweep, SweepView};
 use surfmap::plan::inspect::{self, InspectOptions, InspectWorld, Policy, StepResult};
 use surfmap::plan::measure::ConfusionCounter;
 use surfmap::plan::plot::{self, Chart, Panel, Series};
 use surfmap::plan::reach::ArmReach;
-use surfmap::plan::sweep::SweepOptions;
-use surfmap::plan::{ObservationModel, Sensor, VisibilityRules, WorkingRange};
+use surfmap::plan::{ObservationModel, Sensor};
 use surfmap::robot::RobotModel;
 use surfmap::sim::Scene;
 use surfmap::{CameraIntrinsics, LightSource};
+
+use super::planner_args::{light_from_urdf, CandidateSources, PlannerArgs};
 
 /// Arguments of `surfmap simulate inspect` (boxed: the options are many, the command enum small).
 #[derive(clap::Args)]
@@ -52,12 +53,6 @@ pub struct InspectArgs {
     /// The scene the default classifier is trained on.
     #[arg(long, default_value = "maps/plane.json")]
     pub training_scene: PathBuf,
-    /// Calibrated light (light.json); default: the URDF's light_link under the camera frame.
-    #[arg(long)]
-    pub light: Option<PathBuf>,
-    /// The planner's observation model.
-    #[arg(long, default_value = "datasets/observation_model.json")]
-    pub observation_model: PathBuf,
     /// Measure the observation model into this file instead of running the policies.
     #[arg(long)]
     pub measure_model: Option<PathBuf>,
@@ -67,64 +62,58 @@ pub struct InspectArgs {
     /// Output folder for inspect.json, inspect.csv, inspect.png (and model.json when trained).
     #[arg(long, default_value = "inspect_out")]
     pub out: PathBuf,
-    /// Candidate views proposed per NBV step.
-    #[arg(long, default_value_t = 500)]
-    pub candidates: usize,
-    /// Grid of the structure surfels planned over and scored, metres.
-    #[arg(long, default_value_t = 0.02)]
-    pub cell: f64,
-    /// Probability at which a surfel counts as confident.
-    #[arg(long, default_value_t = 0.9)]
-    pub confident: f64,
     /// Coverage target reported (views needed to reach it).
     #[arg(long, default_value_t = 0.95)]
     pub target: f64,
     /// Candidate poses proposed to find the inspectable surfels.
     #[arg(long, default_value_t = 1500)]
     pub pool: usize,
-    /// Seed of sampling and sensor noise.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// Nearest working distance, metres.
-    #[arg(long, default_value_t = 0.5)]
-    pub min_distance: f64,
-    /// Farthest working distance, metres.
-    #[arg(long, default_value_t = 1.0)]
-    pub max_distance: f64,
-    /// Largest view incidence, degrees.
-    #[arg(long, default_value_t = 45.0)]
-    pub max_incidence: f64,
-    /// Standoffs of the sweep's passes, metres.
-    #[arg(long, value_delimiter = ',', default_value = "0.6,0.75,0.9")]
-    pub sweep_standoffs: Vec<f64>,
-    /// Tilts of the sweep's passes from the face normal, degrees (each above 0 in 8 directions).
-    #[arg(long, value_delimiter = ',', default_value = "0,20,40")]
-    pub sweep_tilts: Vec<f64>,
     /// Coverage layers of the sweep (every coverable surfel seen once per layer).
     #[arg(long, default_value_t = 3)]
     pub sweep_layers: usize,
-    /// Sweep overlap between neighbouring views of a pass (0–0.9).
-    #[arg(long, default_value_t = 0.2)]
-    pub overlap: f64,
-    /// What NBV draws candidates from besides entropy-weighted proposals, comma separated:
-    /// `sweep` (every feasible view of the sweep's laid-out passes), `aimed` (proposals aimed at
-    /// not yet confident surfels some known feasible view sees); `none` for neither.
-    #[arg(long, value_delimiter = ',', default_value = "sweep,aimed")]
-    pub nbv_candidates: Vec<String>,
-    /// Share of NBV's aimed proposals left to plain entropy-weighted proposals (0–1).
-    #[arg(long, default_value_t = 0.2)]
-    pub explore_fraction: f64,
+    /// The planner options shared with `surfmap plan`.
+    #[command(flatten)]
+    pub planner: PlannerArgs,
 }
 
-/// The light in the optical frame from the URDF's `light_link`, if the mount has one.
-pub fn light_from_urdf(robot: &RobotModel, camera_frame: &str) -> anyhow::Result<LightSource> {
-    let chain = robot
-        .chain_between(camera_frame, "light_link")
-        .with_context(|| {
-            format!("the URDF has no light_link under {camera_frame}; give --light light.json")
-        })?;
-    let t = chain.forward_vec(&[]).translation.vector;
-    Ok(LightSource::at(t.x, t.y, t.z))
+/// The coverage sweep in a few readable lines: what was laid out, then one line per layer
+/// (views, surfels seen after it, the spread of new surfels per view, standoffs and tilts used).
+fn sweep_summary(sp: &CoverageSweep) -> String {
+    let mut out = format!(
+        "coverage sweep: {} faces, {} passes, {} of {} laid-out views feasible, seeing {} surfels; {} views in {} layers\n",
+        sp.faces,
+        sp.passes,
+        sp.feasible,
+        sp.proposed,
+        sp.coverable,
+        sp.views.len(),
+        sp.layer_views.len()
+    );
+    for (l, (&n, &covered)) in sp.layer_views.iter().zip(&sp.layer_covered).enumerate() {
+        let layer: Vec<_> = sp.views.iter().filter(|v| v.layer == l + 1).collect();
+        let mut added: Vec<usize> = layer.iter().map(|v| v.added).collect();
+        added.sort_unstable();
+        let tally = |key: &dyn Fn(&SweepView) -> String| {
+            let mut t: std::collections::BTreeMap<String, usize> = Default::default();
+            for v in &layer {
+                *t.entry(key(v)).or_default() += 1;
+            }
+            t.into_iter()
+                .map(|(k, c)| format!("{k} ×{c}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        out.push_str(&format!(
+            "  layer {}: {n} views, {covered} surfels seen; new surfels per view median {}, {}–{}; standoffs {}; tilts {}\n",
+            l + 1,
+            added.get(added.len() / 2).copied().unwrap_or(0),
+            added.first().copied().unwrap_or(0),
+            added.last().copied().unwrap_or(0),
+            tally(&|v| format!("{:.2} m", v.standoff_m)),
+            tally(&|v| format!("{:.0}°", v.tilt_deg)),
+        ));
+    }
+    out
 }
 
 fn write_table(
@@ -230,27 +219,22 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if args.views == 0 {
         bail!("--views must be at least 1");
     }
-    if !(args.confident > 0.0 && args.confident < 1.0) {
-        bail!("--confident {} must be between 0 and 1", args.confident);
-    }
-    let range = WorkingRange {
-        min_distance_m: args.min_distance,
-        max_distance_m: args.max_distance,
-        max_incidence_deg: args.max_incidence,
-        ..Default::default()
-    };
-    range
-        .validate()
-        .map_err(|m| anyhow::anyhow!("working range: {m}"))?;
+    let planner = &args.planner;
+    let rules = planner.rules()?;
+    let layout = planner.pass_layout(&rules.range)?;
+    let sources = planner.candidate_sources(CandidateSources {
+        sweep: true,
+        aimed: true,
+    })?;
     let scene = Scene::load(&args.structure)?;
     let robot = RobotModel::from_file(&args.robot)?;
     let chain = robot.chain(&args.camera_frame)?;
     let render_light =
-        light_from_urdf(&robot, &args.camera_frame).or_else(|e| match &args.light {
+        light_from_urdf(&robot, &args.camera_frame).or_else(|e| match &planner.light {
             Some(p) => Ok(LightSource::read(p)?),
             None => Err(e),
         })?;
-    let light = match &args.light {
+    let light = match &planner.light {
         Some(p) => LightSource::read(p)?,
         None => render_light,
     };
@@ -276,7 +260,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 &camera,
                 &light,
                 10,
-                args.seed,
+                planner.seed,
             )?;
             let path = args.out.join("model.json");
             m.write(&path)?;
@@ -296,37 +280,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     }
     let classifier = Classifier::new(model);
-    let rules = VisibilityRules {
-        range,
-        ..Default::default()
-    };
-    for &d in &args.sweep_standoffs {
-        if !(d >= range.min_distance_m && d <= range.max_distance_m) {
-            bail!(
-                "--sweep-standoffs: {d} m is outside the working range {}–{} m",
-                range.min_distance_m,
-                range.max_distance_m
-            );
-        }
-    }
-    for &t in &args.sweep_tilts {
-        if !(0.0..=range.max_incidence_deg).contains(&t) {
-            bail!(
-                "--sweep-tilts: {t}° is outside 0–{}°",
-                range.max_incidence_deg
-            );
-        }
-    }
-    if !(0.0..=0.9).contains(&args.overlap) {
-        bail!("--overlap {} must be within 0–0.9", args.overlap);
-    }
     let sweep_options = CoverageOptions {
-        layout: SweepOptions {
-            standoffs_m: args.sweep_standoffs.clone(),
-            tilts_deg: args.sweep_tilts.clone(),
-            overlap: args.overlap,
-            ..Default::default()
-        },
+        layout,
         layers: args.sweep_layers.max(1),
         ..Default::default()
     };
@@ -336,67 +291,54 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         sensor,
         render_light,
         rules,
-        args.cell,
+        planner.cell,
         args.pool,
         &sweep_options,
-        args.seed,
+        planner.seed,
     )?;
-    let sp = &world.sweep_plan;
     eprintln!(
-        "{}: {} surfels on a {} m grid, {} inspectable; coverage sweep over {} faces: {} of {} laid-out views feasible ({} passes), they see {} surfels; {} views in {} layers {:?}, seeing {:?} surfels after each [{:.1} s]",
+        "{}: {} surfels on a {} m grid, {} inspectable [{:.1} s]",
         args.structure.display(),
         world.prior.surfels.len(),
-        args.cell,
+        planner.cell,
         world.inspectable_count(),
-        sp.faces,
-        sp.feasible,
-        sp.proposed,
-        sp.passes,
-        sp.coverable,
-        world.sweep.len(),
-        sp.layer_views.len(),
-        sp.layer_views,
-        sp.layer_covered,
         t0.elapsed().as_secs_f64()
     );
-    for layer in 1..=sp.layer_views.len() {
-        let added: Vec<String> = world
-            .sweep_plan
-            .views
-            .iter()
-            .filter(|v| v.layer == layer)
-            .map(|v| format!("{}@{:.2}m/{:.0}°", v.added, v.standoff_m, v.tilt_deg))
-            .collect();
-        eprintln!(
-            "  sweep layer {layer}: new surfels per view {}",
-            added.join(" ")
-        );
-    }
-    let (mut sweep_views, mut aimed_proposals) = (false, false);
-    for c in &args.nbv_candidates {
-        match c.trim() {
-            "sweep" => sweep_views = true,
-            "aimed" => aimed_proposals = true,
-            "none" => {}
-            other => bail!("--nbv-candidates '{other}' is not one of sweep, aimed, none"),
-        }
-    }
-    if !(0.0..=1.0).contains(&args.explore_fraction) {
-        bail!(
-            "--explore-fraction {} must be within 0–1",
-            args.explore_fraction
-        );
-    }
+    eprint!("{}", sweep_summary(&world.sweep_plan));
     let options = InspectOptions {
         views: args.views,
-        candidates: args.candidates,
-        confident: args.confident,
-        seed: args.seed,
-        sweep_views,
-        aimed_proposals,
-        explore_fraction: args.explore_fraction,
+        candidates: planner.candidates,
+        confident: planner.confident,
+        seed: planner.seed,
+        travel_scale_rad: planner.travel_scale,
+        sweep_views: sources.sweep,
+        aimed_proposals: sources.aimed,
+        explore_fraction: planner.explore_fraction,
         ..Default::default()
     };
+    if policies.contains(&Policy::Nbv) && args.measure_model.is_none() {
+        eprintln!(
+            "nbv candidates: {} fresh proposals per view{}{}",
+            options.candidates,
+            if sources.aimed {
+                format!(
+                    " ({:.0} % aimed at reachable surfels below p = {})",
+                    (1.0 - options.explore_fraction) * 100.0,
+                    options.confident
+                )
+            } else {
+                String::new()
+            },
+            if sources.sweep {
+                format!(
+                    " + {} feasible coverage-pass views",
+                    world.library.views.len()
+                )
+            } else {
+                String::new()
+            }
+        );
+    }
     if let Some(path) = &args.measure_model {
         let mut counter = ConfusionCounter::new(
             classes.clone(),
@@ -416,8 +358,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             args.robot.display(),
             path.display(),
             args.measure_frames,
-            args.cell,
-            args.seed,
+            planner.cell,
+            planner.seed,
             args.model.as_ref().map_or(String::new(), |m| format!(" --model {}", m.display()))
         );
         let accuracy = counter.accuracy();
@@ -435,21 +377,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
         return Ok(());
     }
-    let obs_model = ObservationModel::read(&args.observation_model).with_context(|| {
+    let obs_model = ObservationModel::read(&planner.observation_model).with_context(|| {
         "the planner needs a measured observation model: run `surfmap simulate inspect --measure-model datasets/observation_model.json`"
     })?;
     let mut runs = Vec::new();
+    println!(
+        "policy view accuracy  coverage  entropy  observed  exp. gain  travel   time\n{:>6} {:>4} {:>8}  {:>8}  {:>7}  {:>8}  {:>9}  {:>6}",
+        "", "", "%", "%", "bits", "%", "bits", "rad"
+    );
     for &policy in &policies {
         let steps = world.run(policy, &classifier, &obs_model, &options, &mut |s| {
             println!(
-                "{:6} view {:3}: accuracy {:6.2} %  confident coverage {:6.2} %  mean entropy {:.3} bits  observed {:6.2} %{}  [{:.0} s]",
+                "{:6} {:4} {:8.2}  {:8.2}  {:7.3}  {:8.2}  {:>9}  {:6.2}  {:4.0} s",
                 s.policy.name(),
                 s.view,
                 s.accuracy * 100.0,
                 s.confident_coverage * 100.0,
                 s.mean_entropy_bits,
                 s.observed * 100.0,
-                s.expected_gain_bits.map_or(String::new(), |g| format!("  expected gain {g:.1} bits")),
+                s.expected_gain_bits
+                    .map_or("-".to_string(), |g| format!("{g:.1}")),
+                s.travel_rad,
                 t0.elapsed().as_secs_f64()
             );
         })?;
@@ -473,7 +421,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "sweep_layer_covered".into(),
         world.sweep_plan.layer_covered.clone().into(),
     );
-    summary.insert("confident".into(), args.confident.into());
+    summary.insert("confident".into(), planner.confident.into());
     summary.insert("target".into(), args.target.into());
     for (p, steps) in &runs {
         let n = inspect::views_to_reach(steps, args.target);

@@ -40,6 +40,8 @@ pub struct CandidateStats {
     pub sees_nothing: usize,
     /// Kept.
     pub kept: usize,
+    /// Ready feasible views added from a [`CandidateLibrary`] (not counted above).
+    pub library: usize,
 }
 
 /// How candidates are drawn.
@@ -85,7 +87,7 @@ pub fn propose_poses_weighted(
     options: &CandidateOptions,
 ) -> Vec<Isometry3<f64>> {
     let total: f64 = weights.iter().sum();
-    if surfels.is_empty() || weights.len() != surfels.len() || !(total > 0.0) {
+    if surfels.is_empty() || weights.len() != surfels.len() || total.is_nan() || total <= 0.0 {
         return Vec::new();
     }
     let mut cumulative = Vec::with_capacity(weights.len());
@@ -216,8 +218,8 @@ impl CandidateLibrary {
         options: &CandidateOptions,
         steer: &LibraryProposals,
     ) -> Vec<Isometry3<f64>> {
-        let explore = ((options.proposals as f64 * steer.explore_fraction.clamp(0.0, 1.0))
-            .round() as usize)
+        let explore = ((options.proposals as f64 * steer.explore_fraction.clamp(0.0, 1.0)).round()
+            as usize)
             .min(options.proposals);
         let mut poses = propose_poses(
             surfels,
@@ -408,5 +410,111 @@ mod tests {
             &CandidateOptions::default(),
         );
         assert!(p.is_empty());
+    }
+
+    /// The plate surfel nearest to where the optical axis of `pose` meets the plate (z = 0).
+    fn aimed_at(pose: &Isometry3<f64>, surfels: &[PlanSurfel]) -> usize {
+        let z = pose.rotation * Vector3::z();
+        let eye = pose.translation.vector;
+        let hit = Point3::from(eye + z * (-eye.z / z.z));
+        (0..surfels.len())
+            .min_by(|&a, &b| {
+                (surfels[a].position - hit)
+                    .norm()
+                    .total_cmp(&(surfels[b].position - hit).norm())
+            })
+            .unwrap()
+    }
+
+    #[test]
+    fn aimed_proposals_look_at_reachable_surfels_that_are_not_yet_confident() {
+        let mut surfels = plate(10, 0.05);
+        // Row i < 5 is reachable (a known view sees it); of those, columns j < 5 are confident.
+        let mut reachable = vec![false; surfels.len()];
+        for (k, s) in surfels.iter_mut().enumerate() {
+            let (i, j) = (k / 10, k % 10);
+            reachable[k] = i < 5;
+            if j < 5 {
+                s.belief = vec![0.97, 0.01, 0.01, 0.01];
+                s.observed = true;
+            }
+        }
+        let lib = CandidateLibrary {
+            views: Vec::new(),
+            reachable,
+        };
+        let steer = LibraryProposals {
+            explore_fraction: 0.0,
+            confident: 0.9,
+        };
+        let options = CandidateOptions {
+            proposals: 100,
+            ..Default::default()
+        };
+        let rules = VisibilityRules::default();
+        let poses = lib.propose(&surfels, &rules, &options, &steer);
+        assert_eq!(poses.len(), 100);
+        for p in &poses {
+            let k = aimed_at(p, &surfels);
+            assert!(k / 10 < 5 && k % 10 >= 5, "aimed at surfel {k}");
+        }
+        // Once every reachable surfel is confident, they aim at the reachable ones by entropy.
+        for (k, s) in surfels.iter_mut().enumerate() {
+            if k / 10 < 5 {
+                s.belief = vec![0.97, 0.01, 0.01, 0.01];
+            }
+        }
+        for p in &lib.propose(&surfels, &rules, &options, &steer) {
+            assert!(aimed_at(p, &surfels) / 10 < 5);
+        }
+        // With everything left to exploration they are exactly the plain proposals.
+        let explore = LibraryProposals {
+            explore_fraction: 1.0,
+            ..steer
+        };
+        assert_eq!(
+            lib.propose(&surfels, &rules, &options, &explore),
+            propose_poses(&surfels, &rules, &options)
+        );
+    }
+
+    #[test]
+    fn a_library_learns_what_its_views_see_and_aims_plainly_while_it_knows_nothing() {
+        let surfels = plate(6, 0.05);
+        let sensor = Sensor::test_640x480(0.05);
+        let rules = VisibilityRules::default();
+        let mut lib = CandidateLibrary::new(Vec::new(), surfels.len());
+        assert_eq!(lib.reachable_count(), 0);
+        let options = CandidateOptions {
+            proposals: 20,
+            ..Default::default()
+        };
+        // Nothing known to be reachable: the aimed share falls back to entropy over all.
+        let poses = lib.propose(&surfels, &rules, &options, &LibraryProposals::default());
+        assert_eq!(poses.len(), 20);
+        // A view from 0.7 m above the plate's corner sees part of it.
+        let pose = look_at(
+            &Point3::new(0.0, 0.0, 0.7),
+            &Point3::new(0.0, 0.0, 0.0),
+            &Vector3::y(),
+            0.0,
+        )
+        .unwrap();
+        let c = feasible_view(
+            &pose,
+            None,
+            &surfels,
+            &sensor,
+            &NoOcclusion,
+            &rules,
+            &FreeCamera,
+        )
+        .unwrap();
+        lib.learn(std::slice::from_ref(&c));
+        assert_eq!(lib.reachable_count(), c.seen.len());
+        assert!(c.seen.iter().all(|v| lib.reachable[v.surfel]));
+        let with = CandidateLibrary::new(vec![c.clone()], surfels.len());
+        assert_eq!(with.reachable, lib.reachable);
+        assert_eq!(with.views, vec![c]);
     }
 }

@@ -240,7 +240,15 @@ pub fn plan_coverage_sweep(
         &options.layout,
         &options.rolls_deg,
     );
-    cover_pass_views(&pass_views, surfels.len(), occ, rules, robot, start, options)
+    cover_pass_views(
+        &pass_views,
+        surfels.len(),
+        occ,
+        rules,
+        robot,
+        start,
+        options,
+    )
 }
 
 /// Steps 3 and 4 of the module doc over the feasible pass views of

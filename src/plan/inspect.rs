@@ -2,9 +2,13 @@
 //! policy, render it, classify it with the single-view core, fuse it into the surface map, score
 //! the map against the structure's true classes, and repeat.
 //!
-//! Policies: **nbv** proposes candidate views at the current map's uncertain and unseen surfels
-//! and takes the one with the best expected information gain per joint travel
-//! ([`super::greedy`]); **sweep** flies the coverage sweep of the structure planned from scratch
+//! Policies: **nbv** takes, among its candidates, the view with the best expected information
+//! gain per joint travel ([`super::greedy`]); its candidates are fresh proposals at the current
+//! map's uncertain and unseen surfels — most of them aimed at surfels some known feasible view
+//! sees and that are not yet confident, the tail of the inspection
+//! ([`CandidateLibrary::propose`]) — plus every feasible view of the sweep's laid-out passes
+//! (lawnmower passes at several standoffs and tilts, IK-checked once, [`InspectWorld::library`];
+//! both configurable in [`InspectOptions`]); **sweep** flies the coverage sweep of the structure planned from scratch
 //! ([`super::coverage`]: boustrophedon passes per face at several standoffs and tilts, chosen by
 //! set cover until every surfel a feasible view sees is seen, then again in further layers from
 //! other views), starting again when it runs out; **random** takes a feasible view of a

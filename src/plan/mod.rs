@@ -31,7 +31,9 @@ pub mod view;
 pub mod visibility;
 
 pub use belief::{Confusion, PlannedOutcomes};
-pub use candidates::{Candidate, CandidateOptions, CandidateStats};
+pub use candidates::{
+    Candidate, CandidateLibrary, CandidateOptions, CandidateStats, LibraryProposals,
+};
 pub use greedy::{GreedyOptions, Selection};
 pub use model::{ObservationModel, WorkingRange};
 pub use reach::{JointValues, Reachability, Reached};

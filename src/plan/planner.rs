@@ -1,10 +1,15 @@
 //! The whole next-best-view planning step as one call (what `surfmap plan` runs): propose
 //! candidate views at the uncertain and unseen surfels, keep the feasible ones (IK, collision,
-//! ray-cast visibility), choose N greedily by expected information gain with diminishing returns
-//! and a joint-travel cost, and report them as [`PlannedView`]s whose camera pose is the forward
-//! kinematics of their joints.
+//! ray-cast visibility), add the ready feasible views of a [`CandidateLibrary`] (e.g. the
+//! coverage sweep's pass views, which also steer the proposals towards surfels known to be
+//! reachable and not yet confident), choose N greedily by expected information gain with
+//! diminishing returns and a joint-travel cost, and report them as [`PlannedView`]s whose camera
+//! pose is the forward kinematics of their joints.
 
-use super::candidates::{feasible_candidates, propose_poses, CandidateOptions, CandidateStats};
+use super::candidates::{
+    feasible_candidates, propose_poses, Candidate, CandidateLibrary, CandidateOptions,
+    CandidateStats, LibraryProposals,
+};
 use super::greedy::{select_greedy, GreedyOptions};
 use super::model::ObservationModel;
 use super::output::{PlannedView, PoseJson};
@@ -24,6 +29,9 @@ pub struct PlanOptions {
     pub candidates: CandidateOptions,
     /// Greedy selection (its `views` is overridden by `views`).
     pub greedy: GreedyOptions,
+    /// How a non-empty library steers the proposals ([`CandidateLibrary::propose`]); `None`:
+    /// plain entropy-weighted proposals ([`propose_poses`]).
+    pub aimed: Option<LibraryProposals>,
 }
 
 /// The planned views and how the candidates fared.
@@ -35,7 +43,7 @@ pub struct Plan {
     pub stats: CandidateStats,
 }
 
-/// Plan `options.views` next views over `surfels` (see the module doc).
+/// Plan `options.views` next views over `surfels` (see the module doc) from fresh proposals only.
 pub fn plan_views(
     surfels: &PlanningSurfels,
     occluder: &dyn Occluder,
@@ -44,6 +52,25 @@ pub fn plan_views(
     arm: &ArmReach,
     model: &ObservationModel,
     options: &PlanOptions,
+) -> Result<Plan> {
+    let library = CandidateLibrary::new(Vec::new(), surfels.len());
+    plan_views_with(
+        surfels, occluder, sensor, rules, arm, model, options, &library,
+    )
+}
+
+/// Plan `options.views` next views over `surfels` (see the module doc) from fresh proposals and
+/// the ready views of `library` (a library of the same surfels).
+#[allow(clippy::too_many_arguments)]
+pub fn plan_views_with(
+    surfels: &PlanningSurfels,
+    occluder: &dyn Occluder,
+    sensor: &Sensor,
+    rules: &VisibilityRules,
+    arm: &ArmReach,
+    model: &ObservationModel,
+    options: &PlanOptions,
+    library: &CandidateLibrary,
 ) -> Result<Plan> {
     if surfels.is_empty() {
         return Err(Error::InvalidInput(
@@ -57,9 +84,21 @@ pub fn plan_views(
             surfels.classes()
         )));
     }
-    let poses = propose_poses(&surfels.surfels, rules, &options.candidates);
-    let (cands, stats) =
+    if library.reachable.len() != surfels.len() {
+        return Err(Error::InvalidInput(format!(
+            "the candidate library is of {} surfels, the plan of {}",
+            library.reachable.len(),
+            surfels.len()
+        )));
+    }
+    let poses = match &options.aimed {
+        Some(steer) => library.propose(&surfels.surfels, rules, &options.candidates, steer),
+        None => propose_poses(&surfels.surfels, rules, &options.candidates),
+    };
+    let (fresh, mut stats) =
         feasible_candidates(&poses, &surfels.surfels, sensor, occluder, rules, arm);
+    stats.library = library.views.len();
+    let cands: Vec<Candidate> = library.views.iter().cloned().chain(fresh).collect();
     let greedy = GreedyOptions {
         views: options.views,
         ..options.greedy.clone()

@@ -1,0 +1,179 @@
+//! The planner options that `surfmap plan` and `surfmap simulate inspect` share: one clap
+//! definition (`#[command(flatten)]` in both), so the two commands spell, default and check
+//! every shared flag the same way — working range, observation model, candidate sampling and
+//! sources, joint-travel cost, the pass layout NBV may draw views from, the light.
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Context};
+use surfmap::plan::sweep::SweepOptions;
+use surfmap::plan::{LibraryProposals, VisibilityRules, WorkingRange};
+use surfmap::robot::RobotModel;
+use surfmap::LightSource;
+
+/// Planner options shared by `surfmap plan` and `surfmap simulate inspect`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct PlannerArgs {
+    /// Calibrated light (light.json); default: the URDF's light_link under the camera frame.
+    #[arg(long)]
+    pub light: Option<PathBuf>,
+    /// The measured observation model.
+    #[arg(long, default_value = "datasets/observation_model.json")]
+    pub observation_model: PathBuf,
+    /// Candidate views proposed (per planning step).
+    #[arg(long, default_value_t = 500)]
+    pub candidates: usize,
+    /// What candidates are drawn from besides entropy-weighted proposals, comma separated:
+    /// `sweep` (every feasible view of coverage passes laid out over the structure at the
+    /// --sweep-standoffs and --sweep-tilts), `aimed` (proposals aimed at not yet confident surfels
+    /// some known feasible view sees), `none`. Default: `none` for `plan`, `sweep,aimed` for
+    /// `simulate inspect`.
+    #[arg(long, value_delimiter = ',')]
+    pub nbv_candidates: Option<Vec<String>>,
+    /// Share of the aimed proposals left to plain entropy-weighted proposals (0–1).
+    #[arg(long, default_value_t = 0.2)]
+    pub explore_fraction: f64,
+    /// Grid of the prior structure's surfels planned over (and, in the simulator, scored), metres.
+    #[arg(long, default_value_t = 0.02)]
+    pub cell: f64,
+    /// Probability of the most probable class at which a surfel counts as confident (aimed
+    /// proposals aim below it; the simulator scores with it).
+    #[arg(long, default_value_t = 0.9)]
+    pub confident: f64,
+    /// Joint travel (radians) that halves a view's score.
+    #[arg(long, default_value_t = 1.0)]
+    pub travel_scale: f64,
+    /// Nearest working distance, metres.
+    #[arg(long, default_value_t = 0.5)]
+    pub min_distance: f64,
+    /// Farthest working distance, metres.
+    #[arg(long, default_value_t = 1.0)]
+    pub max_distance: f64,
+    /// Largest view incidence, degrees.
+    #[arg(long, default_value_t = 45.0)]
+    pub max_incidence: f64,
+    /// Standoffs of the coverage passes, metres.
+    #[arg(long, value_delimiter = ',', default_value = "0.6,0.75,0.9")]
+    pub sweep_standoffs: Vec<f64>,
+    /// Tilts of the coverage passes from the face normal, degrees (each above 0 in 8 directions).
+    #[arg(long, value_delimiter = ',', default_value = "0,20,40")]
+    pub sweep_tilts: Vec<f64>,
+    /// Overlap between neighbouring views of a coverage pass (0–0.9).
+    #[arg(long, default_value_t = 0.2)]
+    pub overlap: f64,
+    /// Seed of candidate sampling (`simulate inspect`: also of the random policy and the sensor
+    /// noise).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+}
+
+/// Where candidate views come from besides the entropy-weighted proposals.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct CandidateSources {
+    /// The feasible views of the coverage passes.
+    pub sweep: bool,
+    /// Proposals aimed at reachable, not yet confident surfels.
+    pub aimed: bool,
+}
+
+impl PlannerArgs {
+    /// The working range, checked.
+    pub fn working_range(&self) -> anyhow::Result<WorkingRange> {
+        let range = WorkingRange {
+            min_distance_m: self.min_distance,
+            max_distance_m: self.max_distance,
+            max_incidence_deg: self.max_incidence,
+            ..Default::default()
+        };
+        range
+            .validate()
+            .map_err(|m| anyhow::anyhow!("working range: {m}"))?;
+        Ok(range)
+    }
+
+    /// The visibility rules of the working range, and the other shared numbers checked.
+    pub fn rules(&self) -> anyhow::Result<VisibilityRules> {
+        if self.travel_scale.is_nan() || self.travel_scale <= 0.0 {
+            bail!("--travel-scale {} must be positive", self.travel_scale);
+        }
+        if !(0.0..=1.0).contains(&self.explore_fraction) {
+            bail!(
+                "--explore-fraction {} must be within 0–1",
+                self.explore_fraction
+            );
+        }
+        if !(self.confident > 0.0 && self.confident < 1.0) {
+            bail!("--confident {} must be between 0 and 1", self.confident);
+        }
+        Ok(VisibilityRules {
+            range: self.working_range()?,
+            ..Default::default()
+        })
+    }
+
+    /// The coverage-pass layout, checked against the working range `range`.
+    pub fn pass_layout(&self, range: &WorkingRange) -> anyhow::Result<SweepOptions> {
+        for &d in &self.sweep_standoffs {
+            if !(d >= range.min_distance_m && d <= range.max_distance_m) {
+                bail!(
+                    "--sweep-standoffs: {d} m is outside the working range {}–{} m",
+                    range.min_distance_m,
+                    range.max_distance_m
+                );
+            }
+        }
+        for &t in &self.sweep_tilts {
+            if !(0.0..=range.max_incidence_deg).contains(&t) {
+                bail!(
+                    "--sweep-tilts: {t}° is outside 0–{}°",
+                    range.max_incidence_deg
+                );
+            }
+        }
+        if !(0.0..=0.9).contains(&self.overlap) {
+            bail!("--overlap {} must be within 0–0.9", self.overlap);
+        }
+        Ok(SweepOptions {
+            standoffs_m: self.sweep_standoffs.clone(),
+            tilts_deg: self.sweep_tilts.clone(),
+            overlap: self.overlap,
+            ..Default::default()
+        })
+    }
+
+    /// The candidate sources of --nbv-candidates, `default` when it is not given.
+    pub fn candidate_sources(&self, default: CandidateSources) -> anyhow::Result<CandidateSources> {
+        let Some(list) = &self.nbv_candidates else {
+            return Ok(default);
+        };
+        let mut s = CandidateSources::default();
+        for c in list {
+            match c.trim() {
+                "sweep" => s.sweep = true,
+                "aimed" => s.aimed = true,
+                "none" => {}
+                other => bail!("--nbv-candidates '{other}' is not one of sweep, aimed, none"),
+            }
+        }
+        Ok(s)
+    }
+
+    /// How aimed proposals are steered.
+    pub fn steer(&self) -> LibraryProposals {
+        LibraryProposals {
+            explore_fraction: self.explore_fraction,
+            confident: self.confident,
+        }
+    }
+}
+
+/// The light in the optical frame from the URDF's `light_link`, if the mount has one.
+pub fn light_from_urdf(robot: &RobotModel, camera_frame: &str) -> anyhow::Result<LightSource> {
+    let chain = robot
+        .chain_between(camera_frame, "light_link")
+        .with_context(|| {
+            format!("the URDF has no light_link under {camera_frame}; give --light light.json")
+        })?;
+    let t = chain.forward_vec(&[]).translation.vector;
+    Ok(LightSource::at(t.x, t.y, t.z))
+}
