@@ -1,10 +1,13 @@
 //! Fusion benchmarks: integrating one 640×480 frame whose posteriors are already computed (goal
-//! ≤ 20 ms), and the map's memory per surfel and per frame contribution (printed).
+//! ≤ 20 ms), the same-pixel tally of a labelled frame (what `fuse` adds per frame of a log with
+//! labels), and the map's memory per surfel and per frame contribution (printed, also when a
+//! filter skips every benchmark: `cargo bench --bench fusion -- memory-only`).
 //! `cargo bench --bench fusion -- --warm-up-time 1 --measurement-time 3`
 #![allow(missing_docs)] // criterion_group! generates an undocumented function
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::Point3;
+use surfmap::map::same_pixel::PixelTally;
 use surfmap::map::synthetic::SyntheticView;
 use surfmap::map::{integrate, FrameId, MapConfig, SurfelMap};
 use surfmap::CameraIntrinsics;
@@ -34,6 +37,12 @@ fn bench(c: &mut Criterion) {
     let config = MapConfig::default();
     c.bench_function("integrate 640x480 frame (posteriors given)", |b| {
         b.iter(|| integrate(&frame.observation(), config.cell_size_m, 4, &config.rule).unwrap())
+    });
+    c.bench_function("same-pixel tally of a labelled 640x480 frame", |b| {
+        b.iter(|| {
+            PixelTally::of_observation(&frame.observation(), &frame.truth, config.cell_size_m)
+                .unwrap()
+        })
     });
     let mut map = SurfelMap::new(config, classes()).unwrap();
     let record = integrate(&frame.observation(), config.cell_size_m, 4, &config.rule).unwrap();

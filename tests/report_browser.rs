@@ -176,13 +176,13 @@ fn synthetic_map(n: usize, frames: usize) -> SurfelMap {
                 kd_weight: 1.0,
                 best_cos_incidence: 0.9,
                 best_distance_m: 0.6,
-                sample: ReflectanceSample {
-                    light_dir: [0.0, 0.0, -1.0],
-                    view_dir: [0.0, 0.0, -1.0],
-                    light_distance_m: 0.6,
-                    intensity: s.kd,
-                    hash: s.key ^ f as u64,
-                },
+                sample: ReflectanceSample::new(
+                    [0.0, 0.0, -1.0],
+                    [0.0, 0.0, -1.0],
+                    0.6,
+                    s.kd,
+                    s.key ^ f as u64,
+                ),
             });
             rec.log_likelihood
                 .extend(s.posteriors.iter().map(|p| (p.ln() / share) as f32));

@@ -164,20 +164,20 @@ fn v3(a: [f32; 3]) -> Vector3<f64> {
 pub fn light_samples(samples: &[ReflectanceSample], opts: &SurfelFitOptions) -> Vec<LightSample> {
     samples
         .iter()
-        .filter(|s| s.intensity.iter().all(|&c| c < 1.0) && s.light_distance_m > 0.0)
+        .filter(|s| s.intensity().iter().all(|&c| c < 1.0) && s.light_distance_m() > 0.0)
         .filter_map(|s| {
-            let [r, g, b] = s.intensity.map(|c| c as f64);
+            let [r, g, b] = s.intensity().map(|c| c as f64);
             let value = match opts.channel {
                 Channel::Luminance => 0.2126 * r + 0.7152 * g + 0.0722 * b,
                 Channel::Red => r,
                 Channel::Green => g,
                 Channel::Blue => b,
             };
-            let (l, v) = (v3(s.light_dir), v3(s.view_dir));
+            let (l, v) = (v3(s.light_dir()), v3(s.view_dir()));
             if value.is_nan() || value <= opts.dark_threshold || l.norm() < 0.5 || v.norm() < 0.5 {
                 return None;
             }
-            let d = s.light_distance_m as f64;
+            let d = s.light_distance_m() as f64;
             Some(LightSample {
                 light_dir: l.normalize(),
                 view_dir: v.normalize(),
@@ -468,13 +468,13 @@ mod tests {
             let (l, v) = (light.normalize(), cam.normalize());
             let e = power / light.norm_squared();
             let value = pixel_value(&truth, &frame, &l, &v, e);
-            samples.push(ReflectanceSample {
-                light_dir: [l.x as f32, l.y as f32, l.z as f32],
-                view_dir: [v.x as f32, v.y as f32, v.z as f32],
-                light_distance_m: light.norm() as f32,
-                intensity: [value as f32; 3],
-                hash: k,
-            });
+            samples.push(ReflectanceSample::new(
+                [l.x as f32, l.y as f32, l.z as f32],
+                [v.x as f32, v.y as f32, v.z as f32],
+                light.norm() as f32,
+                [value as f32; 3],
+                k,
+            ));
         }
         let opts = SurfelFitOptions {
             light_intensity: power,
@@ -498,13 +498,7 @@ mod tests {
 
     #[test]
     fn saturated_and_dark_samples_are_left_out() {
-        let s = |i: f32| ReflectanceSample {
-            light_dir: [0.0, 0.0, 1.0],
-            view_dir: [0.0, 0.0, 1.0],
-            light_distance_m: 0.5,
-            intensity: [i; 3],
-            hash: 0,
-        };
+        let s = |i: f32| ReflectanceSample::new([0.0, 0.0, 1.0], [0.0, 0.0, 1.0], 0.5, [i; 3], 0);
         let kept = light_samples(&[s(1.0), s(0.001), s(0.4)], &SurfelFitOptions::default());
         assert_eq!(kept.len(), 1);
         assert!((kept[0].intensity - 4.0).abs() < 1e-9);

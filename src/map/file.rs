@@ -4,29 +4,42 @@
 //!
 //! ```text
 //! magic    8 bytes  "SURFMAP\x1a"
-//! version  u32      FORMAT_VERSION
+//! version  u32      FORMAT_VERSION (2)
 //! length   u64      payload bytes
-//! payload  ...      config, classes, runs (JSON), frames
+//! payload  ...      config, sample encoding, classes, runs (JSON), frames
 //! crc32    u32      CRC-32 (IEEE) of the payload
 //! ```
 //!
-//! Frame: source (u32 length + UTF-8), stamp i64, pose (translation xyz, quaternion ijkw: 7 f64),
-//! stats (3 u32), n u32, n keys u64, n contributions (19 f32/u32 + sample 10 f32 + hash u64),
-//! n × classes log-likelihoods f32.
+//! Config: cell size f64, max samples u32, fusion rule 4 f32. Sample encoding (version 2): the
+//! intensity step f32 ([`INTENSITY_SCALE`], 1/65535), checked on read. Frame: source (u32
+//! length, then UTF-8), stamp i64, pose (translation xyz, quaternion ijkw: 7 f64), stats (3 u32),
+//! n u32, n keys u64, n contributions (weight f32, pixels u32, position, normal, K_d 3 f32 each,
+//! K_d weight, best cosine, best distance f32; then the reflectance sample: hash u64, light and
+//! view directions octahedral 2 i16 each, intensities 3 u16, light distance f16 bits u16, 24
+//! bytes, see [`ReflectanceSample`]), n × classes log-likelihoods f32.
+//!
+//! Version 1 (until 2026-12-12) stored the sample as 10 f32 (light direction, view direction,
+//! light distance, intensities) and the hash. Such files are still read: each sample is
+//! quantised exactly as integration now quantises it, so a version-1 map reads as the map the
+//! same frames give when fused with this version (beliefs, geometry and counts unchanged, the
+//! samples within their quantisation), and writing it again stores version 2. Any other version
+//! is an error.
 
 use std::path::Path;
 
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 
 use super::record::{FrameId, FrameRecord, FrameStats};
-use super::surfel::{Contribution, ReflectanceSample};
+use super::surfel::{Contribution, ReflectanceSample, INTENSITY_SCALE};
 use super::{FusionRule, MapConfig, RunInfo, SurfelMap};
 use crate::error::{Error, Result};
 
 /// The first eight bytes of every map file.
 pub const MAGIC: &[u8; 8] = b"SURFMAP\x1a";
-/// The format version this build writes and reads.
-pub const FORMAT_VERSION: u32 = 1;
+/// The format version this build writes (it also reads [`FORMAT_VERSION_V1`]).
+pub const FORMAT_VERSION: u32 = 2;
+/// The previous format version, read and upgraded (samples as f32).
+pub const FORMAT_VERSION_V1: u32 = 1;
 const HEADER: usize = 8 + 4 + 8;
 
 impl SurfelMap {
@@ -61,10 +74,10 @@ impl SurfelMap {
             ));
         }
         let version = u32::from_le_bytes(bytes[8..12].try_into().unwrap());
-        if version != FORMAT_VERSION {
+        if version != FORMAT_VERSION && version != FORMAT_VERSION_V1 {
             return Err(format!(
-                "map format version {version}, but this surfmap reads version {FORMAT_VERSION}; \
-                 fuse the logs again with this version"
+                "map format version {version}, but this surfmap reads versions \
+                 {FORMAT_VERSION_V1} and {FORMAT_VERSION}; fuse the logs again with this version"
             ));
         }
         let len = u64::from_le_bytes(bytes[12..20].try_into().unwrap());
@@ -89,7 +102,7 @@ impl SurfelMap {
                 "checksum mismatch (stored {stored:08x}, computed {crc:08x}): the file is corrupt"
             ));
         }
-        decode_payload(payload)
+        decode_payload(payload, version)
     }
 
     fn encode_payload(&self) -> Result<Vec<u8>> {
@@ -101,6 +114,7 @@ impl SurfelMap {
         w.f32(c.rule.neighbour_correlation);
         w.f32(c.rule.reference_distance_m);
         w.f32(c.rule.max_incidence_deg);
+        w.f32(INTENSITY_SCALE);
         w.u32(self.classes.len() as u32);
         for name in &self.classes {
             w.str(name);
@@ -134,11 +148,14 @@ impl SurfelMap {
                 w.f32(c.best_cos_incidence);
                 w.f32(c.best_distance_m);
                 let s = &c.sample;
-                w.f32s(&s.light_dir);
-                w.f32s(&s.view_dir);
-                w.f32(s.light_distance_m);
-                w.f32s(&s.intensity);
                 w.u64(s.hash);
+                for v in s.light_oct.iter().chain(&s.view_oct) {
+                    w.0.extend_from_slice(&v.to_le_bytes());
+                }
+                for v in s.intensity_q {
+                    w.u16(v);
+                }
+                w.u16(s.light_distance_f16);
             }
             for &l in &f.log_likelihood {
                 w.f32(l);
@@ -148,7 +165,7 @@ impl SurfelMap {
     }
 }
 
-fn decode_payload(b: &[u8]) -> std::result::Result<SurfelMap, String> {
+fn decode_payload(b: &[u8], version: u32) -> std::result::Result<SurfelMap, String> {
     let mut r = In { b, at: 0 };
     let config = MapConfig {
         cell_size_m: r.f64()?,
@@ -163,6 +180,17 @@ fn decode_payload(b: &[u8]) -> std::result::Result<SurfelMap, String> {
     config
         .validate()
         .map_err(|m| format!("invalid configuration: {m}"))?;
+    if version >= 2 {
+        let scale = r.f32()?;
+        if scale != INTENSITY_SCALE {
+            return Err(format!(
+                "reflectance intensities in steps of {scale:e}, this surfmap reads steps of \
+                 {INTENSITY_SCALE:e} (1/65535)"
+            ));
+        }
+    }
+    // bytes per surfel of a frame: key, contribution, sample
+    let per_surfel = 8 + 56 + if version == FORMAT_VERSION_V1 { 48 } else { 24 };
     let k = r.u32()? as usize;
     if k == 0 || k > 255 {
         return Err(format!("invalid class count {k}"));
@@ -203,8 +231,8 @@ fn decode_payload(b: &[u8]) -> std::result::Result<SurfelMap, String> {
             pixels_fused: r.u32()?,
         };
         let n = r.u32()? as usize;
-        // each surfel takes 112 + 4k bytes: refuse absurd counts before allocating
-        if n.saturating_mul(112 + 4 * k) > r.remaining() {
+        // each surfel takes per_surfel + 4k bytes: refuse absurd counts before allocating
+        if n.saturating_mul(per_surfel + 4 * k) > r.remaining() {
             return Err(format!(
                 "frame {fi}: {n} surfels announced but only {} bytes remain (truncated or corrupt)",
                 r.remaining()
@@ -225,17 +253,29 @@ fn decode_payload(b: &[u8]) -> std::result::Result<SurfelMap, String> {
                 kd_weight: r.f32()?,
                 best_cos_incidence: r.f32()?,
                 best_distance_m: r.f32()?,
-                sample: ReflectanceSample {
-                    light_dir: r.f32x3()?,
-                    view_dir: r.f32x3()?,
-                    light_distance_m: r.f32()?,
-                    intensity: r.f32x3()?,
-                    hash: r.u64()?,
+                sample: if version == FORMAT_VERSION_V1 {
+                    let light_dir = r.f32x3()?;
+                    let view_dir = r.f32x3()?;
+                    let light_distance_m = r.f32()?;
+                    let intensity = r.f32x3()?;
+                    let hash = r.u64()?;
+                    ReflectanceSample::new(light_dir, view_dir, light_distance_m, intensity, hash)
+                } else {
+                    ReflectanceSample {
+                        hash: r.u64()?,
+                        light_oct: [r.i16()?, r.i16()?],
+                        view_oct: [r.i16()?, r.i16()?],
+                        intensity_q: [r.u16()?, r.u16()?, r.u16()?],
+                        light_distance_f16: r.u16()?,
+                    }
                 },
             };
+            let distance = c.sample.light_distance_m();
             if !(c.weight.is_finite()
                 && c.weight >= 0.0
-                && c.position.iter().all(|x| x.is_finite()))
+                && c.position.iter().all(|x| x.is_finite())
+                && distance.is_finite()
+                && distance >= 0.0)
             {
                 return Err(format!("frame {fi}: invalid surfel contribution"));
             }
@@ -272,6 +312,9 @@ fn decode_payload(b: &[u8]) -> std::result::Result<SurfelMap, String> {
 struct Out(Vec<u8>);
 
 impl Out {
+    fn u16(&mut self, v: u16) {
+        self.0.extend_from_slice(&v.to_le_bytes());
+    }
     fn u32(&mut self, v: u32) {
         self.0.extend_from_slice(&v.to_le_bytes());
     }
@@ -317,6 +360,12 @@ impl In<'_> {
         let s = &self.b[self.at..self.at + n];
         self.at += n;
         Ok(s)
+    }
+    fn u16(&mut self) -> std::result::Result<u16, String> {
+        Ok(u16::from_le_bytes(self.take(2)?.try_into().unwrap()))
+    }
+    fn i16(&mut self) -> std::result::Result<i16, String> {
+        Ok(i16::from_le_bytes(self.take(2)?.try_into().unwrap()))
     }
     fn u32(&mut self) -> std::result::Result<u32, String> {
         Ok(u32::from_le_bytes(self.take(4)?.try_into().unwrap()))

@@ -115,14 +115,14 @@ impl Association {
 
     /// The packed voxel key of a point in the optical frame (metres, already in f64), `None`
     /// when it is not finite or outside the representable grid.
-    #[inline]
+    #[inline(always)]
     pub fn voxel_of(&self, point_camera: &Vector3<f64>) -> Option<u64> {
         let pb = Point3::from(self.rot * point_camera + self.trans);
         VoxelKey::of(&pb, self.cell_size_m).map(VoxelKey::pack)
     }
 
     /// The packed voxel key of an f32 point of the single-view core's cloud.
-    #[inline]
+    #[inline(always)]
     pub fn voxel_of_point(&self, point_camera: &Point3<f32>) -> Option<u64> {
         let p = point_camera;
         self.voxel_of(&Vector3::new(p.x as f64, p.y as f64, p.z as f64))
@@ -433,17 +433,17 @@ fn finish_voxel(
         kd_weight: (scale * sums.kd_q) as f32,
         best_cos_incidence: sums.best_cos,
         best_distance_m: sums.best_dist,
-        sample: ReflectanceSample {
-            light_dir: unit(to_light),
-            view_dir: unit(to_cam),
-            light_distance_m: light_distance as f32,
-            intensity: [
+        sample: ReflectanceSample::new(
+            unit(to_light),
+            unit(to_cam),
+            light_distance as f32,
+            [
                 (sums.rgb[0] as f64 / nf / 255.0) as f32,
                 (sums.rgb[1] as f64 / nf / 255.0) as f32,
                 (sums.rgb[2] as f64 / nf / 255.0) as f32,
             ],
-            hash: sample_hash(frame_hash, sums.key),
-        },
+            sample_hash(frame_hash, sums.key),
+        ),
     }
 }
 

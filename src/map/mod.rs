@@ -504,8 +504,7 @@ pub fn move_record(
             let mut c = *c;
             c.position = [p.x as f32, p.y as f32, p.z as f32];
             c.normal = rot(c.normal);
-            c.sample.light_dir = rot(c.sample.light_dir);
-            c.sample.view_dir = rot(c.sample.view_dir);
+            c.sample = c.sample.rotated(rot);
             c.sample.hash = integrate::sample_hash(frame_hash, key);
             Some((
                 key,

@@ -30,6 +30,8 @@ use crate::geometry::cloud::is_valid_point;
 
 /// Packed key of a pixel whose point lies outside the representable grid (real keys use 63 bits).
 const NO_VOXEL: u64 = u64::MAX;
+/// Image rows per parallel block of the tally.
+const ROWS_PER_BLOCK: usize = 16;
 /// Single-view class of an unclassified pixel (maps have at most 255 classes: 0–254).
 const UNCLASSIFIED: u8 = 255;
 
@@ -65,30 +67,44 @@ impl PixelTally {
             )));
         }
         let association = Association::new(&obs.camera_to_base, cell_size_m);
-        let mut entries: Vec<TallyEntry> = Vec::new();
-        for (i, (&truth, p)) in labels.iter().zip(obs.points).enumerate() {
-            if truth == IGNORE_LABEL || !is_valid_point(p) {
-                continue;
-            }
-            let key = association.voxel_of_point(p).unwrap_or(NO_VOXEL);
-            let single_view = obs
-                .posteriors
-                .argmax(i)
-                .map_or(UNCLASSIFIED, |(c, _)| c as u8);
-            // neighbouring pixels mostly share all three: run-length first, sort later
-            match entries.last_mut() {
-                Some(e) if e.key == key && e.truth == truth && e.single_view == single_view => {
-                    e.pixels += 1
+        let width = obs.posteriors.width.max(1);
+        // Blocks of rows in parallel, each run-length encoded (neighbouring pixels mostly share
+        // voxel, label and class), then one sort: the result does not depend on the threads.
+        let block = width * ROWS_PER_BLOCK;
+        let mut entries: Vec<TallyEntry> = labels
+            .par_chunks(block)
+            .enumerate()
+            .flat_map_iter(|(b, rows)| {
+                let mut out: Vec<TallyEntry> = Vec::new();
+                for (j, &truth) in rows.iter().enumerate() {
+                    let i = b * block + j;
+                    let p = &obs.points[i];
+                    if truth == IGNORE_LABEL || !is_valid_point(p) {
+                        continue;
+                    }
+                    let key = association.voxel_of_point(p).unwrap_or(NO_VOXEL);
+                    let single_view = obs
+                        .posteriors
+                        .argmax(i)
+                        .map_or(UNCLASSIFIED, |(c, _)| c as u8);
+                    match out.last_mut() {
+                        Some(e)
+                            if e.key == key && e.truth == truth && e.single_view == single_view =>
+                        {
+                            e.pixels += 1
+                        }
+                        _ => out.push(TallyEntry {
+                            key,
+                            truth,
+                            single_view,
+                            pixels: 1,
+                        }),
+                    }
                 }
-                _ => entries.push(TallyEntry {
-                    key,
-                    truth,
-                    single_view,
-                    pixels: 1,
-                }),
-            }
-        }
-        entries.sort_unstable_by_key(|e| (e.key, e.truth, e.single_view));
+                out
+            })
+            .collect();
+        entries.par_sort_unstable_by_key(|e| (e.key, e.truth, e.single_view));
         entries.dedup_by(|b, a| {
             let same = (a.key, a.truth, a.single_view) == (b.key, b.truth, b.single_view);
             if same {

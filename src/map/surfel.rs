@@ -88,19 +88,125 @@ pub fn mix64(mut x: u64) -> u64 {
 }
 
 /// One reflectance observation of a surfel by one frame, in the URDF root frame: the means over
-/// the frame's pixels in the surfel.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// the frame's pixels in the surfel, stored compactly (24 bytes instead of 48) because a surfel
+/// keeps up to `max_samples` of them:
+/// - the unit vectors towards the light and the camera in octahedral encoding (Cigolle et al.,
+///   "A survey of efficient representations for independent unit vectors", JCGT 2014), two
+///   signed 16-bit components each (largest angular error 0.005°, see the tests);
+/// - the distance to the light as an IEEE half float (relative error ≤ 2⁻¹¹);
+/// - the intensities as u16 with scale [`INTENSITY_SCALE`] (1/65535, absolute error ≤ 7.7e-6;
+///   exactly 1, saturated, is kept apart from everything below 1);
+/// - the 64-bit selection hash.
+///
+/// Samples are quantised once, when integration makes them, so a frame record, the surfels built
+/// from it and the map file all hold the same values: fusion, merge, removal and file round trips
+/// stay exact.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ReflectanceSample {
-    /// Unit vector from the surfel towards the light.
-    pub light_dir: [f32; 3],
-    /// Unit vector from the surfel towards the camera.
-    pub view_dir: [f32; 3],
-    /// Distance from the surfel to the light, metres (for the 1/r² fall-off).
-    pub light_distance_m: f32,
-    /// Linear intensity per colour channel (R, G, B) in [0, 1] (1 = saturated).
-    pub intensity: [f32; 3],
     /// Selection hash of (frame, voxel): the map keeps the samples with the smallest hashes.
     pub hash: u64,
+    /// Octahedral light direction, snorm16 (stored as is in the map file).
+    pub(crate) light_oct: [i16; 2],
+    /// Octahedral view direction, snorm16.
+    pub(crate) view_oct: [i16; 2],
+    /// Intensities in steps of [`INTENSITY_SCALE`]; `u16::MAX` = saturated.
+    pub(crate) intensity_q: [u16; 3],
+    /// Light distance, IEEE half-float bits.
+    pub(crate) light_distance_f16: u16,
+}
+
+/// Value of one intensity step of a [`ReflectanceSample`] (`intensity = q · INTENSITY_SCALE`).
+pub const INTENSITY_SCALE: f32 = 1.0 / 65535.0;
+
+/// Octahedral encoding of a unit vector into two snorm16 components. A zero or non-finite vector
+/// encodes as (0, 0), which decodes to +z.
+pub fn encode_octahedral(v: [f32; 3]) -> [i16; 2] {
+    let l1 = v[0].abs() + v[1].abs() + v[2].abs();
+    if !(l1.is_finite() && l1 > 0.0) {
+        return [0, 0];
+    }
+    let (mut x, mut y) = (v[0] / l1, v[1] / l1);
+    if v[2] < 0.0 {
+        let sign = |a: f32| if a >= 0.0 { 1.0 } else { -1.0 };
+        (x, y) = ((1.0 - y.abs()) * sign(x), (1.0 - x.abs()) * sign(y));
+    }
+    let q = |a: f32| (a.clamp(-1.0, 1.0) * 32767.0).round() as i16;
+    [q(x), q(y)]
+}
+
+/// Inverse of [`encode_octahedral`]: a unit vector.
+pub fn decode_octahedral(e: [i16; 2]) -> [f32; 3] {
+    let (mut x, mut y) = (e[0] as f32 / 32767.0, e[1] as f32 / 32767.0);
+    let z = 1.0 - x.abs() - y.abs();
+    if z < 0.0 {
+        let sign = |a: f32| if a >= 0.0 { 1.0 } else { -1.0 };
+        (x, y) = ((1.0 - y.abs()) * sign(x), (1.0 - x.abs()) * sign(y));
+    }
+    let l = (x * x + y * y + z * z).sqrt();
+    [x / l, y / l, z / l]
+}
+
+fn quantise_intensity(c: f32) -> u16 {
+    if c >= 1.0 {
+        u16::MAX // saturated: only an exact 1 (or above) maps here
+    } else if c > 0.0 {
+        ((c * 65535.0).round() as u32).min(u16::MAX as u32 - 1) as u16
+    } else {
+        0 // also NaN
+    }
+}
+
+impl ReflectanceSample {
+    /// A sample from its values: unit vectors towards the light and the camera, the light
+    /// distance (metres) and the linear intensity per channel (R, G, B) in [0, 1] (1 =
+    /// saturated), quantised as the type doc says.
+    pub fn new(
+        light_dir: [f32; 3],
+        view_dir: [f32; 3],
+        light_distance_m: f32,
+        intensity: [f32; 3],
+        hash: u64,
+    ) -> Self {
+        ReflectanceSample {
+            hash,
+            light_oct: encode_octahedral(light_dir),
+            view_oct: encode_octahedral(view_dir),
+            intensity_q: intensity.map(quantise_intensity),
+            light_distance_f16: half::f16::from_f32(light_distance_m.max(0.0)).to_bits(),
+        }
+    }
+
+    /// Unit vector from the surfel towards the light.
+    pub fn light_dir(&self) -> [f32; 3] {
+        decode_octahedral(self.light_oct)
+    }
+    /// Unit vector from the surfel towards the camera.
+    pub fn view_dir(&self) -> [f32; 3] {
+        decode_octahedral(self.view_oct)
+    }
+    /// Distance from the surfel to the light, metres (for the 1/r² fall-off).
+    pub fn light_distance_m(&self) -> f32 {
+        half::f16::from_bits(self.light_distance_f16).to_f32()
+    }
+    /// Linear intensity per colour channel (R, G, B) in [0, 1] (1 = saturated).
+    pub fn intensity(&self) -> [f32; 3] {
+        self.intensity_q.map(|q| {
+            if q == u16::MAX {
+                1.0
+            } else {
+                q as f32 / 65535.0
+            }
+        })
+    }
+    /// The same sample with both directions rotated by `rotate` (re-quantised), e.g. after a
+    /// pose correction.
+    pub fn rotated(&self, rotate: impl Fn([f32; 3]) -> [f32; 3]) -> Self {
+        ReflectanceSample {
+            light_oct: encode_octahedral(rotate(self.light_dir())),
+            view_oct: encode_octahedral(rotate(self.view_dir())),
+            ..*self
+        }
+    }
 }
 
 /// What one frame adds to one surfel (additive parts as weighted means with their weight; the
@@ -297,12 +403,72 @@ mod tests {
     }
 
     fn sample(hash: u64) -> ReflectanceSample {
-        ReflectanceSample {
-            light_dir: [0.0, 0.0, 1.0],
-            view_dir: [0.0, 0.0, 1.0],
-            light_distance_m: 1.0,
-            intensity: [hash as f32; 3],
+        ReflectanceSample::new(
+            [0.0, 0.0, 1.0],
+            [0.0, 0.0, 1.0],
+            1.0,
+            [hash as f32 / 16.0; 3],
             hash,
+        )
+    }
+
+    fn angle_deg(a: [f32; 3], b: [f32; 3]) -> f64 {
+        let v = |a: [f32; 3]| Vector3::new(a[0] as f64, a[1] as f64, a[2] as f64).normalize();
+        v(a).dot(&v(b)).clamp(-1.0, 1.0).acos().to_degrees()
+    }
+
+    #[test]
+    fn sample_is_24_bytes() {
+        assert_eq!(std::mem::size_of::<ReflectanceSample>(), 24);
+    }
+
+    #[test]
+    fn octahedral_axes_and_octants_are_exact_or_close() {
+        // the six axes encode exactly
+        for a in 0..3 {
+            for s in [-1.0f32, 1.0] {
+                let mut v = [0.0; 3];
+                v[a] = s;
+                assert_eq!(decode_octahedral(encode_octahedral(v)), v, "{v:?}");
+            }
+        }
+        // degenerate input decodes to +z instead of NaN
+        assert_eq!(
+            decode_octahedral(encode_octahedral([0.0; 3])),
+            [0.0, 0.0, 1.0]
+        );
+        assert_eq!(
+            decode_octahedral(encode_octahedral([f32::NAN, 0.0, 1.0])),
+            [0.0, 0.0, 1.0]
+        );
+    }
+
+    proptest::proptest! {
+        /// Every unit vector (both hemispheres, the fold of the lower one included) comes back
+        /// within 0.005°; the light distance within 2⁻¹¹ relative; intensities within 7.7e-6, and
+        /// only an exact 1 decodes as saturated.
+        #[test]
+        fn quantised_sample_is_close(
+            theta in 0.0f64..std::f64::consts::PI,
+            phi in 0.0f64..std::f64::consts::TAU,
+            d in 0.05f32..50.0,
+            c in 0.0f32..1.0,
+        ) {
+            let v = [
+                (theta.sin() * phi.cos()) as f32,
+                (theta.sin() * phi.sin()) as f32,
+                theta.cos() as f32,
+            ];
+            let w = [-v[1], v[2], -v[0]];
+            let s = ReflectanceSample::new(v, w, d, [c, 1.0, 0.0], 7);
+            proptest::prop_assert!(angle_deg(s.light_dir(), v) < 0.005);
+            proptest::prop_assert!(angle_deg(s.view_dir(), w) < 0.005);
+            proptest::prop_assert!(((s.light_distance_m() - d) / d).abs() <= 1.0 / 2048.0);
+            let i = s.intensity();
+            proptest::prop_assert!((i[0] - c).abs() <= 7.7e-6);
+            proptest::prop_assert!(i[0] < 1.0, "{} below 1 stays below 1", c);
+            proptest::prop_assert_eq!(i[1], 1.0);
+            proptest::prop_assert_eq!(i[2], 0.0);
         }
     }
 

@@ -278,11 +278,12 @@ fn file_round_trip_and_bad_files() {
     c[100] ^= 0x40;
     let e = SurfelMap::decode(&c).unwrap_err();
     assert!(e.contains("checksum"), "{e}");
-    // other version
+    // another version (this build writes 2 and also reads 1)
     let mut v = bytes.clone();
-    v[8..12].copy_from_slice(&2u32.to_le_bytes());
+    v[8..12].copy_from_slice(&3u32.to_le_bytes());
     let e = SurfelMap::decode(&v).unwrap_err();
-    assert!(e.contains("version 2"), "{e}");
+    assert!(e.contains("version 3"), "{e}");
+    assert!(e.contains("reads versions 1 and 2"), "{e}");
     // foreign
     let e = SurfelMap::decode(b"ply\nformat ascii 1.0\n").unwrap_err();
     assert!(e.contains("magic"), "{e}");
