@@ -136,6 +136,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             args.uncertain_below
         );
     }
+    let csv = args
+        .csv
+        .clone()
+        .or_else(|| args.report.as_ref().map(|p| p.with_extension("csv")));
+    super::outputs::check_folders(&[
+        ("--ply", args.ply.as_deref()),
+        ("--report", args.report.as_deref()),
+        ("--csv", csv.as_deref()),
+    ])?;
     let settings = args.brdf.settings()?;
     let map = SurfelMap::read(&args.map)?;
     let rows = surfel_table(&map);
@@ -169,10 +178,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         report.write_json(p)?;
         println!("{}", p.display());
     }
-    let csv = args
-        .csv
-        .clone()
-        .or_else(|| args.report.as_ref().map(|p| p.with_extension("csv")));
     if let Some(p) = &csv {
         report.write_csv(p)?;
         println!("{}", p.display());

@@ -95,6 +95,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             args.depth_tolerance_ms
         );
     }
+    super::outputs::check_folders(&[
+        ("--out", Some(&args.out)),
+        ("--stats", args.stats.as_deref()),
+    ])?;
     let robot = RobotModel::from_file(&args.robot)?;
     if !robot.has_link(&args.camera_frame) {
         bail!(

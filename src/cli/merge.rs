@@ -26,6 +26,7 @@ pub struct Args {
 
 /// Run the command.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    super::outputs::check_folders(&[("--out", Some(&args.out))])?;
     let mut merged: Option<SurfelMap> = None;
     for path in &args.maps {
         let m = SurfelMap::read(path)?;

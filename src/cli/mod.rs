@@ -12,6 +12,7 @@ pub mod features;
 pub mod fuse;
 pub mod log_info;
 pub mod merge;
+pub mod outputs;
 pub mod plan;
 pub mod planner_args;
 pub mod report;
