@@ -98,13 +98,17 @@ pub struct Args {
     /// The map file.
     #[arg(long)]
     map: PathBuf,
-    /// PLY output.
+    /// PLY output, one vertex per surfel: x y z (m), nx ny nz, red green blue (class colour),
+    /// label, confidence, prob_<class> per class, entropy, observations, pixels, area, kd_r kd_g
+    /// kd_b, incidence, and the brdf_* fit unless --no-brdf.
     #[arg(long)]
     ply: Option<PathBuf>,
     /// Write ASCII PLY instead of binary little-endian.
     #[arg(long)]
     ascii: bool,
-    /// Area report (JSON); a CSV with the same stem is written beside it unless --csv is given.
+    /// Area report (JSON): per class the area in m², its share of the observed area, the mean
+    /// confidence and the area still uncertain; a CSV with the same stem is written beside it
+    /// unless --csv is given.
     #[arg(long)]
     report: Option<PathBuf>,
     /// Per-class CSV table.

@@ -32,7 +32,8 @@ pub struct Args {
     /// The light calibration (`surfmap calibrate`).
     #[arg(long)]
     light: PathBuf,
-    /// The map to write.
+    /// The map to write (map file format version 2; read by merge, export, evaluate, plan and
+    /// report).
     #[arg(long)]
     out: PathBuf,
     /// Add the log to this existing map instead of starting an empty one.

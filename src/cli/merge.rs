@@ -13,7 +13,7 @@ pub struct Args {
     /// Maps to merge (one is allowed, e.g. with --drop-log).
     #[arg(required = true)]
     maps: Vec<PathBuf>,
-    /// The merged map.
+    /// The merged map (written in map file format version 2; version-1 inputs are upgraded).
     #[arg(long)]
     out: PathBuf,
     /// Remove every frame of this run (its source name, see `surfmap export --report`).
