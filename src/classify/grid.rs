@@ -23,6 +23,12 @@
 //!    down to [`MAX_LEVEL`] levels) or its pixels are evaluated exactly (it is split later once
 //!    enough pixels have hit it).
 //!
+//! A busy decision cube is split as well, keeping its decision values: each of its children,
+//! once enough pixels have hit it, is decided the same way (a child whose posteriors
+//! interpolate directly saves the per-pixel coupling; a child that interpolates no better
+//! falls back on its parent's decision values, never on the exact path), and until then its
+//! pixels use the parent's decision values.
+//!
 //! The checks (the midpoints see the curvature along every axis separately; checks at the
 //! centre alone miss saddles, where the curvatures cancel) are an estimate of the cube's worst
 //! error, not a proof: the largest deviation from the
@@ -137,8 +143,18 @@ enum Node {
     /// Interpolate these corner posteriors (2^D × K).
     Posterior(Box<[f32]>),
     /// Interpolate these corner decision values (2^D × pairs), then couple; evaluate exactly
-    /// where the coupling's stopping test comes within `margin` of its threshold.
-    Decision { values: Box<[f32]>, margin: f64 },
+    /// where the coupling's stopping test comes within `margin` of its threshold. A busy cube
+    /// also has `children` (the 2^D cubes of the next level, [`NO_NODE`] if not filled yet):
+    /// a filled child is cheaper or tighter (its posteriors may interpolate directly), a
+    /// missing one falls back on this cube's decision values.
+    Decision {
+        values: Box<[f32]>,
+        margin: f64,
+        children: Option<Box<[u32; 8]>>,
+    },
+    /// A child of a decision cube that interpolates no better than its parent: use the
+    /// parent's decision values.
+    Parent,
     /// Look in the 2^D cubes of the next level (index into the node list, [`NO_NODE`] if not
     /// filled yet).
     Refined([u32; 8]),
@@ -179,17 +195,36 @@ pub struct LookupGrid {
     classes: usize,
     pairs: usize,
     edge: f64,
+    /// 2^MAX_LEVEL / edge: scaled features → deepest-cell units.
+    inv_deep_edge: f64,
     check_tolerance: f64,
     cache: RwLock<Cache>,
+}
+
+/// The deepest-level cell holding a feature vector (see [`LookupGrid::deep_cell`]).
+struct DeepCell {
+    q: [i64; MAX_DIMS],
+    s: [f64; MAX_DIMS],
+}
+
+/// A decision cube a pixel is interpolated in: corner decision values, stopping-test margin and
+/// the pixel's position in the cube.
+#[derive(Clone, Copy)]
+struct DecisionCube<'a> {
+    values: &'a [f32],
+    margin: f64,
+    t: [f64; MAX_DIMS],
 }
 
 /// Where a pixel's walk down the levels ended.
 enum Walk<'a> {
     Posterior(&'a [f32], [f64; MAX_DIMS]),
-    Decision(&'a [f32], f64, [f64; MAX_DIMS]),
+    Decision(DecisionCube<'a>),
     /// Exact, in this node (`NO_NODE`: outside the grid's range or at the deepest level).
     Exact(u32),
-    Missing(u64),
+    /// The cube with this key is not filled yet; until it is, the pixel is interpolated in the
+    /// enclosing decision cube if there is one, else evaluated exactly.
+    Missing(u64, Option<DecisionCube<'a>>),
 }
 
 /// Per-row counters of one pass.
@@ -205,6 +240,13 @@ struct PassCounts {
 /// Multilinear interpolation weights of the 2^D corners at position `t` (0..1 per axis).
 #[inline]
 fn corner_weights(dims: usize, t: &[f64; MAX_DIMS], w: &mut [f64; 8]) {
+    if dims == 3 {
+        let (a, b, c) = ([1.0 - t[0], t[0]], [1.0 - t[1], t[1]], [1.0 - t[2], t[2]]);
+        for k in 0..8 {
+            w[k] = a[k & 1] * b[k >> 1 & 1] * c[k >> 2];
+        }
+        return;
+    }
     for c in 0..(1usize << dims) {
         let mut v = 1.0f64;
         for d in 0..dims {
@@ -217,16 +259,35 @@ fn corner_weights(dims: usize, t: &[f64; MAX_DIMS], w: &mut [f64; 8]) {
 /// `out[j] = Σ_c w_c values[c · n + j]` for the 2^D corners.
 #[inline]
 fn interpolate(dims: usize, values: &[f32], t: &[f64; MAX_DIMS], out: &mut [f64]) {
-    let n = out.len();
     let mut w = [0.0f64; 8];
     corner_weights(dims, t, &mut w);
-    out.iter_mut().for_each(|v| *v = 0.0);
-    for c in 0..(1usize << dims) {
-        let wc = w[c];
-        for (o, v) in out.iter_mut().zip(&values[c * n..(c + 1) * n]) {
-            *o += wc * *v as f64;
+    let corners = 1usize << dims;
+    // fixed sizes of the common cases (4 classes: 4 posteriors, 6 pairs) unroll and vectorise
+    match out.len() {
+        3 => interpolate_fixed::<3>(&w[..corners], values, out),
+        4 => interpolate_fixed::<4>(&w[..corners], values, out),
+        6 => interpolate_fixed::<6>(&w[..corners], values, out),
+        n => {
+            out.iter_mut().for_each(|v| *v = 0.0);
+            for (c, wc) in w[..corners].iter().enumerate() {
+                for (o, v) in out.iter_mut().zip(&values[c * n..(c + 1) * n]) {
+                    *o += wc * *v as f64;
+                }
+            }
         }
     }
+}
+
+/// [`interpolate`] for `N` values per corner.
+#[inline(always)]
+fn interpolate_fixed<const N: usize>(w: &[f64], values: &[f32], out: &mut [f64]) {
+    let mut acc = [0.0f64; N];
+    for (wc, v) in w.iter().zip(values.chunks_exact(N)) {
+        for j in 0..N {
+            acc[j] += wc * v[j] as f64;
+        }
+    }
+    out[..N].copy_from_slice(&acc);
 }
 
 impl LookupGrid {
@@ -241,6 +302,7 @@ impl LookupGrid {
             classes: exact.classes(),
             pairs: exact.pairs(),
             edge,
+            inv_deep_edge: (1u64 << MAX_LEVEL) as f64 / edge,
             check_tolerance,
             cache: RwLock::new(Cache::default()),
         }
@@ -258,26 +320,6 @@ impl LookupGrid {
 
     fn level_edge(&self, level: u32) -> f64 {
         self.edge / (1u64 << level) as f64
-    }
-
-    /// Key of the cube at `level` containing `x` and the position inside it (0..1 per axis);
-    /// `None` outside the packable range (corner indices must fit at the deepest level).
-    #[inline]
-    fn key(&self, x: &[f64; MAX_DIMS], level: u32) -> Option<(u64, [f64; MAX_DIMS])> {
-        let edge = self.level_edge(level);
-        let limit = (1i64 << (KEY_BITS - 2 - (POINT_LEVEL - level))) as f64;
-        let mut key = (level as u64) << LEVEL_SHIFT;
-        let mut t = [0.0; MAX_DIMS];
-        for d in 0..self.dims {
-            let s = x[d] / edge;
-            let f = s.floor();
-            if f.is_nan() || f.abs() >= limit {
-                return None;
-            }
-            t[d] = s - f;
-            key |= ((f as i64 + KEY_OFFSET) as u64) << (KEY_BITS * d as u32);
-        }
-        Some((key, t))
     }
 
     fn key_level(key: u64) -> u32 {
@@ -356,36 +398,116 @@ impl LookupGrid {
         x
     }
 
+    /// The cell of the deepest level ([`MAX_LEVEL`]) containing `x`: its integer indices and
+    /// `x` in deepest-cell units; `None` outside the packable range. A cube of level `l`
+    /// holding `x` has indices `q >> (MAX_LEVEL − l)` (floor division by a power of two).
+    #[inline]
+    fn deep_cell(&self, x: &[f64; MAX_DIMS]) -> Option<DeepCell> {
+        // corner indices must fit at the point level, one level below the deepest
+        let limit = (1i64 << (KEY_BITS - 3)) as f64 - 1.0;
+        let mut cell = DeepCell {
+            q: [0; MAX_DIMS],
+            s: [0.0; MAX_DIMS],
+        };
+        for d in 0..self.dims {
+            let s = x[d] * self.inv_deep_edge;
+            // also rejects NaN; keeps the integer conversion exact
+            if s.is_nan() || s.abs() >= limit {
+                return None;
+            }
+            // floor without a libm call (baseline x86-64 has no rounding instruction)
+            let i = s as i64;
+            cell.q[d] = i - ((i as f64) > s) as i64;
+            cell.s[d] = s;
+        }
+        Some(cell)
+    }
+
+    /// Key of the cube of `level` holding `cell`.
+    #[inline]
+    fn cell_key(&self, cell: &DeepCell, level: u32) -> u64 {
+        let shift = MAX_LEVEL - level;
+        let mut key = (level as u64) << LEVEL_SHIFT;
+        for d in 0..self.dims {
+            key |= (((cell.q[d] >> shift) + KEY_OFFSET) as u64) << (KEY_BITS * d as u32);
+        }
+        key
+    }
+
+    /// Which child (octant) of its parent the cube of `level` holding `cell` is.
+    #[inline]
+    fn cell_octant(&self, cell: &DeepCell, level: u32) -> usize {
+        let shift = MAX_LEVEL - level;
+        let mut o = 0;
+        for d in 0..self.dims {
+            o |= (((cell.q[d] >> shift) & 1) as usize) << d;
+        }
+        o
+    }
+
+    /// Position (0..1 per axis) of the cell's point in its cube of `level`.
+    #[inline]
+    fn cell_t(&self, cell: &DeepCell, level: u32) -> [f64; MAX_DIMS] {
+        let shift = MAX_LEVEL - level;
+        let scale = 1.0 / (1u64 << shift) as f64;
+        let mut t = [0.0; MAX_DIMS];
+        for d in 0..self.dims {
+            t[d] = (cell.s[d] * scale - (cell.q[d] >> shift) as f64).clamp(0.0, 1.0);
+        }
+        t
+    }
+
     #[inline]
     fn walk<'a>(&self, cache: &'a Cache, x: &[f64; MAX_DIMS]) -> Walk<'a> {
-        let Some((key, mut t)) = self.key(x, 0) else {
+        let Some(cell) = self.deep_cell(x) else {
             return Walk::Exact(NO_NODE);
         };
+        let key = self.cell_key(&cell, 0);
         let Some(&root) = cache.roots.get(&key) else {
-            return Walk::Missing(key);
+            return Walk::Missing(key, None);
         };
         let mut node = root;
         let mut level = 0;
+        // the deepest decision cube on the way down
+        let mut enclosing: Option<DecisionCube<'a>> = None;
         loop {
-            match &cache.nodes[node as usize].1 {
-                Node::Posterior(c) => return Walk::Posterior(c, t),
-                Node::Decision { values, margin } => return Walk::Decision(values, *margin, t),
+            let children = match &cache.nodes[node as usize].1 {
+                Node::Posterior(c) => return Walk::Posterior(c, self.cell_t(&cell, level)),
+                Node::Decision {
+                    values,
+                    margin,
+                    children,
+                } => {
+                    let here = DecisionCube {
+                        values,
+                        margin: *margin,
+                        t: self.cell_t(&cell, level),
+                    };
+                    match children {
+                        Some(children) => {
+                            enclosing = Some(here);
+                            &**children
+                        }
+                        None => return Walk::Decision(here),
+                    }
+                }
+                Node::Parent => {
+                    return match enclosing {
+                        Some(d) => Walk::Decision(d),
+                        None => Walk::Exact(NO_NODE),
+                    }
+                }
                 Node::Exact => {
                     return Walk::Exact(if level < MAX_LEVEL { node } else { NO_NODE });
                 }
-                Node::Refined(children) => {
-                    level += 1;
-                    let Some((key, tc)) = self.key(x, level) else {
-                        return Walk::Exact(NO_NODE);
-                    };
-                    t = tc;
-                    let child = children[self.octant(key)];
-                    if child == NO_NODE {
-                        return Walk::Missing(key);
-                    }
-                    node = child;
-                }
+                Node::Refined(children) => children,
+            };
+            level += 1;
+            let child = children[self.cell_octant(&cell, level)];
+            if child == NO_NODE {
+                return Walk::Missing(self.cell_key(&cell, level), enclosing);
             }
+            node = child;
         }
     }
 
@@ -437,24 +559,8 @@ impl LookupGrid {
                                         n.posterior += 1;
                                         false
                                     }
-                                    Walk::Decision(c, margin, t) => {
-                                        interpolate(
-                                            self.dims,
-                                            c,
-                                            &t,
-                                            exact.decision_buffer(scratch),
-                                        );
-                                        let mut closest = f64::INFINITY;
-                                        exact.couple_scratch_fast(scratch, p, &mut |e| {
-                                            closest = closest.min((e - eps).abs())
-                                        });
-                                        if closest < margin {
-                                            n.margin += 1;
-                                            true
-                                        } else {
-                                            n.decision += 1;
-                                            false
-                                        }
+                                    Walk::Decision(d) => {
+                                        self.couple_interpolated(exact, &d, eps, scratch, p, &mut n)
                                     }
                                     Walk::Exact(node) => {
                                         if node != NO_NODE {
@@ -462,13 +568,16 @@ impl LookupGrid {
                                         }
                                         true
                                     }
-                                    Walk::Missing(key)
+                                    Walk::Missing(key, _)
                                         if !last_round && !deferred.contains_key(&key) =>
                                     {
                                         *pd = key;
                                         continue;
                                     }
-                                    Walk::Missing(_) => true,
+                                    Walk::Missing(_, Some(d)) => {
+                                        self.couple_interpolated(exact, &d, eps, scratch, p, &mut n)
+                                    }
+                                    Walk::Missing(_, None) => true,
                                 };
                                 if exact_pixel {
                                     exact.posterior_scaled(&x, scratch, p);
@@ -539,6 +648,32 @@ impl LookupGrid {
         (post, stats)
     }
 
+    /// Posteriors `p` of a pixel in decision cube `d`: interpolated decision values, LIBSVM's
+    /// sigmoid and coupling. Returns `true` (and counts a margin fallback) when a stopping test
+    /// came within the cube's margin of the threshold `eps`: the pixel must then be evaluated
+    /// exactly.
+    #[inline]
+    fn couple_interpolated(
+        &self,
+        exact: &ExactSvm,
+        d: &DecisionCube<'_>,
+        eps: f64,
+        scratch: &mut ExactScratch,
+        p: &mut [f64],
+        n: &mut PassCounts,
+    ) -> bool {
+        interpolate(self.dims, d.values, &d.t, exact.decision_buffer(scratch));
+        let mut closest = f64::INFINITY;
+        exact.couple_scratch_fast(scratch, p, &mut |e| closest = closest.min((e - eps).abs()));
+        if closest < d.margin {
+            n.margin += 1;
+            true
+        } else {
+            n.decision += 1;
+            false
+        }
+    }
+
     /// Count pixels evaluated exactly per exact cube; split a cube once enough have hit it.
     fn count_exact_hits(&self, nodes: &[u32]) {
         let mut cache = self.cache.write().unwrap_or_else(|e| e.into_inner());
@@ -561,12 +696,16 @@ impl LookupGrid {
     /// at its 3^D lattice points: interpolation from the 2^D corners is checked at the other
     /// 3^D − 2^D points (edge midpoints, face centres, centre), which see the curvature along
     /// every axis and face separately.
+    ///
+    /// A child of a decision cube (`under_decision`) that would be neither a posterior nor a
+    /// decision cube becomes [`Node::Parent`]: its parent's decision values serve it.
     fn decide(
         &self,
         exact: &ExactSvm,
         cache: &Cache,
         key: u64,
         n: usize,
+        under_decision: bool,
         scratch: &mut ExactScratch,
     ) -> Node {
         let (k, np) = (self.classes, self.pairs);
@@ -577,7 +716,11 @@ impl LookupGrid {
         let mut same_iters = true;
         for c in 0..corners {
             let Some(corner) = cache.points.get(&self.point_key(key, &self.corner_half(c))) else {
-                return Node::Exact;
+                return if under_decision {
+                    Node::Parent
+                } else {
+                    Node::Exact
+                };
             };
             same_iters &= *iters.get_or_insert(corner.iterations) == corner.iterations;
             post[c * k..(c + 1) * k].copy_from_slice(&corner.posterior);
@@ -593,7 +736,11 @@ impl LookupGrid {
                 continue; // a corner
             }
             let Some(probe) = cache.points.get(&self.point_key(key, &half)) else {
-                return Node::Exact;
+                return if under_decision {
+                    Node::Parent
+                } else {
+                    Node::Exact
+                };
             };
             let mut t = [0.0; MAX_DIMS];
             for d in 0..self.dims {
@@ -617,15 +764,20 @@ impl LookupGrid {
             }
         }
         let tol = self.check_tolerance;
+        let level = Self::key_level(key);
+        // splitting pays off only when more pixels wait than the next level costs
+        let busy = level < MAX_LEVEL && n > 2 * FILL_AFTER_HITS;
         if same_iters && post_err <= tol {
             Node::Posterior(post)
         } else if dec_same_iters && dec_err <= tol {
             Node::Decision {
                 values: dec,
                 margin: 2.0 * test_shift + 1e-12,
+                children: busy.then(|| Box::new([NO_NODE; 8])),
             }
-        } else if Self::key_level(key) < MAX_LEVEL && n > 2 * FILL_AFTER_HITS {
-            // splitting pays off only when more pixels wait than the next level costs
+        } else if under_decision {
+            Node::Parent
+        } else if busy {
             Node::Refined([NO_NODE; 8])
         } else {
             Node::Exact
@@ -686,7 +838,13 @@ impl LookupGrid {
             .zip(pixels.par_iter())
             .map_init(
                 || exact.scratch(),
-                |scratch, (&key, &n)| self.decide(exact, &cache, key, n, scratch),
+                |scratch, (&key, &n)| {
+                    let under_decision = Self::key_level(key) > 0
+                        && cache.index.get(&self.parent(key)).is_some_and(|&p| {
+                            matches!(cache.nodes[p as usize].1, Node::Decision { .. })
+                        });
+                    self.decide(exact, &cache, key, n, under_decision, scratch)
+                },
             )
             .collect();
         drop(cache);
@@ -711,6 +869,10 @@ impl LookupGrid {
                 };
                 match &mut cache.nodes[parent as usize].1 {
                     Node::Refined(children) => children[self.octant(key)] = id,
+                    Node::Decision {
+                        children: Some(children),
+                        ..
+                    } => children[self.octant(key)] = id,
                     _ => continue,
                 }
             }
