@@ -3,8 +3,8 @@
 //! from forward kinematics become one [`FrameRecord`] — per touched surfel, the frame's additive
 //! contribution under the fusion rule of [`super::belief`].
 //!
-//! Association is by voxel only: pixel `i` belongs to the voxel `round(T p_i / cell)` of its
-//! point transformed into the URDF root frame. It never depends on what is already in the map,
+//! Association is by voxel only ([`Association`]): pixel `i` belongs to the voxel
+//! `round(T p_i / cell)` of its point transformed into the URDF root frame. It never depends on what is already in the map,
 //! which is what makes fusion order-independent, mergeable and undoable. Pixels are keyed in
 //! blocks of rows in parallel (rayon), each block summing its pixels into per-voxel partial sums
 //! (a small hash map with a last-voxel cache: neighbouring pixels mostly share a voxel); the

@@ -426,6 +426,96 @@ mod tests {
         assert_eq!(r.fused_accuracy, Some(3.0 / 4.0));
     }
 
+    /// On a synthetic striped plane seen from two views (20 % of 4×4 blocks wrong, a third of
+    /// the pixels unclassified): the tallied comparison equals a pixel-by-pixel count, and the
+    /// tally does not depend on the thread count.
+    #[test]
+    fn tally_equals_a_pixel_by_pixel_count() {
+        use crate::frame::CameraIntrinsics;
+        use crate::map::synthetic::SyntheticView;
+        use crate::map::VoxelKey;
+        let config = MapConfig::default();
+        let mut map = SurfelMap::new(config, (0..4).map(|c| c.to_string()).collect()).unwrap();
+        let mut frames = Vec::new();
+        for n in 0..2 {
+            let mut v = SyntheticView::new(
+                FrameId::new("t", n),
+                CameraIntrinsics::centred(96, 72, 100.0),
+                Point3::new(0.05 * n as f64, 0.02, 0.6),
+                Point3::origin(),
+            );
+            v.seed = n as u64 + 1;
+            let mut f = v.render();
+            for i in (0..f.truth.len()).filter(|i| i % 3 == 0) {
+                f.posteriors.data[4 * i..4 * i + 4].fill(f32::NAN);
+            }
+            map.add_frame(
+                integrate(&f.observation(), config.cell_size_m, 4, &config.rule).unwrap(),
+            )
+            .unwrap();
+            frames.push(f);
+        }
+        let on = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| {
+                    frames
+                        .iter()
+                        .enumerate()
+                        .map(|(j, f)| {
+                            let t = PixelTally::of_observation(
+                                &f.observation(),
+                                &f.truth,
+                                config.cell_size_m,
+                            )
+                            .unwrap();
+                            (j, t)
+                        })
+                        .collect::<Vec<_>>()
+                })
+        };
+        let tallies = on(1);
+        assert_eq!(tallies, on(3));
+        let got = compare(&map, &tallies).counts;
+
+        let mut want = PixelCounts::default();
+        let mut post = vec![0.0; 4];
+        for f in &frames {
+            for (i, &truth) in f.truth.iter().enumerate() {
+                let p = f.points[i];
+                if truth == IGNORE_LABEL || !is_valid_point(&p) {
+                    continue;
+                }
+                // the rule spelled out (same arithmetic: rotation matrix, then translation)
+                let rot = f.camera_to_base.rotation.to_rotation_matrix().into_inner();
+                let pb = Point3::from(
+                    rot * p.coords.cast::<f64>() + f.camera_to_base.translation.vector,
+                );
+                let fused = VoxelKey::of(&pb, config.cell_size_m)
+                    .and_then(|k| map.find(k))
+                    .map(|s| {
+                        map.posterior(s, &mut post);
+                        belief::argmax(&post).0
+                    });
+                let ok = (fused == Some(truth as usize)) as u64;
+                want.labelled += 1;
+                want.fused_correct += ok;
+                want.without_surfel += fused.is_none() as u64;
+                if let Some((c, _)) = f.posteriors.argmax(i) {
+                    want.classified += 1;
+                    want.single_view_correct += (c == truth as usize) as u64;
+                    want.fused_correct_classified += ok;
+                    want.classified_without_surfel += fused.is_none() as u64;
+                }
+            }
+        }
+        assert_eq!(got, want);
+        assert!(want.classified > 5000 && want.classified < want.labelled);
+        assert!(want.fused_correct > want.single_view_correct);
+    }
+
     #[test]
     fn labels_of_another_size_are_an_error() {
         let a = row(1, 0.0, &[(Some(0.0), Some(0.9), 0)]);
