@@ -70,11 +70,69 @@ impl Reachability for FreeCamera {
 }
 
 /// A real arm: the URDF chain from the root link to the camera link, solved by the robot module's
-/// Levenberg–Marquardt IK within the joint limits.
+/// Levenberg–Marquardt IK within the joint limits. Poses that fail the chain's [`ReachBound`]
+/// are refused before IK is tried (they cannot be reached, and a failing IK search is the
+/// planner's most expensive call: every seed runs to its iteration limit).
 #[derive(Debug, Clone)]
 pub struct ArmReach {
     chain: crate::robot::Chain,
     options: crate::robot::IkOptions,
+    bound: Option<ReachBound>,
+}
+
+/// A necessary condition for reaching a tip pose, from the chain's geometry alone (triangle
+/// inequality): the origin of the last moving joint — the *wrist point* — is fixed in the tip
+/// frame, the first moving joint's origin — the *shoulder point* — is fixed in the base frame,
+/// and no joint configuration puts the two farther apart than the summed lengths of the joint
+/// origins' translations between them. Metres, base and tip frames of the chain. Only for chains
+/// of revolute, continuous and fixed joints.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReachBound {
+    /// The first moving joint's origin in the base frame.
+    pub shoulder_in_base: nalgebra::Point3<f64>,
+    /// The last moving joint's origin in the tip frame.
+    pub wrist_in_tip: nalgebra::Point3<f64>,
+    /// Largest possible shoulder–wrist distance.
+    pub max_m: f64,
+}
+
+impl ReachBound {
+    /// The bound of `chain`, or `None` if it has a prismatic joint or no moving joint.
+    pub fn of(chain: &crate::robot::Chain) -> Option<Self> {
+        use crate::robot::{JointKind, JointRole};
+        let joints = chain.joints();
+        let moving = |j: &crate::robot::ChainJoint| {
+            !matches!(j.role, JointRole::Fixed) && j.joint.kind != JointKind::Fixed
+        };
+        if joints.iter().any(|j| {
+            moving(j) && !matches!(j.joint.kind, JointKind::Revolute | JointKind::Continuous)
+        }) {
+            return None;
+        }
+        let first = joints.iter().position(moving)?;
+        let last = joints.iter().rposition(moving)?;
+        let to_shoulder = joints[..=first]
+            .iter()
+            .fold(Isometry3::identity(), |acc, j| acc * j.joint.origin);
+        let after_wrist = joints[last + 1..]
+            .iter()
+            .fold(Isometry3::identity(), |acc, j| acc * j.joint.origin);
+        let max_m = joints[first + 1..=last]
+            .iter()
+            .map(|j| j.joint.origin.translation.vector.norm())
+            .sum();
+        Some(ReachBound {
+            shoulder_in_base: to_shoulder * nalgebra::Point3::origin(),
+            wrist_in_tip: after_wrist.inverse() * nalgebra::Point3::origin(),
+            max_m,
+        })
+    }
+
+    /// True unless `tip_to_base` is certainly out of reach (`margin_m` of slack).
+    pub fn admits(&self, tip_to_base: &Isometry3<f64>, margin_m: f64) -> bool {
+        let wrist = tip_to_base * self.wrist_in_tip;
+        (wrist - self.shoulder_in_base).norm() <= self.max_m + margin_m
+    }
 }
 
 impl ArmReach {
@@ -88,12 +146,24 @@ impl ArmReach {
             rotation_tolerance_rad: 1e-4,
             ..Default::default()
         };
-        ArmReach { chain, options }
+        Self::with_options(chain, options)
     }
 
     /// With explicit IK settings.
     pub fn with_options(chain: crate::robot::Chain, options: crate::robot::IkOptions) -> Self {
-        ArmReach { chain, options }
+        let bound = ReachBound::of(&chain);
+        ArmReach {
+            chain,
+            options,
+            bound,
+        }
+    }
+
+    /// The same arm trying IK on every pose, without the [`ReachBound`] pre-check (same answers,
+    /// slower; for comparisons).
+    pub fn without_reach_bound(mut self) -> Self {
+        self.bound = None;
+        self
     }
 
     /// The chain.
@@ -116,6 +186,10 @@ impl Reachability for ArmReach {
         camera_to_base: &Isometry3<f64>,
         seed: Option<&JointValues>,
     ) -> Option<Reached> {
+        // 1 cm of slack: IK accepts a pose within 1 mm, and the bound is exact geometry.
+        if self.bound.is_some_and(|b| !b.admits(camera_to_base, 0.01)) {
+            return None;
+        }
         let seed = seed.map(|s| self.chain.positions_from(&s.0));
         let sol = self
             .chain
@@ -198,6 +272,37 @@ mod tests {
         // 3 m away: out of reach.
         let far = Isometry3::translation(3.0, 0.0, 0.5);
         assert!(arm.reach(&far, None).is_none());
+    }
+
+    #[test]
+    fn the_reach_bound_admits_every_configuration_and_refuses_far_poses() {
+        let robot =
+            crate::robot::RobotModel::from_file(std::path::Path::new("robots/ur5e_camera.urdf"))
+                .unwrap();
+        let chain = robot.chain("camera_color_optical_frame").unwrap();
+        let bound = ReachBound::of(&chain).expect("a revolute chain");
+        // UR5e: 0.425 + 0.3922 m of arm plus the wrist offsets (0.1333 m and 0.0997 m).
+        assert!(bound.max_m > 0.9 && bound.max_m < 1.2, "{}", bound.max_m);
+        let mut rng = super::super::rng::SplitMix64::new(7);
+        let mut tightest = f64::INFINITY;
+        for _ in 0..2000 {
+            let q: Vec<f64> = chain
+                .limits()
+                .iter()
+                .map(|&(lo, hi)| rng.range(lo.max(-6.3), hi.min(6.3)))
+                .collect();
+            let pose = chain.forward_vec(&q);
+            assert!(bound.admits(&pose, 0.0), "{q:?}");
+            let wrist = pose * bound.wrist_in_tip;
+            tightest = tightest.min(bound.max_m - (wrist - bound.shoulder_in_base).norm());
+        }
+        assert!(tightest >= -1e-9, "{tightest}");
+        assert!(!bound.admits(&Isometry3::translation(3.0, 0.0, 0.5), 0.01));
+        // A free camera has no bound to apply; an arm refuses the far pose before IK.
+        let arm = ArmReach::new(chain);
+        assert!(arm
+            .reach(&Isometry3::translation(3.0, 0.0, 0.5), None)
+            .is_none());
     }
 
     #[test]
