@@ -41,6 +41,19 @@ fn bench(c: &mut Criterion) {
     let t = std::time::Instant::now();
     let (arm_cands, arm_stats) = feasible_candidates(&poses, surfels, &sensor, &occ, &rules, &arm);
     eprintln!("UR5e IK: {arm_stats:?} in {:?}", t.elapsed());
+    let t = std::time::Instant::now();
+    let (_, all_ik) = feasible_candidates(
+        &poses,
+        surfels,
+        &sensor,
+        &occ,
+        &rules,
+        &arm.clone().without_reach_bound(),
+    );
+    eprintln!(
+        "UR5e IK on every pose (no reach bound): {all_ik:?} in {:?}",
+        t.elapsed()
+    );
     let mut g = c.benchmark_group("planning");
     g.bench_function("plan_500_candidates_ur5e_ik_and_greedy_10", |b| {
         b.iter(|| {
