@@ -79,25 +79,7 @@ pub fn couple_observed(
     p: &mut [f64],
     observe: &mut impl FnMut(f64),
 ) -> usize {
-    let k = scratch.k;
-    debug_assert_eq!(p.len(), k);
-    let r = &mut scratch.r;
-    let mut pair = 0;
-    for i in 0..k {
-        for j in (i + 1)..k {
-            let rij = sigmoid_predict(decision_values[pair], prob_a[pair], prob_b[pair])
-                .clamp(MIN_PAIRWISE_PROBABILITY, 1.0 - MIN_PAIRWISE_PROBABILITY);
-            r[i * k + j] = rij;
-            r[j * k + i] = 1.0 - rij;
-            pair += 1;
-        }
-    }
-    if k == 2 {
-        p[0] = r[1];
-        p[1] = r[k];
-        return 0;
-    }
-    multiclass_probability(k, r, &mut scratch.q, &mut scratch.qp, p, observe)
+    couple_with::<Libsvm>(decision_values, prob_a, prob_b, scratch, p, observe)
 }
 
 /// A faster [`couple_observed`] for the lookup grid's interpolated decision values: the same
@@ -115,31 +97,87 @@ pub fn couple_fast(
     p: &mut [f64],
     observe: &mut impl FnMut(f64),
 ) -> usize {
-    match scratch.k {
-        3 => couple_fast_fixed::<3, 3>(decision_values, prob_a, prob_b, p, observe),
-        4 => couple_fast_fixed::<4, 6>(decision_values, prob_a, prob_b, p, observe),
-        5 => couple_fast_fixed::<5, 10>(decision_values, prob_a, prob_b, p, observe),
-        6 => couple_fast_fixed::<6, 15>(decision_values, prob_a, prob_b, p, observe),
-        _ => couple_fast_any(decision_values, prob_a, prob_b, scratch, p, observe),
+    couple_with::<Fast>(decision_values, prob_a, prob_b, scratch, p, observe)
+}
+
+/// The arithmetic that distinguishes LIBSVM's coupling ([`Libsvm`]) from the grid's faster one
+/// ([`Fast`]); the algorithm and the order of operations are shared ([`couple_fixed`],
+/// [`couple_any`]).
+trait Arithmetic {
+    /// The clamped pairwise probability `r_ij` of a decision value.
+    fn sigmoid(f: f64, a: f64, b: f64) -> f64;
+    /// The factor that [`Arithmetic::rescale`] applies for an update `diff` of one class.
+    fn factor(diff: f64) -> f64;
+    /// `v / (1 + diff)` given `factor(diff)`.
+    fn rescale(v: f64, factor: f64) -> f64;
+}
+
+/// LIBSVM 3.37's arithmetic: `std` exponential, divisions by `1 + diff`.
+struct Libsvm;
+
+impl Arithmetic for Libsvm {
+    #[inline(always)]
+    fn sigmoid(f: f64, a: f64, b: f64) -> f64 {
+        sigmoid_predict(f, a, b).clamp(MIN_PAIRWISE_PROBABILITY, 1.0 - MIN_PAIRWISE_PROBABILITY)
+    }
+    #[inline(always)]
+    fn factor(diff: f64) -> f64 {
+        1.0 + diff
+    }
+    #[inline(always)]
+    fn rescale(v: f64, factor: f64) -> f64 {
+        v / factor
     }
 }
 
-/// The pairwise probability `r_ij` of LIBSVM's sigmoid through [`kernel_exp`], clamped.
-#[inline(always)]
-fn fast_sigmoid(f: f64, a: f64, b: f64) -> f64 {
-    let f_apb = f * a + b;
-    if f_apb >= 0.0 {
-        let e = kernel_exp(-f_apb);
-        e / (1.0 + e)
-    } else {
-        1.0 / (1.0 + kernel_exp(f_apb))
+/// The fast arithmetic: [`kernel_exp`], multiplications by the reciprocal of `1 + diff`.
+struct Fast;
+
+impl Arithmetic for Fast {
+    #[inline(always)]
+    fn sigmoid(f: f64, a: f64, b: f64) -> f64 {
+        let f_apb = f * a + b;
+        if f_apb >= 0.0 {
+            let e = kernel_exp(-f_apb);
+            e / (1.0 + e)
+        } else {
+            1.0 / (1.0 + kernel_exp(f_apb))
+        }
+        .clamp(MIN_PAIRWISE_PROBABILITY, 1.0 - MIN_PAIRWISE_PROBABILITY)
     }
-    .clamp(MIN_PAIRWISE_PROBABILITY, 1.0 - MIN_PAIRWISE_PROBABILITY)
+    #[inline(always)]
+    fn factor(diff: f64) -> f64 {
+        1.0 / (1.0 + diff)
+    }
+    #[inline(always)]
+    fn rescale(v: f64, factor: f64) -> f64 {
+        v * factor
+    }
 }
 
-/// [`couple_fast`] for `K` classes and `P = K(K−1)/2` pairs on the stack (unrolled loops).
+/// Dispatch to the unrolled coupling for 3–6 classes, the general one otherwise.
 #[inline]
-fn couple_fast_fixed<const K: usize, const P: usize>(
+fn couple_with<A: Arithmetic>(
+    decision_values: &[f64],
+    prob_a: &[f64],
+    prob_b: &[f64],
+    scratch: &mut CouplingScratch,
+    p: &mut [f64],
+    observe: &mut impl FnMut(f64),
+) -> usize {
+    match scratch.k {
+        3 => couple_fixed::<A, 3, 3>(decision_values, prob_a, prob_b, p, observe),
+        4 => couple_fixed::<A, 4, 6>(decision_values, prob_a, prob_b, p, observe),
+        5 => couple_fixed::<A, 5, 10>(decision_values, prob_a, prob_b, p, observe),
+        6 => couple_fixed::<A, 6, 15>(decision_values, prob_a, prob_b, p, observe),
+        _ => couple_any::<A>(decision_values, prob_a, prob_b, scratch, p, observe),
+    }
+}
+
+/// Wu–Lin–Weng method 2 as LIBSVM's `multiclass_probability`, for `K` classes and
+/// `P = K(K−1)/2` pairs on the stack (unrolled loops); `r[i][j] = P(i | i or j)`.
+#[inline]
+fn couple_fixed<A: Arithmetic, const K: usize, const P: usize>(
     decision_values: &[f64],
     prob_a: &[f64],
     prob_b: &[f64],
@@ -149,7 +187,7 @@ fn couple_fast_fixed<const K: usize, const P: usize>(
     let (f, a, b) = (&decision_values[..P], &prob_a[..P], &prob_b[..P]);
     let mut rp = [0.0f64; P];
     for n in 0..P {
-        rp[n] = fast_sigmoid(f[n], a[n], b[n]);
+        rp[n] = A::sigmoid(f[n], a[n], b[n]);
     }
     let mut r = [[0.0f64; K]; K];
     let mut pair = 0;
@@ -196,11 +234,14 @@ fn couple_fast_fixed<const K: usize, const P: usize>(
         for t in 0..K {
             let diff = (-qp[t] + p_qp) / q[t][t];
             pp[t] += diff;
-            let inv = 1.0 / (1.0 + diff);
-            p_qp = (p_qp + diff * (diff * q[t][t] + 2.0 * qp[t])) * inv * inv;
+            let g = A::factor(diff);
+            p_qp = A::rescale(
+                A::rescale(p_qp + diff * (diff * q[t][t] + 2.0 * qp[t]), g),
+                g,
+            );
             for j in 0..K {
-                qp[j] = (qp[j] + diff * q[t][j]) * inv;
-                pp[j] *= inv;
+                qp[j] = A::rescale(qp[j] + diff * q[t][j], g);
+                pp[j] = A::rescale(pp[j], g);
             }
         }
         iter += 1;
@@ -209,8 +250,9 @@ fn couple_fast_fixed<const K: usize, const P: usize>(
     iter
 }
 
-/// [`couple_fast`] for any number of classes (scratch on the heap).
-fn couple_fast_any(
+/// [`couple_fixed`] for any number of classes (scratch on the heap); two classes are the
+/// sigmoid itself.
+fn couple_any<A: Arithmetic>(
     decision_values: &[f64],
     prob_a: &[f64],
     prob_b: &[f64],
@@ -224,7 +266,7 @@ fn couple_fast_any(
     let mut pair = 0;
     for i in 0..k {
         for j in (i + 1)..k {
-            let rij = fast_sigmoid(decision_values[pair], prob_a[pair], prob_b[pair]);
+            let rij = A::sigmoid(decision_values[pair], prob_a[pair], prob_b[pair]);
             r[i * k + j] = rij;
             r[j * k + i] = 1.0 - rij;
             pair += 1;
@@ -271,71 +313,14 @@ fn couple_fast_any(
         for t in 0..k {
             let diff = (-qp[t] + p_qp) / q[t * k + t];
             p[t] += diff;
-            let inv = 1.0 / (1.0 + diff);
-            p_qp = (p_qp + diff * (diff * q[t * k + t] + 2.0 * qp[t])) * inv * inv;
+            let g = A::factor(diff);
+            p_qp = A::rescale(
+                A::rescale(p_qp + diff * (diff * q[t * k + t] + 2.0 * qp[t]), g),
+                g,
+            );
             for j in 0..k {
-                qp[j] = (qp[j] + diff * q[t * k + j]) * inv;
-                p[j] *= inv;
-            }
-        }
-        iter += 1;
-    }
-    iter
-}
-
-/// Wu–Lin–Weng method 2 exactly as LIBSVM's `multiclass_probability`; `r` is k×k row-major
-/// with `r[i][j] = P(i | i or j)`. Returns the iterations used.
-fn multiclass_probability(
-    k: usize,
-    r: &[f64],
-    q: &mut [f64],
-    qp: &mut [f64],
-    p: &mut [f64],
-    observe: &mut impl FnMut(f64),
-) -> usize {
-    let max_iter = 100.max(k);
-    let eps = stop_tolerance(k);
-    for t in 0..k {
-        p[t] = 1.0 / k as f64;
-        q[t * k + t] = 0.0;
-        for j in 0..t {
-            q[t * k + t] += r[j * k + t] * r[j * k + t];
-            q[t * k + j] = q[j * k + t];
-        }
-        for j in (t + 1)..k {
-            q[t * k + t] += r[j * k + t] * r[j * k + t];
-            q[t * k + j] = -r[j * k + t] * r[t * k + j];
-        }
-    }
-    let mut iter = 0;
-    while iter < max_iter {
-        let mut p_qp = 0.0;
-        for t in 0..k {
-            qp[t] = 0.0;
-            for j in 0..k {
-                qp[t] += q[t * k + j] * p[j];
-            }
-            p_qp += p[t] * qp[t];
-        }
-        let mut max_error: f64 = 0.0;
-        for &v in qp.iter().take(k) {
-            let error = (v - p_qp).abs();
-            if error > max_error {
-                max_error = error;
-            }
-        }
-        observe(max_error);
-        if max_error < eps {
-            break;
-        }
-        for t in 0..k {
-            let diff = (-qp[t] + p_qp) / q[t * k + t];
-            p[t] += diff;
-            p_qp =
-                (p_qp + diff * (diff * q[t * k + t] + 2.0 * qp[t])) / (1.0 + diff) / (1.0 + diff);
-            for j in 0..k {
-                qp[j] = (qp[j] + diff * q[t * k + j]) / (1.0 + diff);
-                p[j] /= 1.0 + diff;
+                qp[j] = A::rescale(qp[j] + diff * q[t * k + j], g);
+                p[j] = A::rescale(p[j], g);
             }
         }
         iter += 1;
@@ -440,7 +425,11 @@ mod tests {
         let a = [-2.1, -1.5, -3.0, -0.9, -2.2, -1.1];
         let b = [0.05, -0.1, 0.2, 0.0, 0.3, -0.2];
         let i1 = couple_fast(&f, &a, &b, &mut s, &mut p, &mut |_| {});
-        let i2 = couple_fast_any(&f, &a, &b, &mut s, &mut q, &mut |_| {});
+        let i2 = couple_any::<Fast>(&f, &a, &b, &mut s, &mut q, &mut |_| {});
+        assert_eq!((i1, p), (i2, q));
+        // and so do LIBSVM's
+        let i1 = couple(&f, &a, &b, &mut s, &mut p);
+        let i2 = couple_any::<Libsvm>(&f, &a, &b, &mut s, &mut q, &mut |_| {});
         assert_eq!((i1, p), (i2, q));
     }
 
