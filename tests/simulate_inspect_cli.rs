@@ -1,0 +1,111 @@
+//! `surfmap simulate inspect` end to end, small: two views of NBV (with the coverage passes'
+//! views and aimed proposals) and of the sweep on a coarse grid of the bundled structure; the
+//! table it writes reads back with one row per policy and view, in the readable progress format;
+//! wrong planner options (shared with `surfmap plan`) fail with one line, exit status 2, before
+//! anything is written.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn inspect(out: &Path, extra: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_surfmap"))
+        .current_dir(root())
+        .args([
+            "simulate",
+            "inspect",
+            "--views",
+            "2",
+            "--policy",
+            "nbv,sweep",
+        ])
+        .args(["--cell", "0.05", "--pool", "150", "--candidates", "60"])
+        .args(["--sweep-layers", "1", "--sweep-standoffs", "0.75"])
+        .arg("--out")
+        .arg(out)
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn two_views_per_policy_are_scored_and_tabled() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("inspect");
+    let run = inspect(&out, &[]);
+    let err = String::from_utf8_lossy(&run.stderr);
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(run.status.success(), "{err}\n{stdout}");
+    // Progress: the sweep in a few short lines, NBV's candidate sources named.
+    assert!(err.lines().all(|l| l.chars().count() <= 200), "{err}");
+    assert!(err.contains("coverage sweep:"), "{err}");
+    assert!(err.contains("feasible coverage-pass views"), "{err}");
+    let csv = std::fs::read_to_string(out.join("inspect.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(rows.len(), 4, "{csv}");
+    for (row, (policy, view)) in
+        rows.iter()
+            .zip([("nbv", "1"), ("nbv", "2"), ("sweep", "1"), ("sweep", "2")])
+    {
+        assert_eq!((row[0], row[1]), (policy, view), "{csv}");
+        let coverage: f64 = row[3].parse().unwrap();
+        let entropy: f64 = row[4].parse().unwrap();
+        assert!((0.0..=1.0).contains(&coverage), "{csv}");
+        assert!(entropy > 0.0 && entropy <= 2.0, "{csv}");
+        // Every printed step is a table row of the same numbers.
+        let printed = stdout
+            .lines()
+            .find(|l| {
+                let f: Vec<&str> = l.split_whitespace().collect();
+                f.first() == Some(&policy) && f.get(1) == Some(&view)
+            })
+            .unwrap_or_else(|| panic!("{stdout}"));
+        let f: Vec<&str> = printed.split_whitespace().collect();
+        let shown: f64 = f[3].parse().unwrap();
+        assert!(
+            (shown - coverage * 100.0).abs() < 0.006,
+            "{printed} vs {csv}"
+        );
+    }
+    // NBV's views carry their expected gain, the sweep's do not.
+    assert!(rows[0][6].parse::<f64>().unwrap() > 0.0, "{csv}");
+    assert!(rows[2][6].is_empty(), "{csv}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("inspect.json")).unwrap()).unwrap();
+    assert_eq!(json["steps"].as_array().unwrap().len(), 4);
+    assert!(out.join("inspect.png").exists());
+}
+
+#[test]
+fn wrong_planner_options_are_one_line_errors_before_any_output() {
+    for (flag, value) in [
+        ("--nbv-candidates", "sweep,psychic"),
+        ("--explore-fraction", "1.5"),
+        ("--travel-scale", "0"),
+        ("--sweep-standoffs", "1.4"),
+        ("--max-incidence", "95"),
+    ] {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("inspect");
+        let run = inspect(&out, &[flag, value]);
+        assert_eq!(run.status.code(), Some(2), "{flag} {value}");
+        let err = String::from_utf8_lossy(&run.stderr);
+        assert_eq!(err.trim().lines().count(), 1, "{flag} {value}: {err}");
+        assert!(
+            err.contains(flag.trim_start_matches('-')) || err.contains(value),
+            "{flag} {value}: {err}"
+        );
+        assert!(
+            !out.exists(),
+            "{flag} {value}: {} was created",
+            out.display()
+        );
+    }
+}
