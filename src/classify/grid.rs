@@ -201,6 +201,19 @@ pub struct LookupGrid {
     cache: RwLock<Cache>,
 }
 
+/// What one pass over the pixels reads.
+#[derive(Clone, Copy)]
+struct Pass<'a> {
+    exact: &'a ExactSvm,
+    features: &'a FeatureImage,
+    cache: &'a Cache,
+    /// Cubes whose pixels this call evaluates without waiting for them to be filled.
+    deferred: &'a KeyMap<()>,
+    last_round: bool,
+    /// The coupling's stopping tolerance.
+    eps: f64,
+}
+
 /// The deepest-level cell holding a feature vector (see [`LookupGrid::deep_cell`]).
 struct DeepCell {
     q: [i64; MAX_DIMS],
@@ -402,14 +415,14 @@ impl LookupGrid {
     /// `x` in deepest-cell units; `None` outside the packable range. A cube of level `l`
     /// holding `x` has indices `q >> (MAX_LEVEL − l)` (floor division by a power of two).
     #[inline]
-    fn deep_cell(&self, x: &[f64; MAX_DIMS]) -> Option<DeepCell> {
+    fn deep_cell<const D: usize>(&self, x: &[f64; MAX_DIMS]) -> Option<DeepCell> {
         // corner indices must fit at the point level, one level below the deepest
         let limit = (1i64 << (KEY_BITS - 3)) as f64 - 1.0;
         let mut cell = DeepCell {
             q: [0; MAX_DIMS],
             s: [0.0; MAX_DIMS],
         };
-        for d in 0..self.dims {
+        for d in 0..D {
             let s = x[d] * self.inv_deep_edge;
             // also rejects NaN; keeps the integer conversion exact
             if s.is_nan() || s.abs() >= limit {
@@ -425,10 +438,10 @@ impl LookupGrid {
 
     /// Key of the cube of `level` holding `cell`.
     #[inline]
-    fn cell_key(&self, cell: &DeepCell, level: u32) -> u64 {
+    fn cell_key<const D: usize>(&self, cell: &DeepCell, level: u32) -> u64 {
         let shift = MAX_LEVEL - level;
         let mut key = (level as u64) << LEVEL_SHIFT;
-        for d in 0..self.dims {
+        for d in 0..D {
             key |= (((cell.q[d] >> shift) + KEY_OFFSET) as u64) << (KEY_BITS * d as u32);
         }
         key
@@ -436,10 +449,10 @@ impl LookupGrid {
 
     /// Which child (octant) of its parent the cube of `level` holding `cell` is.
     #[inline]
-    fn cell_octant(&self, cell: &DeepCell, level: u32) -> usize {
+    fn cell_octant<const D: usize>(&self, cell: &DeepCell, level: u32) -> usize {
         let shift = MAX_LEVEL - level;
         let mut o = 0;
-        for d in 0..self.dims {
+        for d in 0..D {
             o |= (((cell.q[d] >> shift) & 1) as usize) << d;
         }
         o
@@ -447,22 +460,22 @@ impl LookupGrid {
 
     /// Position (0..1 per axis) of the cell's point in its cube of `level`.
     #[inline]
-    fn cell_t(&self, cell: &DeepCell, level: u32) -> [f64; MAX_DIMS] {
+    fn cell_t<const D: usize>(&self, cell: &DeepCell, level: u32) -> [f64; MAX_DIMS] {
         let shift = MAX_LEVEL - level;
         let scale = 1.0 / (1u64 << shift) as f64;
         let mut t = [0.0; MAX_DIMS];
-        for d in 0..self.dims {
+        for d in 0..D {
             t[d] = (cell.s[d] * scale - (cell.q[d] >> shift) as f64).clamp(0.0, 1.0);
         }
         t
     }
 
     #[inline]
-    fn walk<'a>(&self, cache: &'a Cache, x: &[f64; MAX_DIMS]) -> Walk<'a> {
-        let Some(cell) = self.deep_cell(x) else {
+    fn walk<'a, const D: usize>(&self, cache: &'a Cache, x: &[f64; MAX_DIMS]) -> Walk<'a> {
+        let Some(cell) = self.deep_cell::<D>(x) else {
             return Walk::Exact(NO_NODE);
         };
-        let key = self.cell_key(&cell, 0);
+        let key = self.cell_key::<D>(&cell, 0);
         let Some(&root) = cache.roots.get(&key) else {
             return Walk::Missing(key, None);
         };
@@ -472,7 +485,7 @@ impl LookupGrid {
         let mut enclosing: Option<DecisionCube<'a>> = None;
         loop {
             let children = match &cache.nodes[node as usize].1 {
-                Node::Posterior(c) => return Walk::Posterior(c, self.cell_t(&cell, level)),
+                Node::Posterior(c) => return Walk::Posterior(c, self.cell_t::<D>(&cell, level)),
                 Node::Decision {
                     values,
                     margin,
@@ -481,7 +494,7 @@ impl LookupGrid {
                     let here = DecisionCube {
                         values,
                         margin: *margin,
-                        t: self.cell_t(&cell, level),
+                        t: self.cell_t::<D>(&cell, level),
                     };
                     match children {
                         Some(children) => {
@@ -503,9 +516,9 @@ impl LookupGrid {
                 Node::Refined(children) => children,
             };
             level += 1;
-            let child = children[self.cell_octant(&cell, level)];
+            let child = children[self.cell_octant::<D>(&cell, level)];
             if child == NO_NODE {
-                return Walk::Missing(self.cell_key(&cell, level), enclosing);
+                return Walk::Missing(self.cell_key::<D>(&cell, level), enclosing);
             }
             node = child;
         }
@@ -530,68 +543,22 @@ impl LookupGrid {
         let mut deferred: KeyMap<()> = KeyMap::default();
         for round in 0..=MAX_LEVEL + 2 {
             let last_round = round == MAX_LEVEL + 2;
-            let counts: Vec<PassCounts> = {
+            let counts = {
                 let cache = self.cache.read().unwrap_or_else(|e| e.into_inner());
-                let cache = &*cache;
-                let deferred = &deferred;
-                post.data
-                    .par_chunks_mut(k * w)
-                    .zip(pending.par_chunks_mut(w))
-                    .enumerate()
-                    .map_init(
-                        || (exact.scratch(), vec![0.0f64; k]),
-                        |(scratch, p), (row, (out, pend))| {
-                            let mut n = PassCounts::default();
-                            for (u, (o, pd)) in out.chunks_mut(k).zip(pend.iter_mut()).enumerate() {
-                                if *pd == DONE {
-                                    continue;
-                                }
-                                let raw = features.pixel(row * w + u);
-                                if !raw.iter().all(|v| v.is_finite()) {
-                                    *pd = DONE;
-                                    continue;
-                                }
-                                let x = exact.scale(raw);
-                                let walk = self.walk(cache, &x);
-                                let exact_pixel = match walk {
-                                    Walk::Posterior(c, t) => {
-                                        interpolate(self.dims, c, &t, p);
-                                        n.posterior += 1;
-                                        false
-                                    }
-                                    Walk::Decision(d) => {
-                                        self.couple_interpolated(exact, &d, eps, scratch, p, &mut n)
-                                    }
-                                    Walk::Exact(node) => {
-                                        if node != NO_NODE {
-                                            n.exact_nodes.push(node);
-                                        }
-                                        true
-                                    }
-                                    Walk::Missing(key, _)
-                                        if !last_round && !deferred.contains_key(&key) =>
-                                    {
-                                        *pd = key;
-                                        continue;
-                                    }
-                                    Walk::Missing(_, Some(d)) => {
-                                        self.couple_interpolated(exact, &d, eps, scratch, p, &mut n)
-                                    }
-                                    Walk::Missing(_, None) => true,
-                                };
-                                if exact_pixel {
-                                    exact.posterior_scaled(&x, scratch, p);
-                                    n.exact += 1;
-                                }
-                                for (o, v) in o.iter_mut().zip(p.iter()) {
-                                    *o = *v as f32;
-                                }
-                                *pd = DONE;
-                            }
-                            n
-                        },
-                    )
-                    .collect()
+                let pass = Pass {
+                    exact,
+                    features,
+                    cache: &cache,
+                    deferred: &deferred,
+                    last_round,
+                    eps,
+                };
+                // the feature dimension as a constant: the per-pixel loops unroll
+                match self.dims {
+                    1 => self.pass::<1>(&pass, &mut post.data, &mut pending),
+                    2 => self.pass::<2>(&pass, &mut post.data, &mut pending),
+                    _ => self.pass::<3>(&pass, &mut post.data, &mut pending),
+                }
             };
             let mut exact_nodes: Vec<u32> = vec![];
             for c in &counts {
@@ -646,6 +613,82 @@ impl LookupGrid {
             }
         }
         (post, stats)
+    }
+
+    /// One pass over the pixels not finished yet (see [`LookupGrid::posteriors`]).
+    fn pass<const D: usize>(
+        &self,
+        pass: &Pass<'_>,
+        out_data: &mut [f32],
+        pending: &mut [u64],
+    ) -> Vec<PassCounts> {
+        let Pass {
+            exact,
+            features,
+            cache,
+            deferred,
+            last_round,
+            eps,
+        } = *pass;
+        let (k, w) = (self.classes, features.width);
+        out_data
+            .par_chunks_mut(k * w)
+            .zip(pending.par_chunks_mut(w))
+            .enumerate()
+            .map_init(
+                || (exact.scratch(), vec![0.0f64; k]),
+                |(scratch, p), (row, (out, pend))| {
+                    let mut n = PassCounts::default();
+                    for (u, (o, pd)) in out.chunks_mut(k).zip(pend.iter_mut()).enumerate() {
+                        if *pd == DONE {
+                            continue;
+                        }
+                        let raw = features.pixel(row * w + u);
+                        if !raw.iter().all(|v| v.is_finite()) {
+                            *pd = DONE;
+                            continue;
+                        }
+                        let x = exact.scale(raw);
+                        let walk = self.walk::<D>(cache, &x);
+                        let exact_pixel = match walk {
+                            Walk::Posterior(c, t) => {
+                                interpolate(self.dims, c, &t, p);
+                                n.posterior += 1;
+                                false
+                            }
+                            Walk::Decision(d) => {
+                                self.couple_interpolated(exact, &d, eps, scratch, p, &mut n)
+                            }
+                            Walk::Exact(node) => {
+                                if node != NO_NODE {
+                                    n.exact_nodes.push(node);
+                                }
+                                true
+                            }
+                            Walk::Missing(key, _)
+                                if !last_round && !deferred.contains_key(&key) =>
+                            {
+                                *pd = key;
+                                continue;
+                            }
+                            Walk::Missing(_, Some(d)) => {
+                                self.couple_interpolated(exact, &d, eps, scratch, p, &mut n)
+                            }
+                            Walk::Missing(_, None) => true,
+                        };
+                        if exact_pixel {
+                            exact.posterior_scaled(&x, scratch, p);
+                            n.exact += 1;
+                        }
+                        for (o, v) in o.iter_mut().zip(p.iter()) {
+                            *o = *v as f32;
+                        }
+                        *pd = DONE;
+                    }
+                    n
+                },
+            )
+            .collect()
     }
 
     /// Posteriors `p` of a pixel in decision cube `d`: interpolated decision values, LIBSVM's
