@@ -5,7 +5,9 @@
 //! The pipeline: [`candidates`] proposes camera poses that look at uncertain surfels from the
 //! classifier's working range ([`model::WorkingRange`]) and keeps those the arm reaches
 //! ([`reach`]) without the camera hitting the structure and that see something
-//! ([`visibility`]: ray casts for occlusion and shadow); [`greedy`] picks N of them by expected
+//! ([`visibility`]: ray casts for occlusion and shadow), next to ready feasible views of a
+//! [`CandidateLibrary`] (the coverage passes' views) that also aims proposals at reachable, not
+//! yet confident surfels; [`greedy`] picks N of them by expected
 //! information gain ([`belief`]) through an observation model measured from data ([`model`]),
 //! with diminishing returns and a joint-travel cost; [`coverage`] plans a fixed inspection sweep
 //! of a structure from scratch (boustrophedon passes laid out by [`sweep`], chosen by set cover). Positions in metres in the robot base (URDF root) frame; camera
