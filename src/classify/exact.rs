@@ -299,16 +299,9 @@ impl ExactSvm {
         out: &mut [f64],
         observe: &mut impl FnMut(f64),
     ) -> usize {
-        let iters = couple_observed(
-            &scratch.decision,
-            &self.prob_a,
-            &self.prob_b,
-            &mut scratch.coupling,
-            &mut scratch.p,
-            observe,
-        );
-        self.to_class_order(&scratch.p, out);
-        iters
+        self.couple_into(scratch, out, |f, a, b, c, p| {
+            couple_observed(f, a, b, c, p, observe)
+        })
     }
 
     /// [`ExactSvm::couple_scratch`] through [`couple_fast`] (LIBSVM's coupling to rounding, for
@@ -319,13 +312,26 @@ impl ExactSvm {
         out: &mut [f64],
         observe: &mut impl FnMut(f64),
     ) -> usize {
-        let iters = couple_fast(
+        self.couple_into(scratch, out, |f, a, b, c, p| {
+            couple_fast(f, a, b, c, p, observe)
+        })
+    }
+
+    /// The decision values in `scratch` through `couple` (decision values, sigmoid A and B,
+    /// coupling scratch, posteriors in LIBSVM's order → iterations) into `out` in our order.
+    #[inline(always)]
+    fn couple_into(
+        &self,
+        scratch: &mut ExactScratch,
+        out: &mut [f64],
+        couple: impl FnOnce(&[f64], &[f64], &[f64], &mut CouplingScratch, &mut [f64]) -> usize,
+    ) -> usize {
+        let iters = couple(
             &scratch.decision,
             &self.prob_a,
             &self.prob_b,
             &mut scratch.coupling,
             &mut scratch.p,
-            observe,
         );
         self.to_class_order(&scratch.p, out);
         iters
