@@ -159,7 +159,7 @@ pub fn fit_terms(
     })
 }
 
-/// Distinct local solutions from the `k` best grid starts (at most [`GRID`]`.len()`), lowest cost
+/// Distinct local solutions from the `k` best grid starts (at most `GRID.len()`), lowest cost
 /// first, as (parameters, sum of squared cosine-weighted errors). Used to try more than one basin
 /// when the normal is refined jointly.
 pub fn grid_solutions(

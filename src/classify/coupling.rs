@@ -85,7 +85,7 @@ pub fn couple_observed(
 /// A faster [`couple_observed`] for the lookup grid's interpolated decision values: the same
 /// algorithm, iteration limit, stopping rule and operation order, but each division by
 /// `1 + diff` is a multiplication by its reciprocal and the sigmoid's exponential is
-/// [`kernel_exp`] (relative error < 1e-15). The results differ from LIBSVM's by rounding
+/// the kernel's `kernel_exp` (relative error < 1e-15). The results differ from LIBSVM's by rounding
 /// (~1e-15), which can change the iteration count only where a stopping test lies within
 /// rounding of its threshold; callers that compare against the exact path send such pixels
 /// there (the grid's stopping-test margin is at least 1e-12).

@@ -1,6 +1,6 @@
 //! A closed-form eigen solver for symmetric 3×3 matrices (covariances of point neighbourhoods):
 //! eigenvalues by the trigonometric solution of the characteristic cubic (Smith 1961), the
-//! eigenvector of the smallest eigenvalue — the PCA surface normal of paper 1, ref. [19] — from the
+//! eigenvector of the smallest eigenvalue — the PCA surface normal of paper 1, ref. \[19\] — from the
 //! largest cross product of two rows of `A − λI`. No allocation, f64 throughout.
 //!
 //! [`SymMat3::normal_and_variation`] is the per-pixel fast path for covariances (positive

@@ -1,4 +1,4 @@
-//! PCA normals of an unorganised point cloud (paper 1, ref. [19]): for every point the covariance
+//! PCA normals of an unorganised point cloud (paper 1, ref. \[19\]): for every point the covariance
 //! of its k nearest neighbours (kiddo k-d tree, squared Euclidean distances) gives the normal as
 //! the eigenvector of the smallest eigenvalue and the surface variation `λ0/(λ0+λ1+λ2)` as its
 //! curvature; normals are turned towards a viewpoint. Metres, any frame; NaN points are skipped

@@ -1,9 +1,9 @@
 //! Geometry of one depth image: back-projection to an organised point cloud in the camera optical
 //! frame (metres, [`cloud`]), PCA surface normals with a curvature value per point (paper 1,
-//! ref. [19]) on organised frames in O(1) per pixel from integral images of the moments
-//! ([`normals`]) and on unorganised clouds by k-nearest neighbours ([`knn_normals`]), the 3×3
+//! ref. \[19\]) on organised frames in O(1) per pixel from integral images of the moments
+//! ([`normals`]) and on unorganised clouds by k-nearest neighbours ([`knn_normals`](mod@knn_normals)), the 3×3
 //! symmetric eigen solver both use ([`eigen`]), and planes fitted by RANSAC with a least-squares
-//! refit on the inliers (ref. [18], [`plane`], [`ransac`]).
+//! refit on the inliers (ref. \[18\], [`plane`], [`ransac`]).
 
 pub mod cloud;
 pub mod eigen;

@@ -1,4 +1,4 @@
-//! PCA surface normals of an organised point cloud (paper 1, section II.C, ref. [19]): the normal
+//! PCA surface normals of an organised point cloud (paper 1, section II.C, ref. \[19\]): the normal
 //! of a pixel is the eigenvector of the smallest eigenvalue of the covariance of the points in a
 //! square pixel window around it, turned towards the camera, with the surface variation
 //! `λ0 / (λ0 + λ1 + λ2)` as its curvature value.

@@ -1,6 +1,6 @@
 //! An infinite plane `n · p + d = 0` in the camera optical frame (metres, unit normal `n`) and its
 //! total-least-squares fit to points: the plane through the centroid whose normal is the smallest
-//! eigenvector of the points' covariance (the refit step of RANSAC, paper 1, ref. [18]).
+//! eigenvector of the points' covariance (the refit step of RANSAC, paper 1, ref. \[18\]).
 
 use nalgebra::{Point3, Vector3};
 

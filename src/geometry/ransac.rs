@@ -1,4 +1,4 @@
-//! RANSAC plane detection (Fischler & Bolles; paper 1, ref. [18]): planes through random triples of
+//! RANSAC plane detection (Fischler & Bolles; paper 1, ref. \[18\]): planes through random triples of
 //! points are scored by how many points lie within a distance threshold, the best is refitted by
 //! total least squares on its inliers (twice, re-selecting inliers each time). Points in metres, in
 //! any frame; NaN points (pixels without depth) are skipped. Seeded and deterministic.

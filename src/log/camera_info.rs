@@ -1,6 +1,6 @@
 //! `sensor_msgs/msg/CameraInfo`: image size, the 3×3 intrinsic matrix K (row-major, pixels), the
 //! distortion coefficients D and model, and its conversion to pinhole [`CameraIntrinsics`]
-//! (fx = K[0], cx = K[2], fy = K[4], cy = K[5]).
+//! (fx = `K[0]`, cx = `K[2]`, fy = `K[4]`, cy = `K[5]`).
 
 use serde::{Deserialize, Serialize};
 

@@ -2,7 +2,7 @@
 //! depth, joint states at the image stamp), the camera pose by forward kinematics from the URDF
 //! root to the camera link (`camera_to_base`; composed with the base's tf pose when a world frame
 //! is asked for), the single-view core unchanged (`single_view::analyse`: points, PCA normals,
-//! K_d, SVM posteriors) and [`integrate`](super::integrate::integrate) per frame. The log is read
+//! K_d, SVM posteriors) and [`integrate`](super::integrate()) per frame. The log is read
 //! and decoded on one thread while a few frames at a time are analysed in parallel (rayon, which
 //! also runs each frame's pixels in parallel); the frame records are added in log order, so the
 //! map does not depend on the thread count. Frames with label images (simulated logs) are also

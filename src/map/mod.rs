@@ -4,7 +4,7 @@
 //! added by [`integrate::integrate`] + [`SurfelMap::add_frame`], removed by
 //! [`SurfelMap::remove_frame`] / [`SurfelMap::remove_source`], re-integrated after a pose
 //! correction by [`SurfelMap::reintegrate_frame`], and maps merge exactly like fusing all their
-//! frames ([`merge`]). Files: [`file`]. Accuracy: against a known structure per surfel
+//! frames ([`merge`]). Files: [`file`](mod@file). Accuracy: against a known structure per surfel
 //! ([`evaluate`]), and per labelled pixel against the single view of the same pixels
 //! ([`same_pixel`]).
 //!

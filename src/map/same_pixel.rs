@@ -2,7 +2,7 @@
 //! behind "fusion beats a single view". For every labelled pixel (ground truth, e.g. the
 //! simulator's label images) of every fused frame, the pixel is looked up in the *final* map at
 //! the voxel of its point under the integration's association rule
-//! ([`Association`](super::integrate::Association): the frame's own camera pose from forward
+//! ([`super::integrate::Association`]: the frame's own camera pose from forward
 //! kinematics, `round(T p / cell)` in the URDF root frame), and two classes are compared with its
 //! label: the single-view class (argmax of the pixel's posterior, as `FrameReport` counts it) and
 //! the fused class of that surfel (argmax of its belief, as [`super::evaluate`] counts it).

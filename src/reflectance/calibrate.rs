@@ -3,7 +3,7 @@
 //! 1. The saturated region `I ≥ T_s` (grey = mean of the linear channels, 0–255) is found and its
 //!    largest 4-connected blob kept; its centroid pixel is taken as the point of mirror
 //!    reflection, α = 0.
-//! 2. The plane is found by RANSAC on the frame's points (ref. [18]) and its normal `N_p` turned
+//! 2. The plane is found by RANSAC on the frame's points (ref. \[18\]) and its normal `N_p` turned
 //!    towards the camera; `P_p` is where the centroid pixel's ray meets the plane (the depth of a
 //!    highlight is often missing or noisy), `V_p = −P_p/‖P_p‖`.
 //! 3. Eq. 5: `L_p = 2(N_p·V_p)N_p − V_p`; eq. 6: `S(t) = P_p + t L_p`.

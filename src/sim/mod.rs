@@ -2,7 +2,7 @@
 //! near-field light (paper 1, eq. 1 Torrance–Sparrow shading, 1/r² fall-off, no ambient light),
 //! procedural surface textures per surface type, and sensor noise. [`scene`] reads the structure
 //! files and answers ray, nearest-point, class and area queries (world frame, metres);
-//! [`material`] and [`texture`] give the reflectance; [`render`] makes frames; [`view`] places
+//! [`material`] and [`texture`] give the reflectance; [`render`](mod@render) makes frames; [`view`] places
 //! cameras (ROS optical frame); [`truth`] writes `truth.json`. [`stack`] renders the light stacks
 //! of paper 2 (an analytic sample under a 42-LED hemisphere, its own self-contained renderer).
 //!
