@@ -13,9 +13,9 @@ use surfmap::classify::{
     max_posterior_deviation, train, Classifier, PixelClasses, PredictionMode, TrainOptions,
     TrainingSet,
 };
-use surfmap::features::{FeatureKind, FeatureParams};
+use surfmap::features::{FeatureKind, FeatureParams, SurfaceSampler, SurfaceSamples};
 use surfmap::sim::{self, render::RenderOptions, scene::Scene};
-use surfmap::single_view::{analyse_with, observe};
+use surfmap::single_view::{analyse_with, observe, SingleView, SingleViewAnalyser};
 use surfmap::{CameraIntrinsics, Frame, LightSource};
 
 fn frame(scene: &Scene, d: f64, t: f64, seed: u64) -> Frame {
@@ -126,6 +126,21 @@ fn bench(c: &mut Criterion) {
     });
     g.bench_function("features_and_posteriors_lookup_warm", |b| {
         b.iter(|| analyse_with(f, Some(&light), &clf, &params, PredictionMode::Lookup).unwrap())
+    });
+    // a stream of frames (the robot's loop, a log): the buffers of the previous frame reused
+    let mut analyser = SingleViewAnalyser::new(params);
+    let mut view = SingleView::empty();
+    g.bench_function("features_only_kd_reused_buffers", |b| {
+        let mut sampler = SurfaceSampler::new(params);
+        let mut samples = SurfaceSamples::default();
+        b.iter(|| sampler.sample_into(f, Some(&light), &mut samples))
+    });
+    g.bench_function("features_and_posteriors_lookup_warm_reused_buffers", |b| {
+        b.iter(|| {
+            analyser
+                .analyse_into(f, Some(&light), &clf, PredictionMode::Lookup, &mut view)
+                .unwrap()
+        })
     });
     g.bench_function("features_and_posteriors_exact", |b| {
         b.iter(|| analyse_with(f, Some(&light), &clf, &params, PredictionMode::Exact).unwrap())

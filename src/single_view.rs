@@ -8,7 +8,9 @@
 
 use crate::classify::{Classifier, GridStats, PosteriorImage, PredictionMode};
 use crate::error::{Error, Result};
-use crate::features::{FeatureImage, FeatureKind, FeatureParams, SurfaceSamples};
+use rayon::prelude::*;
+
+use crate::features::{FeatureImage, FeatureKind, FeatureParams, SurfaceSampler, SurfaceSamples};
 use crate::frame::Frame;
 use crate::reflectance::LightSource;
 
@@ -39,21 +41,22 @@ pub fn observe(
     kind: FeatureKind,
     params: &FeatureParams,
 ) -> Result<Observation> {
+    check_observable(frame, light, kind)?;
+    let samples = SurfaceSamples::compute(frame, light, params);
+    let mut features = FeatureImage::nan(0, 0, 0);
+    feature_into(&samples, frame, kind, &mut features)?;
+    Ok(Observation { samples, features })
+}
+
+/// Check that features of `kind` can be computed for `frame` with `light`.
+fn check_observable(frame: &Frame, light: Option<&LightSource>, kind: FeatureKind) -> Result<()> {
     frame.check_sizes()?;
     if kind.needs_light() && light.is_none() {
         return Err(Error::InvalidInput(format!(
             "feature {kind} needs the light position: calibrate it with `surfmap calibrate` and pass --light light.json"
         )));
     }
-    let samples = SurfaceSamples::compute(frame, light, params);
-    let mut features = samples.feature(frame, kind)?;
-    let c = features.channels;
-    for (i, px) in features.data.chunks_exact_mut(c).enumerate() {
-        if samples.point(i).is_none() {
-            px.iter_mut().for_each(|v| *v = f32::NAN);
-        }
-    }
-    Ok(Observation { samples, features })
+    Ok(())
 }
 
 /// Check that `frame` can be classified by `classifier` with `light`.
@@ -94,6 +97,77 @@ pub fn analyse(
         PredictionMode::Lookup,
     )?
     .0)
+}
+
+/// The single-view core for a stream of frames (a robot's loop, a log): the same computation as
+/// [`analyse_with`], but the geometry pass, the feature image and the posteriors are written
+/// into the buffers of the previous frame instead of fresh allocations (about 7 MB a 640×480
+/// frame, page-faulted in anew every time otherwise).
+#[derive(Debug, Clone, Default)]
+pub struct SingleViewAnalyser {
+    sampler: SurfaceSampler,
+}
+
+impl SingleViewAnalyser {
+    /// An analyser with feature parameters `params`.
+    pub fn new(params: FeatureParams) -> Self {
+        SingleViewAnalyser {
+            sampler: SurfaceSampler::new(params),
+        }
+    }
+
+    /// Analyse `frame` into `out` (reusing its buffers); grid statistics for the lookup mode.
+    /// On error `out` holds no meaningful result.
+    pub fn analyse_into(
+        &mut self,
+        frame: &Frame,
+        light: Option<&LightSource>,
+        classifier: &Classifier,
+        mode: PredictionMode,
+        out: &mut SingleView,
+    ) -> Result<Option<GridStats>> {
+        check_frame(frame, light, classifier)?;
+        let kind = classifier.model().feature;
+        check_observable(frame, light, kind)?;
+        self.sampler.sample_into(frame, light, &mut out.samples);
+        feature_into(&out.samples, frame, kind, &mut out.features)?;
+        classifier.posteriors_into(&out.features, mode, &mut out.posteriors)
+    }
+}
+
+impl SingleView {
+    /// An empty view, to be filled by [`SingleViewAnalyser::analyse_into`].
+    pub fn empty() -> Self {
+        SingleView {
+            samples: SurfaceSamples::default(),
+            features: FeatureImage::nan(0, 0, 0),
+            posteriors: PosteriorImage::unclassified(0, 0, 0),
+        }
+    }
+}
+
+/// The feature image of `kind` into `out`, NaN wherever the pixel has no surface point.
+fn feature_into(
+    samples: &SurfaceSamples,
+    frame: &Frame,
+    kind: FeatureKind,
+    out: &mut FeatureImage,
+) -> Result<()> {
+    match (kind, &samples.kd) {
+        (FeatureKind::Kd, Some(kd)) => {
+            (out.width, out.height, out.channels) = (kd.width, kd.height, kd.channels);
+            out.data.resize(kd.data.len(), f32::NAN);
+            out.data.copy_from_slice(&kd.data);
+        }
+        _ => *out = samples.feature(frame, kind)?,
+    }
+    let c = out.channels;
+    out.data
+        .par_chunks_mut(c)
+        .enumerate()
+        .filter(|(i, _)| samples.point(*i).is_none())
+        .for_each(|(_, px)| px.iter_mut().for_each(|v| *v = f32::NAN));
+    Ok(())
 }
 
 /// [`analyse`] with explicit feature parameters and prediction mode; grid statistics for the

@@ -8,7 +8,7 @@ use surfmap::classify::{
 };
 use surfmap::features::{FeatureKind, FeatureParams};
 use surfmap::sim::{self, render::RenderOptions, scene::Scene};
-use surfmap::single_view::{analyse_with, observe};
+use surfmap::single_view::{analyse_with, observe, SingleView, SingleViewAnalyser};
 use surfmap::{CameraIntrinsics, Frame, LightSource};
 
 fn maps() -> std::path::PathBuf {
@@ -29,8 +29,8 @@ fn frame(scene: &Scene, d: f64, t: f64, seed: u64) -> Frame {
     .frame
 }
 
-#[test]
-fn lookup_grid_within_1e_3_of_exact_on_simulated_frames() {
+/// The K_d model of Experiment 1 (at this test's image size) and three test frames.
+fn model_and_frames() -> (Classifier, [Frame; 3]) {
     let light = LightSource::at(0.06, -0.04, 0.0);
     let params = FeatureParams::default();
     let classes: Vec<String> = ["painted", "timber", "rusted", "blasted"]
@@ -61,6 +61,14 @@ fn lookup_grid_within_1e_3_of_exact_on_simulated_frames() {
         frame(&multi, 1.0, 30.0, 1001),
         frame(&painted, 1.0, 45.0, 7),
     ];
+    (clf, frames)
+}
+
+#[test]
+fn lookup_grid_within_1e_3_of_exact_on_simulated_frames() {
+    let light = LightSource::at(0.06, -0.04, 0.0);
+    let params = FeatureParams::default();
+    let (clf, frames) = model_and_frames();
     let mut worst = 0.0f64;
     let mut interpolated = 0;
     // twice over the frames: the second pass runs on the filled cache
@@ -88,4 +96,66 @@ fn lookup_grid_within_1e_3_of_exact_on_simulated_frames() {
     println!("largest posterior deviation lookup vs exact: {worst:.3e}; {interpolated} pixels interpolated in the warm pass");
     assert!(interpolated > 0, "the warm pass interpolated nothing");
     assert!(worst <= 1e-3, "lookup deviates from exact by {worst}");
+}
+
+/// The analyser that reuses one frame's buffers for the next gives what a fresh analysis gives,
+/// frame after frame of different content: geometry, features and exact posteriors bit for bit,
+/// lookup posteriors within the grid's bound.
+#[test]
+fn reused_buffers_give_the_fresh_analysis() {
+    let light = LightSource::at(0.06, -0.04, 0.0);
+    let params = FeatureParams::default();
+    let (clf, frames) = model_and_frames();
+    let mut analyser = SingleViewAnalyser::new(params);
+    let mut view = SingleView::empty();
+    for i in [0, 2, 1, 0, 2] {
+        let f = &frames[i];
+        let (fresh, _) =
+            analyse_with(f, Some(&light), &clf, &params, PredictionMode::Exact).unwrap();
+        let stats = analyser
+            .analyse_into(f, Some(&light), &clf, PredictionMode::Exact, &mut view)
+            .unwrap();
+        assert!(stats.is_none());
+        let same_bits = |a: &[f32], b: &[f32]| {
+            a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+        };
+        let points = |v: &SingleView| -> Vec<f32> {
+            v.samples
+                .cloud
+                .points
+                .iter()
+                .flat_map(|p| p.coords.iter().copied())
+                .collect()
+        };
+        let normals = |v: &SingleView| -> Vec<f32> {
+            v.samples
+                .normals
+                .normals
+                .iter()
+                .flat_map(|n| n.iter().copied())
+                .collect()
+        };
+        assert!(
+            same_bits(&points(&view), &points(&fresh)),
+            "frame {i} points"
+        );
+        assert!(
+            same_bits(&normals(&view), &normals(&fresh)),
+            "frame {i} normals"
+        );
+        assert!(
+            same_bits(&view.features.data, &fresh.features.data),
+            "frame {i} features"
+        );
+        assert!(
+            same_bits(&view.posteriors.data, &fresh.posteriors.data),
+            "frame {i} posteriors"
+        );
+        analyser
+            .analyse_into(f, Some(&light), &clf, PredictionMode::Lookup, &mut view)
+            .unwrap();
+        let (dev, mismatch) = max_posterior_deviation(&fresh.posteriors, &view.posteriors);
+        assert_eq!(mismatch, 0);
+        assert!(dev <= 1e-3, "frame {i}: reused lookup deviates by {dev}");
+    }
 }

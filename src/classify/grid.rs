@@ -530,15 +530,26 @@ impl LookupGrid {
         exact: &ExactSvm,
         features: &FeatureImage,
     ) -> (PosteriorImage, GridStats) {
-        let k = self.classes;
+        let mut post = PosteriorImage::unclassified(0, 0, self.classes);
+        let stats = self.posteriors_into(exact, features, &mut post);
+        (post, stats)
+    }
+
+    /// [`LookupGrid::posteriors`] into `post`, reusing its allocation (a stream of frames).
+    pub fn posteriors_into(
+        &self,
+        exact: &ExactSvm,
+        features: &FeatureImage,
+        post: &mut PosteriorImage,
+    ) -> GridStats {
         let w = features.width;
-        let mut post = PosteriorImage::unclassified(features.width, features.height, k);
+        post.reset(features.width, features.height, self.classes);
         let mut pending = vec![TODO; features.width * features.height];
         let mut stats = GridStats::default();
         if w == 0 || features.height == 0 {
-            return (post, stats);
+            return stats;
         }
-        let eps = stop_tolerance(k);
+        let eps = stop_tolerance(self.classes);
         // cubes whose pixels this call evaluates exactly because too few pixels have hit them
         let mut deferred: KeyMap<()> = KeyMap::default();
         for round in 0..=MAX_LEVEL + 2 {
@@ -612,7 +623,7 @@ impl LookupGrid {
                 }
             }
         }
-        (post, stats)
+        stats
     }
 
     /// One pass over the pixels not finished yet (see [`LookupGrid::posteriors`]).

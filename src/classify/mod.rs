@@ -117,19 +117,31 @@ impl Classifier {
         features: &FeatureImage,
         mode: PredictionMode,
     ) -> Result<(PosteriorImage, Option<GridStats>)> {
+        let mut post = PosteriorImage::unclassified(0, 0, self.exact.classes());
+        let stats = self.posteriors_into(features, mode, &mut post)?;
+        Ok((post, stats))
+    }
+
+    /// [`Classifier::posteriors_with`] into `out`, reusing its allocation (a stream of frames).
+    pub fn posteriors_into(
+        &self,
+        features: &FeatureImage,
+        mode: PredictionMode,
+        out: &mut PosteriorImage,
+    ) -> Result<Option<GridStats>> {
         self.check_features(features)?;
         Ok(match mode {
-            PredictionMode::Lookup => {
-                let (p, s) = self.grid.posteriors(&self.exact, features);
-                (p, Some(s))
+            PredictionMode::Lookup => Some(self.grid.posteriors_into(&self.exact, features, out)),
+            PredictionMode::Exact => {
+                self.posteriors_exact_into(features, out);
+                None
             }
-            PredictionMode::Exact => (self.posteriors_exact(features), None),
         })
     }
 
-    fn posteriors_exact(&self, features: &FeatureImage) -> PosteriorImage {
+    fn posteriors_exact_into(&self, features: &FeatureImage, post: &mut PosteriorImage) {
         let k = self.exact.classes();
-        let mut post = PosteriorImage::unclassified(features.width, features.height, k);
+        post.reset(features.width, features.height, k);
         post.data.par_chunks_mut(k).enumerate().for_each_init(
             || (self.exact.scratch(), vec![0.0f64; k]),
             |(s, p), (i, out)| {
@@ -142,7 +154,6 @@ impl Classifier {
                 }
             },
         );
-        post
     }
 }
 

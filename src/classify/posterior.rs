@@ -24,6 +24,16 @@ impl PosteriorImage {
             data: vec![f32::NAN; width * height * classes],
         }
     }
+    /// Make this a `width × height` image of `classes` with every pixel unclassified, reusing
+    /// the allocation.
+    pub fn reset(&mut self, width: usize, height: usize, classes: usize) {
+        use rayon::prelude::*;
+        (self.width, self.height, self.classes) = (width, height, classes);
+        let n = width * height * classes;
+        self.data.truncate(n);
+        self.data.par_iter_mut().for_each(|v| *v = f32::NAN);
+        self.data.resize(n, f32::NAN);
+    }
     /// Posterior of pixel index `i`, `None` if unclassified.
     #[inline]
     pub fn get(&self, i: usize) -> Option<&[f32]> {
