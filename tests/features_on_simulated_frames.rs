@@ -53,7 +53,7 @@ fn features(frame: &Path, kind: &str, light: Option<&Path>, out: &Path) -> surfm
     if let Some(l) = light {
         // eq. 10's invariance is tested on every lit pixel: the dark-pixel trust limit (which
         // leaves pixels below SNR 10 unclassified) is switched off here
-        c.arg("--light").arg(l).args(["--min-signal-dn", "0"]);
+        c.arg("--light").arg(l).args(["--min-snr", "0"]);
     }
     run(c.arg("--out").arg(out));
     surfmap::npy::read(out).unwrap()

@@ -27,9 +27,15 @@ pub struct Args {
     /// Smallest cos θ_i at which K_d is trusted.
     #[arg(long = "min-cos-incidence", default_value_t = FeatureParams::default().kd.min_cos_incidence)]
     pub min_cos_incidence: f64,
-    /// Darkest brightest-channel value (8-bit DN) at which K_d is trusted (SNR 10; 0 = no limit).
-    #[arg(long = "min-signal-dn", default_value_t = FeatureParams::default().kd.min_signal_dn)]
-    pub min_signal_dn: u8,
+    /// Smallest signal-to-noise ratio of the colour vector at which K_d is trusted (0 = no limit).
+    #[arg(long = "min-snr", default_value_t = FeatureParams::default().kd.min_snr)]
+    pub min_snr: f64,
+    /// Photo-electrons per DN of the colour sensor (its shot noise; EMVA 1288 data sheet).
+    #[arg(long = "electrons-per-dn", default_value_t = FeatureParams::default().kd.noise.electrons_per_dn)]
+    pub electrons_per_dn: f64,
+    /// Read noise of the colour sensor, DN.
+    #[arg(long = "read-noise-dn", default_value_t = FeatureParams::default().kd.noise.read_noise_dn)]
+    pub read_noise_dn: f64,
 }
 
 fn parse_kind(s: &str) -> Result<FeatureKind, String> {
@@ -50,6 +56,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             args.min_cos_incidence
         );
     }
+    if !(args.min_snr.is_finite() && args.min_snr >= 0.0) {
+        anyhow::bail!("--min-snr {} must be a number ≥ 0", args.min_snr);
+    }
+    if !(args.electrons_per_dn.is_finite() && args.electrons_per_dn > 0.0) {
+        anyhow::bail!("--electrons-per-dn {} must be > 0", args.electrons_per_dn);
+    }
+    if !(args.read_noise_dn.is_finite() && args.read_noise_dn >= 0.0) {
+        anyhow::bail!("--read-noise-dn {} must be ≥ 0", args.read_noise_dn);
+    }
     if args.kind.needs_light() && args.light.is_none() {
         anyhow::bail!(
             "--kind kd needs --light light.json (the light position from `surfmap calibrate`)"
@@ -64,7 +79,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     params.normals.window_radius = args.window_radius;
     params.normals.exact_radius = params.normals.exact_radius.min(args.window_radius);
     params.kd.min_cos_incidence = args.min_cos_incidence;
-    params.kd.min_signal_dn = args.min_signal_dn;
+    params.kd.min_snr = args.min_snr;
+    params.kd.noise.electrons_per_dn = args.electrons_per_dn;
+    params.kd.noise.read_noise_dn = args.read_noise_dn;
     let image = features::compute(&frame, args.kind, light.as_ref(), &params)?;
     image.write_npy(&args.out)?;
     let defined = (0..image.width * image.height)

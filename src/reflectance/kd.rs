@@ -5,17 +5,27 @@
 //! K_d is in intensity · m². It is NaN where the pixel has no depth or normal, where any channel
 //! is saturated (the diffuse model does not hold there), where `cos θ_i` is below
 //! `min_cos_incidence` (grazing light: a small normal error becomes a large K_d error), or where
-//! the pixel is too dark to measure (its brightest channel below `min_signal_dn`).
+//! the pixel is too dark to measure (the K_d vector's signal-to-noise ratio below `min_snr`).
 //!
-//! The dark limit is a noise limit, not a tuned number. K_d inherits the relative noise of the
-//! intensity, `σ_K / K = σ_I / I`, with `σ_I² = I / g + σ_read² + 1/12` (shot noise with `g`
-//! photo-electrons per DN, read noise, 8-bit quantisation). A measurement is "acceptable" at a
-//! signal-to-noise ratio of 10 (the criterion of ISO 12232's noise-based speed); for the sensor
-//! the simulator models (g = 40 e⁻/DN, σ_read = 0.8 DN, a typical small machine-vision camera),
-//! SNR = 10 at I = 9.9 DN, so a pixel whose brightest channel is below 10 DN gives a K_d vector
-//! noisier than 10 % in every channel and is left unclassified (NaN), like a saturated one. Set
-//! `min_signal_dn` from your camera's noise figures (EMVA 1288 data sheet); 0 disables the
-//! limit.
+//! The dark limit is a noise limit, not a tuned number. Each channel's intensity has the noise
+//! `σ_c² = I_c / g + σ_read² + 1/12` (DN², shot noise with `g` photo-electrons per DN, read noise,
+//! 8-bit quantisation; [`SensorNoise`]), and K_d inherits it: `δK_c = δI_c · r² / (255 cos θ_i)`,
+//! the same factor for all three channels. The classifier sees the K_d *vector*: its RBF kernel
+//! depends on the Euclidean distance `‖K − K_sv‖`, so the error that moves a pixel in feature
+//! space is `‖δK‖`, with `E‖δK‖² ∝ Σ σ_c²`. The vector's signal-to-noise ratio is therefore
+//! `SNR = ‖I‖ / √(Σ_c σ_c²)` (the geometry factor cancels), and a K_d vector is trusted when it is
+//! measured to 10 %, SNR ≥ 10 (the "acceptable" criterion of ISO 12232's noise-based speed);
+//! below that it is left unclassified (NaN), like a saturated pixel. By the mediant inequality
+//! `Σ I_c² / Σ σ_c² ≤ max_c I_c² / σ_c²`, so this rejects every pixel whose *brightest* channel
+//! is below SNR 10 (the earlier rule, 10 DN for the simulated sensor) and also the pixels whose
+//! brightest channel just passes while the others are near the read-noise floor (timber or rust
+//! far from the light: red 15 DN, green 8, blue 4 gives SNR 10.3; red 12, green 6, blue 3 gives
+//! 8.4 and is rejected, which the brightest-channel rule accepted). It is weaker than requiring
+//! SNR 10 in every channel, which would reject a surface whose true K_d has a near-zero channel
+//! (rust's blue) at any distance although that channel's small absolute error hardly moves the
+//! vector. The default [`SensorNoise`] is the sensor the simulator models (g = 40 e⁻/DN,
+//! σ_read = 0.8 DN, a typical small machine-vision camera); set it from your camera's EMVA 1288
+//! data sheet. `min_snr` 0 disables the limit.
 
 use nalgebra::{Point3, Vector3};
 use rayon::prelude::*;
@@ -33,21 +43,73 @@ pub struct KdParams {
     pub saturation_level: u8,
     /// Smallest `cos θ_i` trusted (0.2 ≈ 78° incidence).
     pub min_cos_incidence: f64,
-    /// A pixel whose brightest channel is below this 8-bit value is too dark to measure
-    /// (signal-to-noise ratio below 10, see the module documentation); 0 = no limit.
-    pub min_signal_dn: u8,
+    /// Noise model of the colour sensor, for the dark limit.
+    pub noise: SensorNoise,
+    /// Smallest signal-to-noise ratio of the K_d vector, `‖I‖ / √(Σ σ_c²)`, at which K_d is
+    /// trusted (module documentation); 0 = no limit.
+    pub min_snr: f64,
 }
 
-/// Default [`KdParams::min_signal_dn`]: SNR 10 for the simulated sensor (module documentation).
-pub const DEFAULT_MIN_SIGNAL_DN: u8 = 10;
+/// Default [`KdParams::min_snr`]: a measurement to 10 % (ISO 12232's "acceptable" SNR).
+pub const DEFAULT_MIN_SNR: f64 = 10.0;
 
 impl Default for KdParams {
     fn default() -> Self {
         KdParams {
             saturation_level: 255,
             min_cos_incidence: 0.2,
-            min_signal_dn: DEFAULT_MIN_SIGNAL_DN,
+            noise: SensorNoise::default(),
+            min_snr: DEFAULT_MIN_SNR,
         }
+    }
+}
+
+/// Temporal noise of an 8-bit linear colour sensor, per channel, in DN:
+/// `σ² = I / electrons_per_dn + read_noise_dn² + 1/12` (shot, read and quantisation noise).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensorNoise {
+    /// Photo-electrons per DN (the conversion gain's inverse; shot noise σ = √(I / this) DN).
+    pub electrons_per_dn: f64,
+    /// Read noise, DN (standard deviation).
+    pub read_noise_dn: f64,
+}
+
+impl Default for SensorNoise {
+    /// The sensor the simulator renders (`sim::render::RenderOptions::default`).
+    fn default() -> Self {
+        SensorNoise {
+            electrons_per_dn: 40.0,
+            read_noise_dn: 0.8,
+        }
+    }
+}
+
+impl SensorNoise {
+    /// Noise variance of a channel that reads `dn`, DN².
+    #[inline]
+    pub fn variance_dn2(&self, dn: f64) -> f64 {
+        dn.max(0.0) / self.electrons_per_dn + self.read_noise_dn * self.read_noise_dn + 1.0 / 12.0
+    }
+
+    /// Signal-to-noise ratio of a colour vector, `‖I‖ / √(Σ σ_c²)` (module documentation).
+    pub fn vector_snr(&self, rgb: [u8; 3]) -> f64 {
+        let s2: f64 = rgb.iter().map(|&c| (c as f64).powi(2)).sum();
+        let n2: f64 = rgb.iter().map(|&c| self.variance_dn2(c as f64)).sum();
+        (s2 / n2).sqrt()
+    }
+
+    /// Whether `rgb` is measured at a vector SNR of at least `min_snr` (f32, no square root:
+    /// `Σ I² ≥ snr² · Σ σ²`; always true for `min_snr` ≤ 0).
+    #[inline]
+    pub fn bright_enough(&self, rgb: [u8; 3], min_snr: f64) -> bool {
+        if min_snr <= 0.0 {
+            return true;
+        }
+        let [r, g, b] = rgb.map(|c| c as f32);
+        let s2 = r * r + g * g + b * b;
+        let floor = (self.read_noise_dn * self.read_noise_dn + 1.0 / 12.0) as f32;
+        let n2 = (r + g + b) / self.electrons_per_dn as f32 + 3.0 * floor;
+        s2 >= (min_snr * min_snr) as f32 * n2
     }
 }
 
@@ -96,7 +158,7 @@ pub fn kd_pixel(
     if rgb.iter().any(|&c| c >= params.saturation_level) {
         return None;
     }
-    if rgb.iter().all(|&c| c < params.min_signal_dn) {
+    if !params.noise.bright_enough(rgb, params.min_snr) {
         return None;
     }
     let s = &light.position_m;
@@ -232,27 +294,60 @@ mod tests {
         assert!(kd_pixel([10, 10, 10], &p, &g, &light, &prm).is_none());
         // back-facing
         assert!(kd_pixel([10, 10, 10], &p, &-n, &light, &prm).is_none());
-        // too dark: every channel below the signal limit
+        // too dark: the K_d vector's SNR below 10
         assert!(kd_pixel([9, 3, 1], &p, &n, &light, &prm).is_none());
-        assert!(kd_pixel([10, 3, 1], &p, &n, &light, &prm).is_some());
+        // brightest channel at 10–12 DN but the others near the read-noise floor: SNR 6.6, 8.4
+        assert!(kd_pixel([10, 3, 1], &p, &n, &light, &prm).is_none());
+        assert!(kd_pixel([12, 6, 3], &p, &n, &light, &prm).is_none());
+        // SNR 10.35
+        assert!(kd_pixel([15, 8, 4], &p, &n, &light, &prm).is_some());
+        assert!(kd_pixel([10, 10, 10], &p, &n, &light, &prm).is_some());
         let no_limit = KdParams {
-            min_signal_dn: 0,
+            min_snr: 0.0,
             ..prm
         };
         assert!(kd_pixel([0, 0, 0], &p, &n, &light, &no_limit).is_some());
     }
 
     #[test]
-    fn default_dark_limit_is_snr_10_of_the_simulated_sensor() {
-        // σ² = I/g + σ_read² + 1/12 with the simulator's g = 40 e⁻/DN and σ_read = 0.8 DN
+    fn default_noise_is_the_simulated_sensor() {
         let o = crate::sim::render::RenderOptions::default();
-        let snr =
-            |i: f64| i / (i / o.electrons_per_dn + o.read_noise_dn.powi(2) + 1.0 / 12.0).sqrt();
-        let limit = DEFAULT_MIN_SIGNAL_DN as f64;
-        assert!(
-            snr(limit) >= 10.0 && snr(limit - 1.0) < 10.0,
-            "SNR {} at {limit} DN",
-            snr(limit)
-        );
+        let n = SensorNoise::default();
+        assert_eq!(n.electrons_per_dn, o.electrons_per_dn);
+        assert_eq!(n.read_noise_dn, o.read_noise_dn);
+    }
+
+    #[test]
+    fn hand_worked_vector_snr() {
+        let n = SensorNoise::default();
+        // σ² = I/40 + 0.64 + 1/12 per channel
+        let floor = 0.64f64 + 1.0 / 12.0;
+        let snr = (225.0f64 + 64.0 + 16.0).sqrt() / (27.0 / 40.0 + 3.0 * floor).sqrt();
+        assert!((n.vector_snr([15, 8, 4]) - snr).abs() < 1e-12);
+        assert!((snr - 10.354).abs() < 1e-3, "{snr}");
+        // a grey pixel: the vector SNR is the channel SNR, 10 at 9.9 DN as for one channel
+        let channel = |i: f64| i / n.variance_dn2(i).sqrt();
+        assert!((n.vector_snr([9, 9, 9]) - channel(9.0)).abs() < 1e-12);
+        assert!(n.vector_snr([10, 10, 10]) >= 10.0 && n.vector_snr([9, 9, 9]) < 10.0);
+    }
+
+    proptest::proptest! {
+        /// The vector SNR lies between the darkest and the brightest channel's SNR (mediant
+        /// inequality), so the rule rejects whatever the brightest-channel rule rejected; the
+        /// f32 test agrees with it.
+        #[test]
+        fn vector_snr_is_between_the_channel_snrs(r in 0u8..255, g in 0u8..255, b in 0u8..255,
+                                                  limit in 1.0f64..30.0) {
+            let n = SensorNoise::default();
+            let rgb = [r, g, b];
+            let ch: Vec<f64> = rgb.iter().map(|&c| c as f64 / n.variance_dn2(c as f64).sqrt()).collect();
+            let v = n.vector_snr(rgb);
+            let (lo, hi) = (ch.iter().cloned().fold(f64::INFINITY, f64::min),
+                            ch.iter().cloned().fold(0.0, f64::max));
+            proptest::prop_assert!(v >= lo - 1e-9 && v <= hi + 1e-9, "{v} not in [{lo}, {hi}]");
+            if (v - limit).abs() > 1e-4 {
+                proptest::prop_assert_eq!(n.bright_enough(rgb, limit), v >= limit);
+            }
+        }
     }
 }

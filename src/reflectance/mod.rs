@@ -9,5 +9,5 @@ pub mod lab;
 pub mod light;
 
 pub use calibrate::{calibrate_light, CalibrationParams};
-pub use kd::{kd_image, KdParams, DEFAULT_MIN_SIGNAL_DN};
+pub use kd::{kd_image, KdParams, SensorNoise, DEFAULT_MIN_SNR};
 pub use light::{LightCalibration, LightSource};
