@@ -7,15 +7,19 @@
 //! `cargo run --release --example kd_diagnose -- CLASS SAMPLE C GAMMA OUT.csv` (class 0–3,
 //! sample 0–2) or `-- all x C GAMMA OUT.csv` (every sample, `OUT.CLASS_SAMPLE.csv`). Environment:
 //! `NO_RGB_NOISE=1` or `NO_DEPTH_NOISE=1` renders the test samples without that noise,
-//! `EXPOSURE_GAIN=g` with g times the exposure.
+//! `EXPOSURE_GAIN=g` with g times the exposure, `DARK_RULE=brightest` replaces the K_d dark
+//! limit by the earlier rule (no K_d where the brightest channel is below 10 DN) in training and
+//! testing.
 
 use std::io::Write;
 use std::path::Path;
 
-use surfmap::classify::{train, Classifier, PixelClasses, TrainOptions, TrainingSet};
+use surfmap::classify::{
+    train, Classifier, PixelClasses, PredictionMode, TrainOptions, TrainingSet,
+};
 use surfmap::features::{FeatureKind, FeatureParams};
 use surfmap::sim::{self, render::RenderOptions, scene::Scene};
-use surfmap::single_view::{analyse, observe};
+use surfmap::single_view::{analyse_with, observe};
 use surfmap::{CameraIntrinsics, LightSource};
 
 fn main() {
@@ -33,7 +37,12 @@ fn main() {
     let light = LightSource::at(l[0], l[1], l[2]);
     let cam = CameraIntrinsics::centred(640, 480, 525.0);
     let samples = [(650.0, 15.0), (800.0, 30.0), (1000.0, 45.0)];
-    let params = FeatureParams::default();
+    let brightest_rule = std::env::var("DARK_RULE").is_ok_and(|r| r == "brightest");
+    let mut params = FeatureParams::default();
+    if brightest_rule {
+        params.kd.min_snr = 0.0;
+    }
+    let too_dark = |rgb: &[u8]| brightest_rule && rgb.iter().all(|&c| c < 10);
     let classes: Vec<String> = ["painted", "timber", "rusted", "blasted"]
         .iter()
         .map(|s| s.to_string())
@@ -57,7 +66,12 @@ fn main() {
         let mut scene = Scene::load(&maps.join("plane.json")).unwrap();
         scene.set_single_class(k as u8).unwrap();
         let f = render(&scene, 500.0, 0.0, 1 + k as u64).frame;
-        let obs = observe(&f, Some(&light), FeatureKind::Kd, &params).unwrap();
+        let mut obs = observe(&f, Some(&light), FeatureKind::Kd, &params).unwrap();
+        for i in 0..f.width() * f.height() {
+            if too_dark(&f.rgb.data[3 * i..3 * i + 3]) {
+                obs.features.data[3 * i..3 * i + 3].fill(f32::NAN);
+            }
+        }
         for i in 0..obs.features.width * obs.features.height {
             if obs.features.is_defined(i) {
                 let p = obs.features.pixel(i);
@@ -95,7 +109,15 @@ fn main() {
         }
         let pose = sim::camera_at_view(scene.view(), d * 1e-3, t).unwrap();
         let r = sim::render(&scene, &cam, &pose, &light, &ro);
-        let view = analyse(&r.frame, Some(&light), &clf).unwrap();
+        let view = analyse_with(
+            &r.frame,
+            Some(&light),
+            &clf,
+            &params,
+            PredictionMode::Lookup,
+        )
+        .unwrap()
+        .0;
         let mut w = std::io::BufWriter::new(std::fs::File::create(out).unwrap());
         writeln!(w, "u,v,truth,pred,pmax,dn_r,dn_g,dn_b,rad_r,rad_g,rad_b,kr,kg,kb,tkr,tkg,tkb,nerr_deg,cos_est,cos_true,r_m,z_m,lit,depth_m").unwrap();
         let (wd, _) = (r.frame.width(), r.frame.height());
@@ -131,10 +153,10 @@ fn main() {
                 }
                 None => (f64::NAN, f64::NAN),
             };
-            let (pred, pmax) = view
-                .posteriors
-                .argmax(i)
-                .map_or((-1, f32::NAN), |(c, p)| (c as i64, p));
+            let (pred, pmax) = match view.posteriors.argmax(i) {
+                Some((c, p)) if !too_dark(rgb) => (c as i64, p),
+                _ => (-1, f32::NAN),
+            };
             let k = view.features.pixel(i);
             writeln!(
             w,

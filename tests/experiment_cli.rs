@@ -32,11 +32,7 @@ fn kd_is_at_least_95_percent_on_every_experiment1_sample() {
         .arg(&out)
         .output()
         .unwrap();
-    assert!(
-        o.status.success(),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(stdout.contains("Table I analogue"), "{stdout}");
     assert!(std::fs::read_to_string(out.join("experiment.md"))
