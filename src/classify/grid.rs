@@ -77,10 +77,6 @@ const KEY_BITS: u32 = 20;
 const KEY_OFFSET: i64 = 1 << (KEY_BITS - 1);
 /// Bit position of the refinement level in a key.
 const LEVEL_SHIFT: u32 = 60;
-/// Pixel has no defined feature or is finished.
-const DONE: u64 = u64::MAX;
-/// Pixel not visited yet.
-const TODO: u64 = u64::MAX - 1;
 /// No child cube yet.
 const NO_NODE: u32 = u32::MAX;
 /// Largest number of cubes kept; the cache is emptied when it grows beyond.
@@ -248,6 +244,18 @@ struct PassCounts {
     exact: usize,
     margin: usize,
     exact_nodes: Vec<u32>,
+    /// Pixels whose cube is not filled yet.
+    waiting: Vec<Waiting>,
+    /// Pixels finished in a pass over waiting pixels, with their posteriors (`classes` each).
+    finished: Vec<usize>,
+    values: Vec<f32>,
+}
+
+/// A pixel (index) waiting for the cube `key` to be filled.
+#[derive(Debug, Clone, Copy)]
+struct Waiting {
+    pixel: usize,
+    key: u64,
 }
 
 /// Multilinear interpolation weights of the 2^D corners at position `t` (0..1 per axis).
@@ -285,6 +293,39 @@ fn interpolate(dims: usize, values: &[f32], t: &[f64; MAX_DIMS], out: &mut [f64]
             for (c, wc) in w[..corners].iter().enumerate() {
                 for (o, v) in out.iter_mut().zip(&values[c * n..(c + 1) * n]) {
                     *o += wc * *v as f64;
+                }
+            }
+        }
+    }
+}
+
+/// [`interpolate`] of corner posteriors straight into the f32 output `out` (f32 weights: the
+/// output is stored in f32, and a convex combination of posteriors rounds to within a few f32
+/// ulps of the f64 one).
+#[inline]
+fn interpolate_posterior(dims: usize, values: &[f32], t: &[f64; MAX_DIMS], out: &mut [f32]) {
+    let mut w = [0.0f64; 8];
+    corner_weights(dims, t, &mut w);
+    let corners = 1usize << dims;
+    let mut w32 = [0.0f32; 8];
+    for (a, b) in w32.iter_mut().zip(&w[..corners]) {
+        *a = *b as f32;
+    }
+    match out.len() {
+        4 => {
+            let mut acc = [0.0f32; 4];
+            for (wc, v) in w32[..corners].iter().zip(values.chunks_exact(4)) {
+                for j in 0..4 {
+                    acc[j] += wc * v[j];
+                }
+            }
+            out.copy_from_slice(&acc);
+        }
+        n => {
+            out.iter_mut().for_each(|v| *v = 0.0);
+            for (c, wc) in w32[..corners].iter().enumerate() {
+                for (o, v) in out.iter_mut().zip(&values[c * n..(c + 1) * n]) {
+                    *o += wc * v;
                 }
             }
         }
@@ -542,16 +583,17 @@ impl LookupGrid {
         features: &FeatureImage,
         post: &mut PosteriorImage,
     ) -> GridStats {
-        let w = features.width;
-        post.reset(features.width, features.height, self.classes);
-        let mut pending = vec![TODO; features.width * features.height];
+        let k = self.classes;
+        post.reset(features.width, features.height, k);
         let mut stats = GridStats::default();
-        if w == 0 || features.height == 0 {
+        if features.width == 0 || features.height == 0 {
             return stats;
         }
-        let eps = stop_tolerance(self.classes);
+        let eps = stop_tolerance(k);
         // cubes whose pixels this call evaluates exactly because too few pixels have hit them
         let mut deferred: KeyMap<()> = KeyMap::default();
+        // pixels waiting for a cube to be filled (every pixel walks in round 0, only these after)
+        let mut waiting: Vec<Waiting> = vec![];
         for round in 0..=MAX_LEVEL + 2 {
             let last_round = round == MAX_LEVEL + 2;
             let counts = {
@@ -565,25 +607,34 @@ impl LookupGrid {
                     eps,
                 };
                 // the feature dimension as a constant: the per-pixel loops unroll
-                match self.dims {
-                    1 => self.pass::<1>(&pass, &mut post.data, &mut pending),
-                    2 => self.pass::<2>(&pass, &mut post.data, &mut pending),
-                    _ => self.pass::<3>(&pass, &mut post.data, &mut pending),
+                match (self.dims, round) {
+                    (1, 0) => self.pass_rows::<1>(&pass, &mut post.data),
+                    (2, 0) => self.pass_rows::<2>(&pass, &mut post.data),
+                    (_, 0) => self.pass_rows::<3>(&pass, &mut post.data),
+                    (1, _) => self.pass_waiting::<1>(&pass, &waiting),
+                    (2, _) => self.pass_waiting::<2>(&pass, &waiting),
+                    _ => self.pass_waiting::<3>(&pass, &waiting),
                 }
             };
             let mut exact_nodes: Vec<u32> = vec![];
+            waiting.clear();
             for c in &counts {
                 stats.add(c);
                 exact_nodes.extend_from_slice(&c.exact_nodes);
+                waiting.extend_from_slice(&c.waiting);
+                // pixels finished by a pass over the waiting ones
+                for (&i, v) in c.finished.iter().zip(c.values.chunks_exact(k)) {
+                    post.data[i * k..(i + 1) * k].copy_from_slice(v);
+                }
             }
             drop(counts);
             if !exact_nodes.is_empty() {
                 self.count_exact_hits(&exact_nodes);
             }
-            let mut missing: Vec<u64> = pending.iter().copied().filter(|&key| key < TODO).collect();
-            if missing.is_empty() {
+            if waiting.is_empty() {
                 break;
             }
+            let mut missing: Vec<u64> = waiting.iter().map(|p| p.key).collect();
             missing.par_sort_unstable();
             // run lengths = pixels per missing cube
             let mut keys = Vec::new();
@@ -616,23 +667,68 @@ impl LookupGrid {
             if !fill_keys.is_empty() {
                 self.fill(exact, &fill_keys, &fill_pixels, &mut stats);
             }
-            // pixels of cubes just filled or deferred walk again
-            for pd in pending.iter_mut() {
-                if *pd < TODO {
-                    *pd = TODO;
-                }
-            }
+            // the waiting pixels walk again: into the cubes just filled, or deferred
         }
         stats
     }
 
-    /// One pass over the pixels not finished yet (see [`LookupGrid::posteriors`]).
-    fn pass<const D: usize>(
+    /// Round 0: every pixel of the image, in rows (see [`LookupGrid::posteriors`]); pixels of
+    /// cubes not filled yet are returned as waiting.
+    fn pass_rows<const D: usize>(&self, pass: &Pass<'_>, out_data: &mut [f32]) -> Vec<PassCounts> {
+        let (k, w) = (self.classes, pass.features.width);
+        out_data
+            .par_chunks_mut(k * w)
+            .enumerate()
+            .map_init(
+                || (pass.exact.scratch(), vec![0.0f64; k]),
+                |(scratch, p), (row, out)| {
+                    let mut n = PassCounts::default();
+                    for (u, o) in out.chunks_mut(k).enumerate() {
+                        self.pixel::<D>(pass, row * w + u, o, scratch, p, &mut n);
+                    }
+                    n
+                },
+            )
+            .collect()
+    }
+
+    /// Later rounds: the pixels still waiting; their posteriors are returned with them.
+    fn pass_waiting<const D: usize>(
         &self,
         pass: &Pass<'_>,
-        out_data: &mut [f32],
-        pending: &mut [u64],
+        waiting: &[Waiting],
     ) -> Vec<PassCounts> {
+        let k = self.classes;
+        waiting
+            .par_chunks(256)
+            .map_init(
+                || (pass.exact.scratch(), vec![0.0f64; k], vec![0.0f32; k]),
+                |(scratch, p, o), chunk| {
+                    let mut n = PassCounts::default();
+                    for wp in chunk {
+                        if self.pixel::<D>(pass, wp.pixel, o, scratch, p, &mut n) {
+                            n.finished.push(wp.pixel);
+                            n.values.extend_from_slice(o);
+                        }
+                    }
+                    n
+                },
+            )
+            .collect()
+    }
+
+    /// Posteriors of one pixel into `o`; `false` if the pixel has no defined feature (left
+    /// unclassified) or waits for its cube to be filled (added to `n.waiting`).
+    #[inline]
+    fn pixel<const D: usize>(
+        &self,
+        pass: &Pass<'_>,
+        pixel: usize,
+        o: &mut [f32],
+        scratch: &mut ExactScratch,
+        p: &mut [f64],
+        n: &mut PassCounts,
+    ) -> bool {
         let Pass {
             exact,
             features,
@@ -641,65 +737,40 @@ impl LookupGrid {
             last_round,
             eps,
         } = *pass;
-        let (k, w) = (self.classes, features.width);
-        out_data
-            .par_chunks_mut(k * w)
-            .zip(pending.par_chunks_mut(w))
-            .enumerate()
-            .map_init(
-                || (exact.scratch(), vec![0.0f64; k]),
-                |(scratch, p), (row, (out, pend))| {
-                    let mut n = PassCounts::default();
-                    for (u, (o, pd)) in out.chunks_mut(k).zip(pend.iter_mut()).enumerate() {
-                        if *pd == DONE {
-                            continue;
-                        }
-                        let raw = features.pixel(row * w + u);
-                        if !raw.iter().all(|v| v.is_finite()) {
-                            *pd = DONE;
-                            continue;
-                        }
-                        let x = exact.scale(raw);
-                        let walk = self.walk::<D>(cache, &x);
-                        let exact_pixel = match walk {
-                            Walk::Posterior(c, t) => {
-                                interpolate(self.dims, c, &t, p);
-                                n.posterior += 1;
-                                false
-                            }
-                            Walk::Decision(d) => {
-                                self.couple_interpolated(exact, &d, eps, scratch, p, &mut n)
-                            }
-                            Walk::Exact(node) => {
-                                if node != NO_NODE {
-                                    n.exact_nodes.push(node);
-                                }
-                                true
-                            }
-                            Walk::Missing(key, _)
-                                if !last_round && !deferred.contains_key(&key) =>
-                            {
-                                *pd = key;
-                                continue;
-                            }
-                            Walk::Missing(_, Some(d)) => {
-                                self.couple_interpolated(exact, &d, eps, scratch, p, &mut n)
-                            }
-                            Walk::Missing(_, None) => true,
-                        };
-                        if exact_pixel {
-                            exact.posterior_scaled(&x, scratch, p);
-                            n.exact += 1;
-                        }
-                        for (o, v) in o.iter_mut().zip(p.iter()) {
-                            *o = *v as f32;
-                        }
-                        *pd = DONE;
-                    }
-                    n
-                },
-            )
-            .collect()
+        let raw = features.pixel(pixel);
+        if !raw.iter().all(|v| v.is_finite()) {
+            return false;
+        }
+        let x = exact.scale(raw);
+        let exact_pixel = match self.walk::<D>(cache, &x) {
+            Walk::Posterior(c, t) => {
+                // in f32, the precision the posteriors are stored in
+                interpolate_posterior(self.dims, c, &t, o);
+                n.posterior += 1;
+                return true;
+            }
+            Walk::Decision(d) => self.couple_interpolated(exact, &d, eps, scratch, p, n),
+            Walk::Exact(node) => {
+                if node != NO_NODE {
+                    n.exact_nodes.push(node);
+                }
+                true
+            }
+            Walk::Missing(key, _) if !last_round && !deferred.contains_key(&key) => {
+                n.waiting.push(Waiting { pixel, key });
+                return false;
+            }
+            Walk::Missing(_, Some(d)) => self.couple_interpolated(exact, &d, eps, scratch, p, n),
+            Walk::Missing(_, None) => true,
+        };
+        if exact_pixel {
+            exact.posterior_scaled(&x, scratch, p);
+            n.exact += 1;
+        }
+        for (o, v) in o.iter_mut().zip(p.iter()) {
+            *o = *v as f32;
+        }
+        true
     }
 
     /// Posteriors `p` of a pixel in decision cube `d`: interpolated decision values, LIBSVM's
