@@ -92,6 +92,17 @@ pub const MAX_LEVEL: u32 = 4;
 /// of the deepest cubes).
 const POINT_LEVEL: u32 = MAX_LEVEL + 1;
 
+/// 2^−s for s = 0..=MAX_LEVEL: deepest-cell units → units of the cube `s` levels up (exact).
+const LEVEL_SCALE: [f64; MAX_LEVEL as usize + 1] = {
+    let mut t = [1.0; MAX_LEVEL as usize + 1];
+    let mut s = 1;
+    while s <= MAX_LEVEL as usize {
+        t[s] = t[s - 1] * 0.5;
+        s += 1;
+    }
+    t
+};
+
 /// Default κ (cube edge in kernel length scales at level 0); chosen by measurement
 /// (benches/README.md).
 pub const DEFAULT_KAPPA: f64 = 0.1;
@@ -304,17 +315,26 @@ fn interpolate(dims: usize, values: &[f32], t: &[f64; MAX_DIMS], out: &mut [f64]
 /// ulps of the f64 one).
 #[inline]
 fn interpolate_posterior(dims: usize, values: &[f32], t: &[f64; MAX_DIMS], out: &mut [f32]) {
-    let mut w = [0.0f64; 8];
-    corner_weights(dims, t, &mut w);
     let corners = 1usize << dims;
-    let mut w32 = [0.0f32; 8];
-    for (a, b) in w32.iter_mut().zip(&w[..corners]) {
-        *a = *b as f32;
+    let mut w = [0.0f32; 8];
+    if dims == 3 {
+        let t = [t[0] as f32, t[1] as f32, t[2] as f32];
+        let (a, b, c) = ([1.0 - t[0], t[0]], [1.0 - t[1], t[1]], [1.0 - t[2], t[2]]);
+        for k in 0..8 {
+            w[k] = a[k & 1] * b[k >> 1 & 1] * c[k >> 2];
+        }
+    } else {
+        let mut w64 = [0.0f64; 8];
+        corner_weights(dims, t, &mut w64);
+        for (a, b) in w.iter_mut().zip(&w64[..corners]) {
+            *a = *b as f32;
+        }
     }
     match out.len() {
         4 => {
+            let values = &values[..corners * 4];
             let mut acc = [0.0f32; 4];
-            for (wc, v) in w32[..corners].iter().zip(values.chunks_exact(4)) {
+            for (wc, v) in w[..corners].iter().zip(values.chunks_exact(4)) {
                 for j in 0..4 {
                     acc[j] += wc * v[j];
                 }
@@ -323,7 +343,7 @@ fn interpolate_posterior(dims: usize, values: &[f32], t: &[f64; MAX_DIMS], out: 
         }
         n => {
             out.iter_mut().for_each(|v| *v = 0.0);
-            for (c, wc) in w32[..corners].iter().enumerate() {
+            for (c, wc) in w[..corners].iter().enumerate() {
                 for (o, v) in out.iter_mut().zip(&values[c * n..(c + 1) * n]) {
                     *o += wc * v;
                 }
@@ -503,7 +523,7 @@ impl LookupGrid {
     #[inline]
     fn cell_t<const D: usize>(&self, cell: &DeepCell, level: u32) -> [f64; MAX_DIMS] {
         let shift = MAX_LEVEL - level;
-        let scale = 1.0 / (1u64 << shift) as f64;
+        let scale = LEVEL_SCALE[shift as usize];
         let mut t = [0.0; MAX_DIMS];
         for d in 0..D {
             t[d] = (cell.s[d] * scale - (cell.q[d] >> shift) as f64).clamp(0.0, 1.0);
@@ -522,8 +542,14 @@ impl LookupGrid {
         };
         let mut node = root;
         let mut level = 0;
-        // the deepest decision cube on the way down
-        let mut enclosing: Option<DecisionCube<'a>> = None;
+        // the deepest decision cube on the way down (its values, margin and level; the pixel's
+        // position in it is computed only if it is used)
+        let mut enclosing: Option<(&'a [f32], f64, u32)> = None;
+        let decision = |(values, margin, level): (&'a [f32], f64, u32)| DecisionCube {
+            values,
+            margin,
+            t: self.cell_t::<D>(&cell, level),
+        };
         loop {
             let children = match &cache.nodes[node as usize].1 {
                 Node::Posterior(c) => return Walk::Posterior(c, self.cell_t::<D>(&cell, level)),
@@ -531,23 +557,16 @@ impl LookupGrid {
                     values,
                     margin,
                     children,
-                } => {
-                    let here = DecisionCube {
-                        values,
-                        margin: *margin,
-                        t: self.cell_t::<D>(&cell, level),
-                    };
-                    match children {
-                        Some(children) => {
-                            enclosing = Some(here);
-                            &**children
-                        }
-                        None => return Walk::Decision(here),
+                } => match children {
+                    Some(children) => {
+                        enclosing = Some((values, *margin, level));
+                        &**children
                     }
-                }
+                    None => return Walk::Decision(decision((values, *margin, level))),
+                },
                 Node::Parent => {
                     return match enclosing {
-                        Some(d) => Walk::Decision(d),
+                        Some(d) => Walk::Decision(decision(d)),
                         None => Walk::Exact(NO_NODE),
                     }
                 }
@@ -559,7 +578,7 @@ impl LookupGrid {
             level += 1;
             let child = children[self.cell_octant::<D>(&cell, level)];
             if child == NO_NODE {
-                return Walk::Missing(self.cell_key::<D>(&cell, level), enclosing);
+                return Walk::Missing(self.cell_key::<D>(&cell, level), enclosing.map(decision));
             }
             node = child;
         }
