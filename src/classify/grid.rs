@@ -144,9 +144,9 @@ impl GridStats {
     }
 }
 
-/// A filled cube.
+/// How a filled cube is computed, as [`LookupGrid::decide`] finds it (stored as a [`Node`]).
 #[derive(Debug)]
-enum Node {
+enum Decided {
     /// Interpolate these corner posteriors (2^D × K).
     Posterior(Box<[f32]>),
     /// Interpolate these corner decision values (2^D × pairs), then couple; evaluate exactly
@@ -157,16 +157,57 @@ enum Node {
     Decision {
         values: Box<[f32]>,
         margin: f64,
-        children: Option<Box<[u32; 8]>>,
+        children: bool,
     },
     /// A child of a decision cube that interpolates no better than its parent: use the
     /// parent's decision values.
     Parent,
-    /// Look in the 2^D cubes of the next level (index into the node list, [`NO_NODE`] if not
-    /// filled yet).
-    Refined([u32; 8]),
+    /// Look in the 2^D cubes of the next level.
+    Refined,
     /// Evaluate every pixel exactly.
     Exact,
+}
+
+/// What a [`Node`] is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    /// A child slot of a refined or busy decision cube, not filled yet.
+    Missing,
+    /// Interpolate the corner posteriors at `values`.
+    Posterior,
+    /// Interpolate the corner decision values at `values`, then couple ([`Decided::Decision`]);
+    /// with `children` if busy.
+    Decision,
+    /// Use the enclosing decision cube's values ([`Decided::Parent`]).
+    Parent,
+    /// Look in the `children`.
+    Refined,
+    /// Evaluate every pixel exactly.
+    Exact,
+}
+
+/// A cube of the grid, compact (16 bytes) so that the walk down the levels touches little
+/// memory: the corner values live in one arena ([`Cache::values`]) and the 2^D children of a
+/// cube are consecutive nodes (child `o` of a cube is node `children + o`), so each level costs
+/// one load.
+#[derive(Debug, Clone, Copy)]
+struct Node {
+    kind: Kind,
+    /// Offset of the corner values in [`Cache::values`] (posterior or decision cubes).
+    values: u32,
+    /// First of the 2^D consecutive child nodes, [`NO_NODE`] if none.
+    children: u32,
+    /// Stopping-test margin of a decision cube (rounded up to f32).
+    margin: f32,
+}
+
+impl Node {
+    const MISSING: Node = Node {
+        kind: Kind::Missing,
+        values: 0,
+        children: NO_NODE,
+        margin: 0.0,
+    };
 }
 
 /// Exact values at a lattice point (keyed on the [`POINT_LEVEL`] grid, so shared between
@@ -181,11 +222,13 @@ struct Corner {
 
 #[derive(Debug, Default)]
 struct Cache {
-    /// Every filled cube with its key.
-    nodes: Vec<(u64, Node)>,
+    /// Every cube (filled, or a child slot not filled yet).
+    nodes: Vec<Node>,
+    /// Corner values of the posterior and decision cubes.
+    values: Vec<f32>,
     /// Level-0 cubes → node.
     roots: KeyMap<u32>,
-    /// Any cube key → node (to attach children).
+    /// Any filled cube's key → node (to find parents).
     index: KeyMap<u32>,
     /// Exact values at lattice points.
     points: KeyMap<Corner>,
@@ -389,7 +432,7 @@ impl LookupGrid {
 
     /// Number of cubes filled so far (all levels).
     pub fn cube_count(&self) -> usize {
-        self.cache.read().map_or(0, |c| c.nodes.len())
+        self.cache.read().map_or(0, |c| c.index.len())
     }
 
     fn level_edge(&self, level: u32) -> f64 {
@@ -550,37 +593,37 @@ impl LookupGrid {
             margin,
             t: self.cell_t::<D>(&cell, level),
         };
+        let (corners, k, np) = (1usize << D, self.classes, self.pairs);
         loop {
-            let children = match &cache.nodes[node as usize].1 {
-                Node::Posterior(c) => return Walk::Posterior(c, self.cell_t::<D>(&cell, level)),
-                Node::Decision {
-                    values,
-                    margin,
-                    children,
-                } => match children {
-                    Some(children) => {
-                        enclosing = Some((values, *margin, level));
-                        &**children
+            let n = cache.nodes[node as usize];
+            let values = |len: usize| &cache.values[n.values as usize..n.values as usize + len];
+            match n.kind {
+                Kind::Posterior => {
+                    return Walk::Posterior(values(corners * k), self.cell_t::<D>(&cell, level))
+                }
+                Kind::Decision => {
+                    let here = (values(corners * np), n.margin as f64, level);
+                    if n.children == NO_NODE {
+                        return Walk::Decision(decision(here));
                     }
-                    None => return Walk::Decision(decision((values, *margin, level))),
-                },
-                Node::Parent => {
+                    enclosing = Some(here);
+                }
+                Kind::Parent => {
                     return match enclosing {
                         Some(d) => Walk::Decision(decision(d)),
                         None => Walk::Exact(NO_NODE),
                     }
                 }
-                Node::Exact => {
+                Kind::Exact => {
                     return Walk::Exact(if level < MAX_LEVEL { node } else { NO_NODE });
                 }
-                Node::Refined(children) => children,
-            };
-            level += 1;
-            let child = children[self.cell_octant::<D>(&cell, level)];
-            if child == NO_NODE {
-                return Walk::Missing(self.cell_key::<D>(&cell, level), enclosing.map(decision));
+                Kind::Missing => {
+                    return Walk::Missing(self.cell_key::<D>(&cell, level), enclosing.map(decision))
+                }
+                Kind::Refined => {}
             }
-            node = child;
+            level += 1;
+            node = n.children + self.cell_octant::<D>(&cell, level) as u32;
         }
     }
 
@@ -827,10 +870,13 @@ impl LookupGrid {
             *seen += 1;
             if *seen >= SPLIT_AFTER_HITS {
                 cache.exact_hits.remove(&node);
-                if let Some((_, n)) = cache.nodes.get_mut(node as usize) {
-                    if matches!(n, Node::Exact) {
-                        *n = Node::Refined([NO_NODE; 8]);
-                    }
+                if cache.nodes.get(node as usize).map(|n| n.kind) == Some(Kind::Exact) {
+                    let children = Self::new_children(cache);
+                    cache.nodes[node as usize] = Node {
+                        kind: Kind::Refined,
+                        children,
+                        ..Node::MISSING
+                    };
                 }
             }
         }
@@ -851,7 +897,7 @@ impl LookupGrid {
         n: usize,
         under_decision: bool,
         scratch: &mut ExactScratch,
-    ) -> Node {
+    ) -> Decided {
         let (k, np) = (self.classes, self.pairs);
         let corners = 1usize << self.dims;
         let mut post = vec![0f32; corners * k].into_boxed_slice();
@@ -861,9 +907,9 @@ impl LookupGrid {
         for c in 0..corners {
             let Some(corner) = cache.points.get(&self.point_key(key, &self.corner_half(c))) else {
                 return if under_decision {
-                    Node::Parent
+                    Decided::Parent
                 } else {
-                    Node::Exact
+                    Decided::Exact
                 };
             };
             same_iters &= *iters.get_or_insert(corner.iterations) == corner.iterations;
@@ -881,9 +927,9 @@ impl LookupGrid {
             }
             let Some(probe) = cache.points.get(&self.point_key(key, &half)) else {
                 return if under_decision {
-                    Node::Parent
+                    Decided::Parent
                 } else {
-                    Node::Exact
+                    Decided::Exact
                 };
             };
             let mut t = [0.0; MAX_DIMS];
@@ -912,19 +958,19 @@ impl LookupGrid {
         // splitting pays off only when more pixels wait than the next level costs
         let busy = level < MAX_LEVEL && n > 2 * FILL_AFTER_HITS;
         if same_iters && post_err <= tol {
-            Node::Posterior(post)
+            Decided::Posterior(post)
         } else if dec_same_iters && dec_err <= tol {
-            Node::Decision {
+            Decided::Decision {
                 values: dec,
                 margin: 2.0 * test_shift + 1e-12,
-                children: busy.then(|| Box::new([NO_NODE; 8])),
+                children: busy,
             }
         } else if under_decision {
-            Node::Parent
+            Decided::Parent
         } else if busy {
-            Node::Refined([NO_NODE; 8])
+            Decided::Refined
         } else {
-            Node::Exact
+            Decided::Exact
         }
     }
 
@@ -977,52 +1023,113 @@ impl LookupGrid {
         }
         drop(cache);
         let cache = self.cache.read().unwrap_or_else(|e| e.into_inner());
-        let decided: Vec<Node> = keys
+        let decided: Vec<Decided> = keys
             .par_iter()
             .zip(pixels.par_iter())
             .map_init(
                 || exact.scratch(),
                 |scratch, (&key, &n)| {
                     let under_decision = Self::key_level(key) > 0
-                        && cache.index.get(&self.parent(key)).is_some_and(|&p| {
-                            matches!(cache.nodes[p as usize].1, Node::Decision { .. })
-                        });
+                        && cache
+                            .index
+                            .get(&self.parent(key))
+                            .is_some_and(|&p| cache.nodes[p as usize].kind == Kind::Decision);
                     self.decide(exact, &cache, key, n, under_decision, scratch)
                 },
             )
             .collect();
         drop(cache);
         stats.new_cubes += keys.len();
-        stats.new_exact_cubes += decided.iter().filter(|c| matches!(c, Node::Exact)).count();
+        stats.new_exact_cubes += decided
+            .iter()
+            .filter(|c| matches!(c, Decided::Exact))
+            .count();
         stats.new_refined_cubes += decided
             .iter()
-            .filter(|c| matches!(c, Node::Refined(_)))
+            .filter(|c| matches!(c, Decided::Refined))
             .count();
         let mut cache = self.cache.write().unwrap_or_else(|e| e.into_inner());
         let cache = &mut *cache;
-        for (&key, node) in keys.iter().zip(decided) {
+        for (&key, decided) in keys.iter().zip(decided) {
             if cache.index.contains_key(&key) {
                 continue;
             }
-            let id = cache.nodes.len() as u32;
-            if Self::key_level(key) == 0 {
+            let id = if Self::key_level(key) == 0 {
+                let id = cache.nodes.len() as u32;
+                cache.nodes.push(Node::MISSING);
                 cache.roots.insert(key, id);
+                id
             } else {
                 let Some(&parent) = cache.index.get(&self.parent(key)) else {
                     continue; // the parent was dropped with the cache
                 };
-                match &mut cache.nodes[parent as usize].1 {
-                    Node::Refined(children) => children[self.octant(key)] = id,
-                    Node::Decision {
-                        children: Some(children),
-                        ..
-                    } => children[self.octant(key)] = id,
-                    _ => continue,
+                let children = cache.nodes[parent as usize].children;
+                if children == NO_NODE {
+                    continue;
                 }
-            }
-            cache.nodes.push((key, node));
+                children + self.octant(key) as u32
+            };
+            let node = match decided {
+                Decided::Posterior(v) => Node {
+                    kind: Kind::Posterior,
+                    values: Self::push_values(cache, &v),
+                    ..Node::MISSING
+                },
+                Decided::Decision {
+                    values,
+                    margin,
+                    children,
+                } => Node {
+                    kind: Kind::Decision,
+                    values: Self::push_values(cache, &values),
+                    children: if children {
+                        Self::new_children(cache)
+                    } else {
+                        NO_NODE
+                    },
+                    margin: round_up_f32(margin),
+                },
+                Decided::Parent => Node {
+                    kind: Kind::Parent,
+                    ..Node::MISSING
+                },
+                Decided::Refined => Node {
+                    kind: Kind::Refined,
+                    children: Self::new_children(cache),
+                    ..Node::MISSING
+                },
+                Decided::Exact => Node {
+                    kind: Kind::Exact,
+                    ..Node::MISSING
+                },
+            };
+            cache.nodes[id as usize] = node;
             cache.index.insert(key, id);
         }
+    }
+
+    /// 2^D new child slots (consecutive, not filled yet); the index of the first.
+    fn new_children(cache: &mut Cache) -> u32 {
+        let first = cache.nodes.len() as u32;
+        cache.nodes.extend([Node::MISSING; 8]);
+        first
+    }
+
+    /// Append corner values to the arena; their offset.
+    fn push_values(cache: &mut Cache, values: &[f32]) -> u32 {
+        let at = cache.values.len() as u32;
+        cache.values.extend_from_slice(values);
+        at
+    }
+}
+
+/// The smallest f32 not below `v` (a margin must not shrink when stored).
+fn round_up_f32(v: f64) -> f32 {
+    let r = v as f32;
+    if (r as f64) < v {
+        r.next_up()
+    } else {
+        r
     }
 }
 
