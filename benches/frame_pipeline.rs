@@ -8,8 +8,10 @@
 use criterion::{criterion_group, Criterion};
 use nalgebra::Vector3;
 
-use surfmap::features::{FeatureParams, SurfaceSampler, SurfaceSamples};
+use surfmap::features::{FeatureImage, FeatureParams, SurfaceSampler, SurfaceSamples};
 use surfmap::frame::{CameraIntrinsics, DepthImage, RgbImage};
+use surfmap::reflectance::kd::kd_image_into;
+use surfmap::reflectance::KdParams;
 use surfmap::{Frame, LightSource};
 
 /// A deterministic noisy plane frame (SplitMix64 + Box–Muller noise).
@@ -65,12 +67,37 @@ fn bench(c: &mut Criterion) {
     c.bench_function("points+normals+kd 640x480 (one-off)", |b| {
         b.iter(|| SurfaceSamples::compute(&frame, Some(&light), &params))
     });
+    // the K_d step alone, with and without the dark limit (the vector-SNR test's cost)
+    let samples = SurfaceSamples::compute(&frame, Some(&light), &params);
+    let mut kd = FeatureImage::nan(640, 480, 3);
+    for (name, min_snr) in [
+        ("kd only 640x480 (dark limit SNR 10)", 10.0),
+        ("kd only 640x480 (no dark limit)", 0.0),
+    ] {
+        let kp = KdParams {
+            min_snr,
+            ..params.kd
+        };
+        c.bench_function(name, |b| {
+            b.iter(|| {
+                kd_image_into(
+                    &frame.rgb,
+                    &samples.cloud,
+                    &samples.normals,
+                    &light,
+                    &kp,
+                    &mut kd,
+                )
+            })
+        });
+    }
 }
 
 criterion_group!(benches, bench);
 
 /// `FRAME_PIPELINE_ITERS=N` runs the pipeline N times without criterion, for instruction counts
-/// (`valgrind --tool=callgrind`, divide by N + 1: the warm-up call allocates the buffers).
+/// (`valgrind --tool=callgrind`, divide by N + 1: the warm-up call allocates the buffers);
+/// with `FRAME_PIPELINE_KD_SNR=S` also the K_d step alone N more times with dark limit S (0 = off).
 fn main() {
     if let Some(n) = std::env::var("FRAME_PIPELINE_ITERS")
         .ok()
@@ -84,6 +111,20 @@ fn main() {
             sampler.sample_into(&frame, Some(&light), &mut out);
         }
         std::hint::black_box(&out);
+        if let Some(min_snr) = std::env::var("FRAME_PIPELINE_KD_SNR")
+            .ok()
+            .and_then(|s| s.parse::<f64>().ok())
+        {
+            let kp = KdParams {
+                min_snr,
+                ..FeatureParams::default().kd
+            };
+            let mut kd = FeatureImage::nan(640, 480, 3);
+            for _ in 0..n {
+                kd_image_into(&frame.rgb, &out.cloud, &out.normals, &light, &kp, &mut kd);
+                std::hint::black_box(&kd);
+            }
+        }
         return;
     }
     benches();

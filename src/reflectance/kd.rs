@@ -98,18 +98,21 @@ impl SensorNoise {
         (s2 / n2).sqrt()
     }
 
-    /// Whether `rgb` is measured at a vector SNR of at least `min_snr` (f32, no square root:
-    /// `Σ I² ≥ snr² · Σ σ²`; always true for `min_snr` ≤ 0).
+    /// Whether `rgb` is measured at a vector SNR of at least `min_snr` (f32, neither square root
+    /// nor division: `g Σ I² ≥ snr² (Σ I + 3 g (σ_read² + 1/12))`, i.e. `Σ I² ≥ snr² Σ σ²`;
+    /// always true for `min_snr` ≤ 0).
     #[inline]
     pub fn bright_enough(&self, rgb: [u8; 3], min_snr: f64) -> bool {
         if min_snr <= 0.0 {
             return true;
         }
         let [r, g, b] = rgb.map(|c| c as f32);
-        let s2 = r * r + g * g + b * b;
-        let floor = (self.read_noise_dn * self.read_noise_dn + 1.0 / 12.0) as f32;
-        let n2 = (r + g + b) / self.electrons_per_dn as f32 + 3.0 * floor;
-        s2 >= (min_snr * min_snr) as f32 * n2
+        let gain = self.electrons_per_dn as f32;
+        let snr2 = (min_snr * min_snr) as f32;
+        let floor = (3.0
+            * self.electrons_per_dn
+            * (self.read_noise_dn * self.read_noise_dn + 1.0 / 12.0)) as f32;
+        (r * r + g * g + b * b) * gain >= snr2 * (r + g + b + floor)
     }
 }
 
