@@ -103,9 +103,16 @@ pub fn analyse(
 /// [`analyse_with`], but the geometry pass, the feature image and the posteriors are written
 /// into the buffers of the previous frame instead of fresh allocations (about 7 MB a 640×480
 /// frame, page-faulted in anew every time otherwise).
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct SingleViewAnalyser {
     sampler: SurfaceSampler,
+}
+
+impl Default for SingleViewAnalyser {
+    /// The analyser of [`analyse`]: default feature parameters.
+    fn default() -> Self {
+        Self::new(FeatureParams::default())
+    }
 }
 
 impl SingleViewAnalyser {

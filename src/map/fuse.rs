@@ -23,11 +23,13 @@ use super::record::{FrameId, FrameRecord};
 use super::same_pixel::{self, PixelTally, SamePixelComparison};
 use super::{MapSummary, RunInfo, SurfelMap};
 use crate::classify::Classifier;
+use crate::classify::PredictionMode;
 use crate::error::{Error, Result};
 use crate::frame::IGNORE_LABEL;
 use crate::log::{InspectionLog, SyncOptions, SyncedFrame, Topics};
 use crate::reflectance::LightSource;
 use crate::robot::RobotModel;
+use crate::single_view::{SingleView, SingleViewAnalyser};
 
 /// How to read and fuse a log.
 #[derive(Debug, Clone, Default)]
@@ -159,14 +161,24 @@ pub fn fuse_log(
     let rule = work.config().rule;
     // One frame: FK, the single-view core, integration and its statistics.
     type Processed = (FrameRecord, FrameReport, Option<PixelTally>);
-    let process = |synced: SyncedFrame| -> Result<Processed> {
+    // each worker analyses its frames into the buffers of its previous frame
+    let buffers = || (SingleViewAnalyser::default(), SingleView::empty());
+    let process = |(analyser, view): &mut (SingleViewAnalyser, SingleView),
+                   synced: SyncedFrame|
+     -> Result<Processed> {
         let t0 = Instant::now();
         let mut camera_to_base = chain.forward(&synced.joints)?;
         if let Some(b) = synced.base_to_world {
             camera_to_base = b * camera_to_base;
         }
-        let view =
-            crate::single_view::analyse(&synced.frame, Some(inputs.light), inputs.classifier)?;
+        analyser.analyse_into(
+            &synced.frame,
+            Some(inputs.light),
+            inputs.classifier,
+            PredictionMode::Lookup,
+            view,
+        )?;
+        let view = &*view;
         let id = FrameId::new(run.clone(), synced.stamp_ns);
         let s = &view.samples;
         let obs = Observation {
@@ -220,9 +232,9 @@ pub fn fuse_log(
         let workers = scope.spawn(|| {
             rx.into_iter()
                 .par_bridge()
-                .map(|synced| {
+                .map_init(buffers, |buffers, synced| {
                     let index = synced.index;
-                    let out = process(synced);
+                    let out = process(buffers, synced);
                     if let Ok((_, report, _)) = &out {
                         let mut f = on_frame.lock().unwrap_or_else(|e| e.into_inner());
                         (*f)(report, total);
