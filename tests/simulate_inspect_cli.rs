@@ -91,6 +91,9 @@ fn wrong_planner_options_are_one_line_errors_before_any_output() {
         ("--travel-scale", "0"),
         ("--sweep-standoffs", "1.4"),
         ("--max-incidence", "95"),
+        ("--nbv-standoffs", "1.4"),
+        ("--nbv-standoffs", "far"),
+        ("--gain", "psychic"),
     ] {
         let dir = tempfile::tempdir().unwrap();
         let out = dir.path().join("inspect");

@@ -141,6 +141,30 @@ impl PlannerArgs {
         })
     }
 
+    /// The pass layout of `--sweep-tilts` and `--overlap` at other `standoffs_m` (checked against
+    /// `range`), `None` when there are none.
+    pub fn pass_layout_at(
+        &self,
+        standoffs_m: &[f64],
+        range: &WorkingRange,
+    ) -> anyhow::Result<Option<SweepOptions>> {
+        if standoffs_m.is_empty() {
+            return Ok(None);
+        }
+        let mut layout = self.pass_layout(range)?;
+        for &d in standoffs_m {
+            if !(d >= range.min_distance_m && d <= range.max_distance_m) {
+                bail!(
+                    "standoff {d} m is outside the working range {}–{} m",
+                    range.min_distance_m,
+                    range.max_distance_m
+                );
+            }
+        }
+        layout.standoffs_m = standoffs_m.to_vec();
+        Ok(Some(layout))
+    }
+
     /// The candidate sources of --nbv-candidates, `default` when it is not given.
     pub fn candidate_sources(&self, default: CandidateSources) -> anyhow::Result<CandidateSources> {
         let Some(list) = &self.nbv_candidates else {

@@ -9,9 +9,10 @@ use std::time::Instant;
 
 use anyhow::{bail, Context};
 use surfmap::classify::{Classifier, SurfaceModel};
+use surfmap::plan::belief::GainKind;
 use surfmap::plan::coverage::{CoverageOptions, CoverageSweep, SweepView};
 use surfmap::plan::inspect::{self, InspectOptions, InspectWorld, Policy, StepResult};
-use surfmap::plan::measure::ConfusionCounter;
+use surfmap::plan::measure::{FusedBeliefCounter, FUSED_CONFIDENCE_EDGES};
 use surfmap::plan::plot::{self, Chart, Panel, Series};
 use surfmap::plan::reach::ArmReach;
 use surfmap::plan::{ObservationModel, Sensor};
@@ -71,6 +72,14 @@ pub struct InspectArgs {
     /// Coverage layers of the sweep (every coverable surfel seen once per layer).
     #[arg(long, default_value_t = 3)]
     pub sweep_layers: usize,
+    /// Standoffs (metres) of further coverage passes whose feasible views NBV may choose besides
+    /// the sweep's (`--sweep-standoffs`), or `none`. The sweep does not fly them.
+    #[arg(long, value_delimiter = ',', default_value = "0.5,1.0")]
+    pub nbv_standoffs: Vec<String>,
+    /// What NBV's gain measures: `entropy` (expected class-entropy reduction, bits) or
+    /// `confident` (expected number of surfels that become confident and correct at --confident).
+    #[arg(long, default_value = "entropy")]
+    pub gain: String,
     /// The planner options shared with `surfmap plan`.
     #[command(flatten)]
     pub planner: PlannerArgs,
@@ -226,6 +235,26 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         sweep: true,
         aimed: true,
     })?;
+    let nbv_standoffs: Vec<f64> = args
+        .nbv_standoffs
+        .iter()
+        .filter(|s| s.trim() != "none")
+        .map(|s| {
+            s.trim()
+                .parse()
+                .with_context(|| format!("--nbv-standoffs '{s}' is not a number or none"))
+        })
+        .collect::<anyhow::Result<_>>()?;
+    let nbv_layout = planner
+        .pass_layout_at(&nbv_standoffs, &rules.range)
+        .context("--nbv-standoffs")?;
+    let gain = match args.gain.as_str() {
+        "entropy" => GainKind::Entropy,
+        "confident" => GainKind::Confident {
+            confident: planner.confident,
+        },
+        other => bail!("--gain '{other}' is not one of entropy, confident"),
+    };
     let scene = Scene::load(&args.structure)?;
     let robot = RobotModel::from_file(&args.robot)?;
     let chain = robot.chain(&args.camera_frame)?;
@@ -285,7 +314,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         layers: args.sweep_layers.max(1),
         ..Default::default()
     };
-    let world = InspectWorld::new(
+    let mut world = InspectWorld::new(
         scene,
         ArmReach::new(chain),
         sensor,
@@ -305,6 +334,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         t0.elapsed().as_secs_f64()
     );
     eprint!("{}", sweep_summary(&world.sweep_plan));
+    let extra = match (&nbv_layout, sources.sweep) {
+        (Some(layout), true) => world.extend_library(layout, &sweep_options.rolls_deg),
+        _ => 0,
+    };
     let options = InspectOptions {
         views: args.views,
         candidates: planner.candidates,
@@ -314,6 +347,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         sweep_views: sources.sweep,
         aimed_proposals: sources.aimed,
         explore_fraction: planner.explore_fraction,
+        gain,
         ..Default::default()
     };
     if policies.contains(&Policy::Nbv) && args.measure_model.is_none() {
@@ -331,7 +365,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             },
             if sources.sweep {
                 format!(
-                    " + {} feasible coverage-pass views",
+                    " + {} feasible coverage-pass views ({extra} of them at --nbv-standoffs)",
                     world.library.views.len()
                 )
             } else {
@@ -340,10 +374,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     }
     if let Some(path) = &args.measure_model {
-        let mut counter = ConfusionCounter::new(
+        // 5 cm distance bins: one frame's evidence falls off fast beyond 0.6 m (the map's
+        // range factor (0.6 / z)², `map::belief`).
+        let distance_edges: Vec<f64> = (0..=10).map(|i| 0.5 + 0.05 * i as f64).collect();
+        let mut counter = FusedBeliefCounter::new(
             classes.clone(),
-            vec![0.5, 0.6, 0.7, 0.8, 0.9, 1.0],
+            distance_edges,
             vec![0.0, 10.0, 20.0, 30.0, 40.0, 45.0],
+            FUSED_CONFIDENCE_EDGES.to_vec(),
         );
         world.measure_model(
             &classifier,
@@ -363,16 +401,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             args.model.as_ref().map_or(String::new(), |m| format!(" --model {}", m.display()))
         );
         let accuracy = counter.accuracy();
+        let confident = counter.confident_accuracy();
         let total = counter.total();
         let file = counter.into_file(
-            "a structure surfel (grid of --cell) after one frame fused into an empty map: its most probable class",
+            "a structure surfel (grid of --cell) a feasible view sees (ray casts) after that one frame fused into an empty map: its map posterior (most probable class, confidence level, mean log-probabilities), or not observed",
             &command,
         );
         ObservationModel::from_file(&file).map_err(|m| anyhow::anyhow!("measured model: {m}"))?;
         surfmap::atomic::write_json(path, &file)?;
         println!(
-            "observation model: {total} samples, accuracy {:.2} %, written to {}",
+            "observation model: {total} samples, correct {:.2} %, confident (p ≥ 0.9) and correct {:.2} %, written to {}",
             accuracy * 100.0,
+            confident * 100.0,
             path.display()
         );
         return Ok(());

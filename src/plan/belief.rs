@@ -1,23 +1,30 @@
 //! Class beliefs and the expected information gain of one more observation of a surfel.
 //!
-//! A surfel's class belief `b` (probabilities over K classes) is observed through a classifier
-//! whose confusion `C[c][j] = P(label j | true class c)` depends on the view (see
-//! [`super::model`]). One observation with label `j` updates the belief by Bayes' rule,
-//! `b'_k ∝ b_k C[k][j]`. The expected information gain of an observation is the mutual
-//! information between the class and the label, `H(b) − Σ_j P(j) H(b | j)` with
-//! `P(j) = Σ_c b_c C[c][j]` — the expected reduction of class entropy (bits). This is the
-//! quantity paper 1's future work asks the views to maximise.
+//! A view of a surfel is an observation channel ([`Channel`]): it returns one of M outcomes with
+//! probability `P(o | true class c)` (depending on the view's distance and incidence, measured:
+//! [`super::model`]), and outcome `o` turns the surfel's belief `b` into `b'_k ∝ b_k f_o[k]`.
+//! With a *label* channel the outcome is the classifier's label `j` and `f_j[k] = C[k][j]`, the
+//! confusion (Bayes' rule). With a *fused* channel the outcome is what the surface map holds
+//! after the frame alone — most probable class, confidence level, or nothing — and `f_o` is the
+//! measured mean posterior it leaves; the map adds a frame's log-evidence to the belief
+//! (`crate::map::belief`), so `b ⊙ f_o` is what the map will hold, tempering and all. The
+//! expected information gain of a view is `H(b) − Σ_o P(o) H(b'_o)` with
+//! `P(o) = Σ_c b_c P(o | c)` — the expected reduction of class entropy (bits; for a label
+//! channel, the mutual information between class and label). This is the quantity paper 1's
+//! future work asks the views to maximise. [`GainKind::Confident`] instead counts the expected
+//! rise of the probability that the surfel ends confident and correct.
 //!
 //! Observations already *planned* but not yet made (greedy selection of several views) are
 //! carried exactly as a [`PlannedOutcomes`]: the distribution of the surfel's future belief over
-//! the labels those views may return — a list of weighted branches, one per distinct posterior
-//! (views of the same confusion give the same posterior for the same label counts, so branches
+//! the outcomes those views may return — a list of weighted branches, one per distinct posterior
+//! (views of the same channel give the same posterior for the same outcome counts, so branches
 //! merge; at most [`MAX_BRANCHES`] are kept, the lightest pruned). The gain of one more view is
-//! then the conditional mutual information `I(class; new label | planned labels) =
-//! Σ_branches w · I_post(class; label)`. Labels of different views are independent given the
-//! class, so this gain is never negative and never grows when a view is added (the entropy
-//! reduction is submodular, Krause & Guestrin 2005): diminishing returns, and a surfel that is
-//! already certain gains nothing.
+//! then `Σ_branches w · gain(branch belief)`; for label channels this is the conditional mutual
+//! information `I(class; new label | planned labels)`. Labels of different views are
+//! independent given the class, so this gain is never negative and never grows when a view is
+//! added (the entropy reduction is submodular, Krause & Guestrin 2005): diminishing returns, and
+//! a surfel that is already certain gains nothing. (A fused channel's update is the map's, not
+//! Bayes' rule, so its gain is the expected entropy reduction of the map's belief, clamped at 0.)
 
 /// Smallest probability used inside a logarithm (keeps `ln 0` out of the sums).
 pub const PROB_FLOOR: f64 = 1e-9;
@@ -113,25 +120,214 @@ pub fn update_with_label(belief: &[f64], confusion: &Confusion, label: usize) ->
     b
 }
 
-/// Mutual information between the class and one label (bits): the expected entropy reduction of
-/// `belief` from one observation through `confusion`.
-pub fn expected_information_gain(belief: &[f64], confusion: &Confusion) -> f64 {
+/// What one view does to a surfel: it returns one of M outcomes with probability
+/// `P(o | class c)`, and outcome `o` multiplies the surfel's belief by the factors `f_o[k]`
+/// (then normalised), `b'_k ∝ b_k f_o[k]`.
+///
+/// Two kinds are built from measurements ([`super::model`]):
+/// - **label** ([`Channel::bayes`]): the outcome is the classifier's label, the factors are the
+///   confusion column `f_o[k] = C[k][o]` (Bayes' rule);
+/// - **fused** ([`Channel::fused`]): the outcome is what the surface map holds after the view
+///   alone (label, confidence level, or nothing), and the factors are the measured mean belief
+///   the map is left with, `f_o[k] = exp(mean ln P_k)` — fusion adds a frame's log-evidence
+///   (`crate::map::belief`), so a prior belief `b` becomes `b ⊙ f_o` exactly as the map makes it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Channel {
+    k: usize,
+    m: usize,
+    /// Row-major K×M: `P(outcome o | class c)`, every row sums to one.
+    p: Vec<f64>,
+    /// Row-major M×K: the factors of outcome `o`, largest 1.
+    factor: Vec<f64>,
+}
+
+impl Channel {
+    /// The label channel of a confusion matrix (outcome = label, Bayes update).
+    pub fn bayes(confusion: &Confusion) -> Self {
+        let k = confusion.classes();
+        let p = confusion.p.clone();
+        let mut factor = vec![0.0; k * k];
+        for o in 0..k {
+            let col: Vec<f64> = (0..k).map(|c| confusion.get(c, o)).collect();
+            let max = col.iter().copied().fold(0.0, f64::max);
+            for c in 0..k {
+                factor[o * k + c] = if max > 0.0 { col[c] / max } else { 1.0 };
+            }
+        }
+        Channel { k, m: k, p, factor }
+    }
+
+    /// A channel from outcome probabilities `prob_rows[c][o]` (each row normalised) and the mean
+    /// log-belief `log_evidence[o][k]` each outcome leaves. `None` if the shapes disagree or a
+    /// value is negative (probabilities) or not finite.
+    pub fn fused(prob_rows: &[Vec<f64>], log_evidence: &[Vec<f64>]) -> Option<Self> {
+        let k = prob_rows.len();
+        let m = log_evidence.len();
+        if k == 0
+            || m == 0
+            || prob_rows.iter().any(|r| r.len() != m)
+            || log_evidence.iter().any(|r| r.len() != k)
+            || prob_rows
+                .iter()
+                .flatten()
+                .any(|x| !x.is_finite() || *x < 0.0)
+            || log_evidence.iter().flatten().any(|x| !x.is_finite())
+        {
+            return None;
+        }
+        let mut p = Vec::with_capacity(k * m);
+        for r in prob_rows {
+            let mut r = r.clone();
+            normalise(&mut r);
+            p.extend(r);
+        }
+        let mut factor = Vec::with_capacity(m * k);
+        for u in log_evidence {
+            let max = u.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            factor.extend(u.iter().map(|x| (x - max).exp()));
+        }
+        Some(Channel { k, m, p, factor })
+    }
+
+    /// Number of classes.
+    pub fn classes(&self) -> usize {
+        self.k
+    }
+
+    /// Number of outcomes.
+    pub fn outcomes(&self) -> usize {
+        self.m
+    }
+
+    /// `P(outcome o | true class c)`.
+    #[inline]
+    pub fn prob(&self, c: usize, o: usize) -> f64 {
+        self.p[c * self.m + o]
+    }
+
+    /// The factors outcome `o` multiplies a belief with.
+    #[inline]
+    pub fn factors(&self, o: usize) -> &[f64] {
+        &self.factor[o * self.k..(o + 1) * self.k]
+    }
+
+    /// Probability that a view of a surfel of class `c` leaves an *uninformed* surfel (uniform
+    /// belief) with its true class at `≥ confident` (what one view alone makes confident).
+    pub fn confident_alone(&self, c: usize, confident: f64) -> f64 {
+        let uniform = vec![1.0 / self.k as f64; self.k];
+        let mut post = vec![0.0; self.k];
+        (0..self.m)
+            .filter(|&o| {
+                self.posterior_into(&uniform, o, &mut post);
+                post[c] >= confident
+            })
+            .map(|o| self.prob(c, o))
+            .sum()
+    }
+
+    /// The belief after outcome `o` of a surfel believed `belief`, written into `out`; returns
+    /// the probability of the outcome, `Σ_c b_c P(o | c)`.
+    #[inline]
+    pub fn posterior_into(&self, belief: &[f64], o: usize, out: &mut [f64]) -> f64 {
+        let f = self.factors(o);
+        let mut s = 0.0;
+        let mut po = 0.0;
+        for c in 0..self.k {
+            out[c] = belief[c] * f[c];
+            s += out[c];
+            po += belief[c] * self.p[c * self.m + o];
+        }
+        if s > 0.0 {
+            out.iter_mut().for_each(|x| *x /= s);
+        } else {
+            out.copy_from_slice(belief);
+        }
+        po
+    }
+}
+
+impl From<Confusion> for Channel {
+    fn from(c: Confusion) -> Self {
+        Channel::bayes(&c)
+    }
+}
+
+/// The expected entropy reduction (bits) of `belief` from one observation through `channel`:
+/// `H(b) − Σ_o P(o) H(b'_o)`. For a label channel this is the mutual information between the
+/// class and the label; for a fused channel it is the expected entropy reduction of the *map's*
+/// belief (never below zero).
+pub fn expected_information_gain(belief: &[f64], channel: &Channel) -> f64 {
     let k = belief.len();
     let h0 = entropy_bits(belief);
-    let mut post = vec![0.0; k];
+    let mut post = [0.0f64; 16];
+    let mut heap;
+    let post: &mut [f64] = if k <= 16 {
+        &mut post[..k]
+    } else {
+        heap = vec![0.0; k];
+        &mut heap
+    };
     let mut expected_h = 0.0;
-    for j in 0..k {
-        let mut pj = 0.0;
-        for (c, p) in post.iter_mut().enumerate() {
-            *p = belief[c] * confusion.get(c, j);
-            pj += *p;
-        }
-        if pj > 0.0 {
-            post.iter_mut().for_each(|x| *x /= pj);
-            expected_h += pj * entropy_bits(&post);
+    for o in 0..channel.outcomes() {
+        let po = channel.posterior_into(belief, o, post);
+        if po > 0.0 {
+            expected_h += po * entropy_bits(post);
         }
     }
     (h0 - expected_h).max(0.0)
+}
+
+/// What a view's gain on one surfel measures.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum GainKind {
+    /// The expected reduction of class entropy, bits ([`expected_information_gain`]).
+    Entropy,
+    /// The expected rise of the probability that the surfel ends confident and correct — its
+    /// most probable class is the true one with probability ≥ `confident`
+    /// ([`expected_confident_gain`]; the true class is unknown, so it is averaged over the belief).
+    Confident {
+        /// The confidence threshold, e.g. 0.9.
+        confident: f64,
+    },
+}
+
+/// The expected rise of `P(confident and correct)` from one observation through `channel`:
+/// `Σ_c b_c Σ_o P(o | c) [b'_o,c ≥ t] − Σ_c b_c [b_c ≥ t]`, where `b'_o` is the belief after
+/// outcome `o` and the true class `c` is drawn from the belief `b` (never below zero).
+pub fn expected_confident_gain(belief: &[f64], channel: &Channel, confident: f64) -> f64 {
+    let k = belief.len();
+    let mut post = [0.0f64; 16];
+    let mut heap;
+    let post: &mut [f64] = if k <= 16 {
+        &mut post[..k]
+    } else {
+        heap = vec![0.0; k];
+        &mut heap
+    };
+    let now: f64 = belief.iter().filter(|&&b| b >= confident).sum();
+    let mut after = 0.0;
+    for o in 0..channel.outcomes() {
+        channel.posterior_into(belief, o, post);
+        for c in 0..k {
+            if post[c] >= confident {
+                after += belief[c] * channel.prob(c, o);
+            }
+        }
+    }
+    (after - now).max(0.0)
+}
+
+impl GainKind {
+    /// The gain of one observation through `channel` of a surfel believed `belief`.
+    #[inline]
+    pub fn of(self, belief: &[f64], channel: &Channel) -> f64 {
+        match self {
+            GainKind::Entropy => expected_information_gain(belief, channel),
+            GainKind::Confident { confident } => {
+                expected_confident_gain(belief, channel, confident)
+            }
+        }
+    }
 }
 
 /// Most branches a [`PlannedOutcomes`] keeps.
@@ -170,20 +366,19 @@ impl PlannedOutcomes {
         }
     }
 
-    /// Add one planned observation through `confusion` of a surfel whose current belief is
-    /// `belief`: every branch splits by the label the view may return.
-    pub fn add(&mut self, belief: &[f64], confusion: &Confusion) {
+    /// Add one planned observation through `channel` of a surfel whose current belief is
+    /// `belief`: every branch splits by the outcome the view may return.
+    pub fn add(&mut self, belief: &[f64], channel: &Channel) {
         let k = belief.len();
         let mut next: Vec<(f64, Vec<f64>)> = Vec::new();
         self.for_each_branch(belief, |w, b| {
-            for j in 0..k {
-                let mut post: Vec<f64> = (0..k).map(|c| b[c] * confusion.get(c, j)).collect();
-                let pj: f64 = post.iter().sum();
-                if pj <= 0.0 || w * pj < 1e-12 {
+            for o in 0..channel.outcomes() {
+                let mut post = vec![0.0; k];
+                let po = channel.posterior_into(b, o, &mut post);
+                if po <= 0.0 || w * po < 1e-12 {
                     continue;
                 }
-                post.iter_mut().for_each(|x| *x /= pj);
-                next.push((w * pj, post));
+                next.push((w * po, post));
             }
         });
         // Merge branches with the same posterior (same label counts through the same confusion).
@@ -212,13 +407,17 @@ impl PlannedOutcomes {
         h
     }
 
-    /// Expected information gain (bits) of one more observation through `confusion`, on top of
-    /// the planned views: `Σ_branches w · I(class; label)`.
-    pub fn gain_of(&self, belief: &[f64], confusion: &Confusion) -> f64 {
+    /// Expected information gain (bits) of one more observation through `channel`, on top of
+    /// the planned views: `Σ_branches w · I(class; outcome)`.
+    pub fn gain_of(&self, belief: &[f64], channel: &Channel) -> f64 {
+        self.gain_of_kind(belief, channel, GainKind::Entropy)
+    }
+
+    /// The gain of `kind` of one more observation through `channel` on top of the planned
+    /// views: `Σ_branches w · gain(branch belief)`.
+    pub fn gain_of_kind(&self, belief: &[f64], channel: &Channel, kind: GainKind) -> f64 {
         let mut g = 0.0;
-        self.for_each_branch(belief, |w, b| {
-            g += w * expected_information_gain(b, confusion)
-        });
+        self.for_each_branch(belief, |w, b| g += w * kind.of(b, channel));
         g
     }
 }
@@ -236,13 +435,13 @@ mod tests {
 
     #[test]
     fn perfect_classifier_removes_all_entropy() {
-        let c = Confusion::symmetric(4, 1.0);
+        let c = Channel::bayes(&Confusion::symmetric(4, 1.0));
         assert!((expected_information_gain(&[0.25; 4], &c) - 2.0).abs() < 1e-12);
     }
 
     #[test]
     fn useless_classifier_gains_nothing() {
-        let c = Confusion::symmetric(4, 0.25);
+        let c = Channel::bayes(&Confusion::symmetric(4, 0.25));
         assert!(expected_information_gain(&[0.4, 0.3, 0.2, 0.1], &c).abs() < 1e-12);
     }
 
@@ -251,14 +450,14 @@ mod tests {
         // Uniform binary class through a channel with error e: I = 1 − H2(e).
         let e: f64 = 0.1;
         let h2 = -(e * e.log2() + (1.0 - e) * (1.0 - e).log2());
-        let c = Confusion::symmetric(2, 1.0 - e);
+        let c = Channel::bayes(&Confusion::symmetric(2, 1.0 - e));
         let g = expected_information_gain(&[0.5, 0.5], &c);
         assert!((g - (1.0 - h2)).abs() < 1e-12, "{g}");
     }
 
     #[test]
     fn certain_surfel_gains_nothing() {
-        let c = Confusion::symmetric(4, 0.8);
+        let c = Channel::bayes(&Confusion::symmetric(4, 0.8));
         assert!(expected_information_gain(&[1.0, 0.0, 0.0, 0.0], &c).abs() < 1e-12);
         let mut ev = PlannedOutcomes::none();
         ev.add(&[1.0, 0.0, 0.0, 0.0], &c);
@@ -275,7 +474,7 @@ mod tests {
 
     #[test]
     fn planned_views_give_diminishing_returns() {
-        let c = Confusion::symmetric(4, 0.7);
+        let c = Channel::bayes(&Confusion::symmetric(4, 0.7));
         let b = [0.25; 4];
         let mut ev = PlannedOutcomes::none();
         let mut last = ev.gain_of(&b, &c);
@@ -329,14 +528,89 @@ mod tests {
         };
         let exact = cond_entropy(&[&c1, &c2]) - cond_entropy(&[&c1, &c2, &c3]);
         let mut ev = PlannedOutcomes::none();
-        ev.add(&b, &c1);
-        ev.add(&b, &c2);
+        let (h1, h2, h3) = (
+            Channel::bayes(&c1),
+            Channel::bayes(&c2),
+            Channel::bayes(&c3),
+        );
+        ev.add(&b, &h1);
+        ev.add(&b, &h2);
         assert!((ev.expected_entropy(&b) - cond_entropy(&[&c1, &c2])).abs() < 1e-9);
         assert!(
-            (ev.gain_of(&b, &c3) - exact).abs() < 1e-9,
+            (ev.gain_of(&b, &h3) - exact).abs() < 1e-9,
             "{} vs {exact}",
-            ev.gain_of(&b, &c3)
+            ev.gain_of(&b, &h3)
         );
+    }
+
+    #[test]
+    fn fused_channel_updates_like_the_map_adds_log_evidence() {
+        // Two classes, outcomes: "0 strong" (the map holds P = (0.95, 0.05)), "1 weak"
+        // (0.4, 0.6), "not observed" (no evidence). Prior belief (0.5, 0.5) → the outcome's
+        // belief itself; prior (0.2, 0.8) after "0 strong" → (0.2·0.95, 0.8·0.05) normalised.
+        let prob = vec![vec![0.7, 0.2, 0.1], vec![0.1, 0.8, 0.1]];
+        let ev = vec![
+            vec![0.95f64.ln(), 0.05f64.ln()],
+            vec![0.4f64.ln(), 0.6f64.ln()],
+            vec![0.0, 0.0],
+        ];
+        let ch = Channel::fused(&prob, &ev).unwrap();
+        assert_eq!((ch.classes(), ch.outcomes()), (2, 3));
+        let mut post = [0.0; 2];
+        let p0 = ch.posterior_into(&[0.5, 0.5], 0, &mut post);
+        assert!((post[0] - 0.95).abs() < 1e-12 && (p0 - 0.4).abs() < 1e-12);
+        let p0 = ch.posterior_into(&[0.2, 0.8], 0, &mut post);
+        assert!((post[0] - 0.19 / 0.23).abs() < 1e-12, "{post:?}");
+        assert!((p0 - (0.2 * 0.7 + 0.8 * 0.1)).abs() < 1e-12);
+        ch.posterior_into(&[0.2, 0.8], 2, &mut post);
+        assert!(
+            (post[0] - 0.2).abs() < 1e-12,
+            "not observed leaves the belief"
+        );
+        // Gain by hand: H(0.5, 0.5) = 1 − Σ_o P(o) H(b'_o).
+        let h = |p: f64| entropy_bits(&[p, 1.0 - p]);
+        let exact = 1.0 - (0.4 * h(0.95) + 0.5 * h(0.4) + 0.1 * 1.0);
+        assert!((expected_information_gain(&[0.5, 0.5], &ch) - exact).abs() < 1e-12);
+        // Only "0 strong" makes the uninformed surfel confident at 0.9, for class 0.
+        assert!((ch.confident_alone(0, 0.9) - 0.7).abs() < 1e-12);
+        assert_eq!(ch.confident_alone(1, 0.9), 0.0);
+        // Confident gain by hand: P(confident & correct) rises from 0 to 0.5 · 0.7.
+        let g = expected_confident_gain(&[0.5, 0.5], &ch, 0.9);
+        assert!((g - 0.35).abs() < 1e-12, "{g}");
+        assert!(Channel::fused(&prob, &ev[..2]).is_none());
+        assert!(
+            Channel::fused(&prob, &[vec![f64::NAN, 0.0], ev[1].clone(), ev[2].clone()]).is_none()
+        );
+    }
+
+    #[test]
+    fn a_fused_channel_of_bayes_factors_is_the_label_channel() {
+        // Factors equal to the confusion's columns: the map's update is Bayes' rule, so the
+        // fused channel gives the mutual information of the label channel.
+        let c = Confusion::from_rows(&[
+            vec![0.8, 0.1, 0.1],
+            vec![0.2, 0.7, 0.1],
+            vec![0.1, 0.3, 0.6],
+        ])
+        .unwrap();
+        let prob: Vec<Vec<f64>> = (0..3).map(|r| c.row(r).to_vec()).collect();
+        let ev: Vec<Vec<f64>> = (0..3)
+            .map(|o| (0..3).map(|k| c.get(k, o).ln()).collect())
+            .collect();
+        let fused = Channel::fused(&prob, &ev).unwrap();
+        let bayes = Channel::bayes(&c);
+        for b in [[0.5, 0.3, 0.2], [0.1, 0.1, 0.8], [1.0 / 3.0; 3]] {
+            let (g1, g2) = (
+                expected_information_gain(&b, &fused),
+                expected_information_gain(&b, &bayes),
+            );
+            assert!((g1 - g2).abs() < 1e-12, "{g1} vs {g2}");
+            let mut ev1 = PlannedOutcomes::none();
+            ev1.add(&b, &fused);
+            let mut ev2 = PlannedOutcomes::none();
+            ev2.add(&b, &bayes);
+            assert!((ev1.gain_of(&b, &fused) - ev2.gain_of(&b, &bayes)).abs() < 1e-9);
+        }
     }
 
     #[test]
@@ -357,7 +631,7 @@ mod tests {
     proptest! {
         #[test]
         fn gain_is_between_zero_and_entropy(b in belief_strategy(), acc in 0.25f64..1.0) {
-            let c = Confusion::symmetric(4, acc);
+            let c = Channel::bayes(&Confusion::symmetric(4, acc));
             let g = expected_information_gain(&b, &c);
             prop_assert!(g >= 0.0);
             prop_assert!(g <= entropy_bits(&b) + 1e-9);
@@ -367,8 +641,16 @@ mod tests {
         }
 
         #[test]
+        fn confident_gain_is_a_probability_rise(b in belief_strategy(), acc in 0.25f64..1.0) {
+            let c = Channel::bayes(&Confusion::symmetric(4, acc));
+            let g = expected_confident_gain(&b, &c, 0.9);
+            let now: f64 = b.iter().filter(|&&x| x >= 0.9).sum();
+            prop_assert!(g >= 0.0 && g <= 1.0 - now + 1e-12, "{} with {}", g, now);
+        }
+
+        #[test]
         fn planned_view_never_raises_gain(b in belief_strategy(), acc in 0.3f64..0.99) {
-            let c = Confusion::symmetric(4, acc);
+            let c = Channel::bayes(&Confusion::symmetric(4, acc));
             let mut ev = PlannedOutcomes::none();
             let g0 = ev.gain_of(&b, &c);
             ev.add(&b, &c);

@@ -12,7 +12,7 @@
 
 use rayon::prelude::*;
 
-use super::belief::PlannedOutcomes;
+use super::belief::{GainKind, PlannedOutcomes};
 use super::candidates::Candidate;
 use super::model::ObservationModel;
 use super::reach::JointValues;
@@ -29,6 +29,8 @@ pub struct GreedyOptions {
     pub start: Option<JointValues>,
     /// Stop early when the best remaining gain is below this, bits.
     pub min_gain_bits: f64,
+    /// What the gain measures (default: the expected class-entropy reduction).
+    pub gain: GainKind,
 }
 
 impl Default for GreedyOptions {
@@ -38,6 +40,7 @@ impl Default for GreedyOptions {
             travel_scale_rad: 1.0,
             start: None,
             min_gain_bits: 1e-6,
+            gain: GainKind::Entropy,
         }
     }
 }
@@ -67,7 +70,7 @@ pub fn candidate_gain(
         .seen
         .iter()
         .map(|v| {
-            let c = model.confusion(v.distance_m, v.incidence_deg);
+            let c = model.channel(v.distance_m, v.incidence_deg);
             evidence[v.surfel].gain_of(&surfels[v.surfel].belief, c)
         })
         .sum()
@@ -91,6 +94,7 @@ impl GainCache {
         surfels: &[PlanSurfel],
         planned: &[PlannedOutcomes],
         model: &ObservationModel,
+        kind: GainKind,
     ) {
         let bins = self.bins;
         self.gain
@@ -101,7 +105,7 @@ impl GainCache {
             .for_each(|(s, (g, need))| {
                 for b in 0..bins {
                     if need[b] {
-                        g[b] = planned[s].gain_of(&surfels[s].belief, model.bin(b));
+                        g[b] = planned[s].gain_of_kind(&surfels[s].belief, model.bin(b), kind);
                     }
                 }
             });
@@ -142,7 +146,7 @@ pub fn select_greedy(
         }
     }
     let mut planned = vec![PlannedOutcomes::none(); surfels.len()];
-    cache.fill(None, surfels, &planned, model);
+    cache.fill(None, surfels, &planned, model, options.gain);
     let sum = |list: &[(u32, u16)], cache: &GainCache| -> f64 {
         list.iter()
             .map(|&(s, b)| cache.gain[s as usize * bins + b as usize])
@@ -181,7 +185,7 @@ pub fn select_greedy(
             changed[s] = true;
         }
         previous = Some(candidates[i].reached.joints.clone());
-        cache.fill(Some(&changed), surfels, &planned, model);
+        cache.fill(Some(&changed), surfels, &planned, model, options.gain);
         // Only candidates that share a surfel with the pick change their gain.
         let (cache_ref, changed_ref) = (&cache, &changed);
         gains

@@ -26,6 +26,7 @@
 use nalgebra::Isometry3;
 use serde::Serialize;
 
+use super::belief::GainKind;
 use super::candidates::{
     feasible_candidates, feasible_view, propose_poses, Candidate, CandidateLibrary,
     CandidateOptions, LibraryProposals,
@@ -33,11 +34,12 @@ use super::candidates::{
 use super::coverage::{cover_pass_views, feasible_pass_views, CoverageOptions, CoverageSweep};
 use super::from_map::{matching_surfel, update_from_map};
 use super::greedy::{select_greedy, GreedyOptions};
-use super::measure::ConfusionCounter;
+use super::measure::FusedBeliefCounter;
 use super::model::ObservationModel;
 use super::prior::{occluder_of, prior_from_scene, PriorStructure};
 use super::reach::{ArmReach, JointValues, Reachability, Reached};
 use super::rng::SplitMix64;
+use super::sweep::SweepOptions;
 use super::view::Sensor;
 use super::visibility::{camera_is_clear, MeshOccluder, VisibilityRules};
 use crate::classify::Classifier;
@@ -127,6 +129,8 @@ pub struct InspectOptions {
     pub aimed_proposals: bool,
     /// Share of the aimed proposals' budget left to plain entropy-weighted proposals (0–1).
     pub explore_fraction: f64,
+    /// What NBV's gain measures.
+    pub gain: GainKind,
     /// Map settings.
     pub map: MapConfig,
 }
@@ -142,6 +146,7 @@ impl Default for InspectOptions {
             sweep_views: true,
             aimed_proposals: true,
             explore_fraction: LibraryProposals::default().explore_fraction,
+            gain: GainKind::Entropy,
             map: MapConfig::default(),
         }
     }
@@ -309,6 +314,29 @@ impl InspectWorld {
         Ok(world)
     }
 
+    /// Add to the next-best-view library ([`InspectWorld::library`]) the feasible views of
+    /// coverage passes laid out by `layout` over the inspectable surfels (e.g. at standoffs the
+    /// sweep does not fly); the sweep and the inspectable set are unchanged. Returns the number
+    /// of views added.
+    pub fn extend_library(&mut self, layout: &SweepOptions, rolls_deg: &[f64]) -> usize {
+        let surfels = &self.prior.surfels.surfels;
+        let extra = feasible_pass_views(
+            surfels,
+            Some(&self.inspectable),
+            &self.sensor,
+            &self.occluder,
+            &self.rules,
+            &self.arm,
+            layout,
+            rolls_deg,
+        )
+        .candidates();
+        let n = extra.len();
+        self.library.learn(&extra);
+        self.library.views.extend(extra);
+        n
+    }
+
     /// Number of inspectable surfels.
     pub fn inspectable_count(&self) -> usize {
         self.inspectable.iter().filter(|&&x| x).count()
@@ -407,12 +435,13 @@ impl InspectWorld {
     }
 
     /// Measure the observation model: `frames` random feasible views, each fused alone into an
-    /// empty map; every inspectable surfel the view sees (by the geometry) and the map observed
-    /// is one sample (distance, incidence, true class, most probable class).
+    /// empty map; every inspectable surfel the view sees (by the planner's ray casts) is one
+    /// sample (distance, incidence, true class, and the map's posterior for it after that one
+    /// frame, or none if the map has no surfel there).
     pub fn measure_model(
         &self,
         classifier: &Classifier,
-        counter: &mut ConfusionCounter,
+        counter: &mut FusedBeliefCounter,
         frames: usize,
         options: &InspectOptions,
         progress: &mut dyn FnMut(&str),
@@ -436,22 +465,22 @@ impl InspectWorld {
                     continue;
                 }
                 let s = &self.prior.surfels.surfels[v.surfel];
-                if let Some(i) = matching_surfel(&map, &s.position, &s.normal) {
-                    let label = crate::classify::argmax(&map.posterior_vec(i));
-                    local.add(
-                        v.distance_m,
-                        v.incidence_deg,
-                        self.prior.truth[v.surfel] as usize,
-                        label,
-                    );
-                }
+                let posterior =
+                    matching_surfel(&map, &s.position, &s.normal).map(|i| map.posterior_vec(i));
+                local.add(
+                    v.distance_m,
+                    v.incidence_deg,
+                    self.prior.truth[v.surfel] as usize,
+                    posterior.as_deref(),
+                );
             }
             counter.absorb(&local);
             progress(&format!(
-                "frame {}/{frames}: {} samples, accuracy so far {:.1} %",
+                "frame {}/{frames}: {} samples; so far correct {:.1} %, confident and correct {:.1} %",
                 f + 1,
                 local.total(),
-                counter.accuracy() * 100.0
+                counter.accuracy() * 100.0,
+                counter.confident_accuracy() * 100.0
             ));
         }
         Ok(())
@@ -480,6 +509,7 @@ impl InspectWorld {
             confident: options.confident,
         };
         let mut out = Vec::new();
+        let mut flown: Vec<Isometry3<f64>> = Vec::new();
         for step in 0..options.views {
             let (chosen, gain) = match policy {
                 Policy::Sweep => {
@@ -512,9 +542,21 @@ impl InspectWorld {
                             .collect()
                     };
                     library.learn(&fresh);
-                    let ready = library.views.len();
-                    let cands: Vec<Candidate> =
-                        library.views.iter().cloned().chain(fresh).collect();
+                    // A view already made is not offered again: from the same pose the labels
+                    // are not independent of the first time (same patch, light, highlight and
+                    // shadow), which the gain assumes; measured, re-flown poses gained nothing.
+                    let new = |c: &Candidate| {
+                        !flown
+                            .iter()
+                            .any(|f| same_view(f, &c.reached.camera_to_base))
+                    };
+                    let library_views: Vec<Candidate> =
+                        library.views.iter().filter(|c| new(c)).cloned().collect();
+                    let ready = library_views.len();
+                    let cands: Vec<Candidate> = library_views
+                        .into_iter()
+                        .chain(fresh.into_iter().filter(|c| new(c)))
+                        .collect();
                     let sel = select_greedy(
                         &cands,
                         &planning.surfels,
@@ -523,6 +565,7 @@ impl InspectWorld {
                             views: 1,
                             travel_scale_rad: options.travel_scale_rad,
                             start: previous.clone(),
+                            gain: options.gain,
                             ..Default::default()
                         },
                     );
@@ -550,6 +593,7 @@ impl InspectWorld {
             let travel = previous
                 .as_ref()
                 .map_or(0.0, |p| p.travel_to(&chosen.joints));
+            flown.push(chosen.camera_to_base);
             let (accuracy, coverage, entropy, observed) = score(self, &map, options.confident);
             let t = chosen.camera_to_base.translation.vector;
             let r = StepResult {
@@ -569,6 +613,17 @@ impl InspectWorld {
         }
         Ok(out)
     }
+}
+
+/// Camera poses closer than this are the same view (metres).
+pub const SAME_VIEW_M: f64 = 0.02;
+/// Camera orientations closer than this are the same view (degrees).
+pub const SAME_VIEW_DEG: f64 = 3.0;
+
+/// True if `a` and `b` are the same view (within [`SAME_VIEW_M`] and [`SAME_VIEW_DEG`]).
+pub fn same_view(a: &Isometry3<f64>, b: &Isometry3<f64>) -> bool {
+    (a.translation.vector - b.translation.vector).norm() < SAME_VIEW_M
+        && a.rotation.angle_to(&b.rotation).to_degrees() < SAME_VIEW_DEG
 }
 
 /// Views a run needed to reach `coverage` confident-and-correct coverage, if it did.
@@ -625,4 +680,29 @@ pub fn train_reference_classifier(
     let mut model = train(&set, kind, classes, &opts)?;
     model.image_size = Some([camera.width, camera.height]);
     Ok(model)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Translation3, UnitQuaternion, Vector3};
+
+    #[test]
+    fn same_view_within_two_centimetres_and_three_degrees() {
+        let a = Isometry3::from_parts(
+            Translation3::new(0.5, 0.1, 0.4),
+            UnitQuaternion::from_euler_angles(0.1, 0.2, 0.3),
+        );
+        let turn = |deg: f64| UnitQuaternion::from_axis_angle(&Vector3::z_axis(), deg.to_radians());
+        let moved = |dx: f64, deg: f64| {
+            Isometry3::from_parts(
+                Translation3::new(0.5 + dx, 0.1, 0.4),
+                turn(deg) * a.rotation,
+            )
+        };
+        assert!(same_view(&a, &a));
+        assert!(same_view(&a, &moved(0.015, 2.0)));
+        assert!(!same_view(&a, &moved(0.025, 0.0)));
+        assert!(!same_view(&a, &moved(0.0, 4.0)));
+    }
 }

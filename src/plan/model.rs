@@ -13,7 +13,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use super::belief::Confusion;
+use super::belief::{Channel, Confusion};
 use crate::error::{Error, Result};
 
 /// The viewing conditions the classifier works in (paper 1 trained at 0.5–1.0 m, ≤ 45°).
@@ -84,33 +84,87 @@ pub struct ObservationModelFile {
     pub incidence_edges_deg: Vec<f64>,
     /// Bin edges of the distance, metres, increasing.
     pub distance_edges_m: Vec<f64>,
-    /// Label counts: `counts[d][i][c][j]` = number of samples of true class c labelled j in
-    /// distance bin d and incidence bin i.
+    /// Outcome counts: `counts[d][i][c][o]` = number of samples of true class c with outcome o in
+    /// distance bin d and incidence bin i. Without `fused` the outcome is the label (K outcomes);
+    /// with it, see [`FusedOutcomes`].
     pub counts: Vec<Vec<Vec<Vec<u64>>>>,
+    /// The outcomes are what the map holds after one frame (absent: labels).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fused: Option<FusedOutcomes>,
     /// What one sample is (e.g. "surfel after one frame", "pixel").
     pub sample: String,
     /// The command that measured it.
     pub command: String,
 }
 
-/// The confusion per (distance, incidence) bin, ready for planning.
+/// The outcomes of a *fused* model: one frame fused alone into an empty map leaves a surfel with
+/// a posterior `P`; its outcome is (most probable class j, confidence level q of `max P`), index
+/// `j · Q + q`, or — index `K · Q` — no map surfel at all (the view did not observe it).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FusedOutcomes {
+    /// Edges of the confidence levels (the largest posterior probability), increasing, from 0 to
+    /// 1 (Q + 1 edges for Q levels).
+    pub confidence_edges: Vec<f64>,
+    /// `log_evidence_sums[d][i][o][k]` = sum of `ln P_k` over the samples of bin (d, i) with
+    /// outcome o (all true classes); the mean is what outcome o does to a belief.
+    pub log_evidence_sums: Vec<Vec<Vec<Vec<f64>>>>,
+}
+
+impl FusedOutcomes {
+    /// Number of outcomes for `k` classes: K · Q labelled ones and "not observed".
+    pub fn outcome_count(&self, k: usize) -> usize {
+        k * self.levels() + 1
+    }
+
+    /// Number of confidence levels Q.
+    pub fn levels(&self) -> usize {
+        self.confidence_edges.len().saturating_sub(1)
+    }
+
+    /// The outcome of a posterior `p` over `k` classes after one frame (`None`: not observed).
+    pub fn outcome_of(&self, k: usize, p: Option<&[f64]>) -> usize {
+        let Some(p) = p else {
+            return k * self.levels();
+        };
+        let (j, pmax) = p
+            .iter()
+            .copied()
+            .enumerate()
+            .fold(
+                (0, f64::NEG_INFINITY),
+                |a, (c, v)| if v > a.1 { (c, v) } else { a },
+            );
+        let q = self.confidence_edges[1..self.levels()]
+            .iter()
+            .position(|&e| pmax < e)
+            .unwrap_or(self.levels() - 1);
+        j * self.levels() + q
+    }
+}
+
+/// The observation channel per (distance, incidence) bin, ready for planning.
 #[derive(Debug, Clone)]
 pub struct ObservationModel {
     classes: Vec<String>,
     incidence_edges_deg: Vec<f64>,
     distance_edges_m: Vec<f64>,
     /// `bins[d * n_inc + i]`.
-    bins: Vec<Confusion>,
+    bins: Vec<Channel>,
     /// Samples per bin.
     samples: Vec<u64>,
+    /// True when the outcomes are the fused belief after one frame.
+    fused: bool,
 }
 
-/// Bins with fewer samples than this borrow the pooled matrix of their distance row (or of all).
+/// Bins with fewer samples than this borrow the pooled counts of their distance row (or of all).
 pub const MIN_SAMPLES_PER_BIN: u64 = 200;
 
 impl ObservationModel {
-    /// Build the model from counts (Laplace-smoothed by one count per cell, so that no label is
-    /// ever impossible). The message of the error says what is inconsistent.
+    /// Build the model from counts. Label model: Laplace-smoothed by one count per cell, so that
+    /// no label is ever impossible. Fused model: each class row gets one pseudo-count spread
+    /// like the whole table's outcomes of that class; an outcome's log-evidence is its mean in
+    /// the bin's source (bin, row or table), or in the table when the source never saw it.
+    /// The message of the error says what is inconsistent.
     pub fn from_file(f: &ObservationModelFile) -> std::result::Result<Self, String> {
         let k = f.classes.len();
         if k < 2 {
@@ -127,59 +181,152 @@ impl ObservationModel {
             }
         }
         let (nd, ni) = (dist.len() - 1, inc.len() - 1);
+        let m = match &f.fused {
+            None => k,
+            Some(fo) => {
+                let q = &fo.confidence_edges;
+                if q.len() < 2
+                    || q.windows(2).any(|w| w[1] <= w[0])
+                    || q[0] != 0.0
+                    || q[q.len() - 1] != 1.0
+                {
+                    return Err(
+                        "fused.confidence_edges must increase from 0 to 1 (at least two)".into(),
+                    );
+                }
+                fo.outcome_count(k)
+            }
+        };
         if f.counts.len() != nd
             || f.counts.iter().any(|r| {
                 r.len() != ni
                     || r.iter()
-                        .any(|m| m.len() != k || m.iter().any(|row| row.len() != k))
+                        .any(|mm| mm.len() != k || mm.iter().any(|row| row.len() != m))
             })
         {
             return Err(format!(
-                "counts must be {nd} distance bins × {ni} incidence bins × {k} × {k} classes"
+                "counts must be {nd} distance bins × {ni} incidence bins × {k} classes × {m} outcomes"
             ));
         }
-        let add = |acc: &mut Vec<Vec<f64>>, m: &Vec<Vec<u64>>| {
-            for (a, r) in acc.iter_mut().zip(m) {
-                for (x, &n) in a.iter_mut().zip(r) {
-                    *x += n as f64;
+        if let Some(fo) = &f.fused {
+            let s = &fo.log_evidence_sums;
+            if s.len() != nd
+                || s.iter().any(|r| {
+                    r.len() != ni
+                        || r.iter().any(|mm| {
+                            mm.len() != m
+                                || mm
+                                    .iter()
+                                    .any(|u| u.len() != k || u.iter().any(|x| !x.is_finite()))
+                        })
+                })
+            {
+                return Err(format!(
+                    "fused.log_evidence_sums must be {nd} × {ni} × {m} outcomes × {k} finite numbers"
+                ));
+            }
+        }
+        // Counts (and log-evidence sums) of a bin, of its distance row and of the whole table.
+        #[derive(Clone)]
+        struct Pool {
+            n: Vec<f64>,
+            u: Vec<f64>,
+            total: u64,
+        }
+        let zero = || Pool {
+            n: vec![0.0; k * m],
+            u: vec![0.0; m * k],
+            total: 0,
+        };
+        let bin_pool = |d: usize, i: usize| {
+            let mut p = zero();
+            for c in 0..k {
+                for o in 0..m {
+                    let x = f.counts[d][i][c][o];
+                    p.n[c * m + o] = x as f64;
+                    p.total += x;
+                }
+            }
+            if let Some(fo) = &f.fused {
+                for o in 0..m {
+                    for kk in 0..k {
+                        p.u[o * k + kk] = fo.log_evidence_sums[d][i][o][kk];
+                    }
+                }
+            }
+            p
+        };
+        let add = |a: &mut Pool, b: &Pool| {
+            a.n.iter_mut().zip(&b.n).for_each(|(x, y)| *x += y);
+            a.u.iter_mut().zip(&b.u).for_each(|(x, y)| *x += y);
+            a.total += b.total;
+        };
+        let mut all = zero();
+        let mut rows = vec![zero(); nd];
+        for d in 0..nd {
+            for i in 0..ni {
+                let p = bin_pool(d, i);
+                add(&mut rows[d], &p);
+                add(&mut all, &p);
+            }
+        }
+        let outcome_n = |p: &Pool, o: usize| (0..k).map(|c| p.n[c * m + o]).sum::<f64>();
+        let channel = |src: &Pool| -> Channel {
+            match &f.fused {
+                None => {
+                    let rows: Vec<Vec<f64>> = (0..k)
+                        .map(|c| (0..m).map(|o| src.n[c * m + o] + 1.0).collect())
+                        .collect();
+                    Channel::bayes(&Confusion::from_rows(&rows).expect("non-negative counts"))
+                }
+                Some(_) => {
+                    let evidence: Vec<Vec<f64>> = (0..m)
+                        .map(|o| {
+                            let (p, n) = if outcome_n(src, o) > 0.0 {
+                                (src, outcome_n(src, o))
+                            } else {
+                                (&all, outcome_n(&all, o))
+                            };
+                            if n > 0.0 {
+                                (0..k).map(|kk| p.u[o * k + kk] / n).collect()
+                            } else {
+                                vec![0.0; k] // never seen: leaves the belief as it is
+                            }
+                        })
+                        .collect();
+                    let prob: Vec<Vec<f64>> = (0..k)
+                        .map(|c| {
+                            let global: f64 = (0..m).map(|o| all.n[c * m + o]).sum();
+                            (0..m)
+                                .map(|o| {
+                                    let prior = if global > 0.0 {
+                                        all.n[c * m + o] / global
+                                    } else {
+                                        1.0 / m as f64
+                                    };
+                                    src.n[c * m + o] + prior
+                                })
+                                .collect()
+                        })
+                        .collect();
+                    Channel::fused(&prob, &evidence).expect("finite measured channel")
                 }
             }
         };
-        let total_of = |m: &Vec<Vec<u64>>| m.iter().flatten().sum::<u64>();
-        let zero = || vec![vec![0.0; k]; k];
-        let mut pooled = zero();
-        let mut row_pooled = vec![zero(); nd];
-        let mut row_total = vec![0u64; nd];
-        for (d, r) in f.counts.iter().enumerate() {
-            for m in r {
-                add(&mut pooled, m);
-                add(&mut row_pooled[d], m);
-                row_total[d] += total_of(m);
-            }
-        }
-        let smooth = |m: &Vec<Vec<f64>>| {
-            let rows: Vec<Vec<f64>> = m
-                .iter()
-                .map(|r| r.iter().map(|x| x + 1.0).collect())
-                .collect();
-            Confusion::from_rows(&rows).expect("non-negative square counts")
-        };
         let mut bins = Vec::with_capacity(nd * ni);
         let mut samples = Vec::with_capacity(nd * ni);
-        for (d, r) in f.counts.iter().enumerate() {
-            for m in r {
-                let n = total_of(m);
-                samples.push(n);
-                let src = if n >= MIN_SAMPLES_PER_BIN {
-                    m.iter()
-                        .map(|row| row.iter().map(|&x| x as f64).collect())
-                        .collect()
-                } else if row_total[d] >= MIN_SAMPLES_PER_BIN {
-                    row_pooled[d].clone()
+        for d in 0..nd {
+            for i in 0..ni {
+                let p = bin_pool(d, i);
+                samples.push(p.total);
+                let src = if p.total >= MIN_SAMPLES_PER_BIN {
+                    &p
+                } else if rows[d].total >= MIN_SAMPLES_PER_BIN {
+                    &rows[d]
                 } else {
-                    pooled.clone()
+                    &all
                 };
-                bins.push(smooth(&src));
+                bins.push(channel(src));
             }
         }
         Ok(ObservationModel {
@@ -188,6 +335,7 @@ impl ObservationModel {
             distance_edges_m: dist.clone(),
             bins,
             samples,
+            fused: f.fused.is_some(),
         })
     }
 
@@ -197,15 +345,22 @@ impl ObservationModel {
         ObservationModel::from_file(&f).map_err(|m| Error::invalid_file(path, m))
     }
 
-    /// A model with one confusion for every geometry (analytic tests only).
-    pub fn uniform(classes: Vec<String>, confusion: Confusion) -> Self {
+    /// A model with one channel for every geometry (analytic tests only).
+    pub fn uniform(classes: Vec<String>, channel: impl Into<Channel>) -> Self {
         ObservationModel {
             classes,
             incidence_edges_deg: vec![0.0, 90.0],
             distance_edges_m: vec![0.0, 100.0],
-            bins: vec![confusion],
+            bins: vec![channel.into()],
             samples: vec![0],
+            fused: false,
         }
+    }
+
+    /// True when the outcomes are the fused belief after one frame ([`FusedOutcomes`]), false
+    /// for a label confusion.
+    pub fn is_fused(&self) -> bool {
+        self.fused
     }
 
     /// Class names.
@@ -213,9 +368,9 @@ impl ObservationModel {
         &self.classes
     }
 
-    /// The confusion for a surfel seen at `distance_m` and `incidence_deg` (values outside the
+    /// The channel for a surfel seen at `distance_m` and `incidence_deg` (values outside the
     /// table use its nearest bin; the working range decides whether there is an observation).
-    pub fn confusion(&self, distance_m: f64, incidence_deg: f64) -> &Confusion {
+    pub fn channel(&self, distance_m: f64, incidence_deg: f64) -> &Channel {
         let d = bin_of(&self.distance_edges_m, distance_m);
         let i = bin_of(&self.incidence_edges_deg, incidence_deg);
         &self.bins[d * (self.incidence_edges_deg.len() - 1) + i]
@@ -228,8 +383,8 @@ impl ObservationModel {
         d * (self.incidence_edges_deg.len() - 1) + i
     }
 
-    /// The confusion of bin `index` (see [`ObservationModel::bin_index`]).
-    pub fn bin(&self, index: usize) -> &Confusion {
+    /// The channel of bin `index` (see [`ObservationModel::bin_index`]).
+    pub fn bin(&self, index: usize) -> &Channel {
         &self.bins[index]
     }
 
@@ -267,6 +422,7 @@ mod tests {
                 vec![vec![898, 100], vec![100, 898]],
                 vec![vec![10, 10], vec![10, 10]],
             ]],
+            fused: None,
             sample: "test".into(),
             command: "hand-made".into(),
         }
@@ -275,17 +431,90 @@ mod tests {
     #[test]
     fn well_sampled_bin_uses_its_counts_smoothed() {
         let m = ObservationModel::from_file(&file()).unwrap();
-        let c = m.confusion(0.7, 10.0);
-        assert!((c.get(0, 0) - 899.0 / 1000.0).abs() < 1e-12);
+        let c = m.channel(0.7, 10.0);
+        assert!((c.prob(0, 0) - 899.0 / 1000.0).abs() < 1e-12);
     }
 
     #[test]
     fn sparse_bin_borrows_its_row() {
         let m = ObservationModel::from_file(&file()).unwrap();
-        let c = m.confusion(0.7, 50.0);
+        let c = m.channel(0.7, 50.0);
         // pooled row: [[908, 110], ...] + 1 → 909 / 1020
-        assert!((c.get(0, 0) - 909.0 / 1020.0).abs() < 1e-12);
+        assert!((c.prob(0, 0) - 909.0 / 1020.0).abs() < 1e-12);
         assert_eq!(m.samples(1), 40);
+    }
+
+    /// 1 distance bin × 2 incidence bins, 2 classes, confidence levels [0, 0.9) and [0.9, 1]:
+    /// outcomes 0 = "a, unsure", 1 = "a, sure", 2 = "b, unsure", 3 = "b, sure", 4 = not observed.
+    fn fused_file() -> ObservationModelFile {
+        let (sure_a, unsure_b) = ([0.95f64.ln(), 0.05f64.ln()], [0.3f64.ln(), 0.7f64.ln()]);
+        let mut sums = vec![vec![vec![vec![0.0; 2]; 5]; 2]; 1];
+        // bin 0: 300 samples "a, sure" (class a: 280, class b: 20), 100 "b, unsure" (class b)
+        sums[0][0][1] = sure_a.iter().map(|x| x * 300.0).collect();
+        sums[0][0][2] = unsure_b.iter().map(|x| x * 100.0).collect();
+        // bin 1: 10 samples, all "a, sure" from class a
+        sums[0][1][1] = sure_a.iter().map(|x| x * 10.0).collect();
+        ObservationModelFile {
+            classes: vec!["a".into(), "b".into()],
+            incidence_edges_deg: vec![0.0, 30.0, 60.0],
+            distance_edges_m: vec![0.4, 1.1],
+            counts: vec![vec![
+                vec![vec![0, 280, 0, 0, 0], vec![0, 20, 100, 0, 0]],
+                vec![vec![0, 10, 0, 0, 0], vec![0, 0, 0, 0, 0]],
+            ]],
+            fused: Some(FusedOutcomes {
+                confidence_edges: vec![0.0, 0.9, 1.0],
+                log_evidence_sums: sums,
+            }),
+            sample: "test".into(),
+            command: "hand-made".into(),
+        }
+    }
+
+    #[test]
+    fn fused_bins_carry_the_mean_belief_and_a_spread_pseudo_count() {
+        let m = ObservationModel::from_file(&fused_file()).unwrap();
+        assert!(m.is_fused());
+        let c = m.channel(0.7, 10.0);
+        assert_eq!(c.outcomes(), 5);
+        // Outcome "a, sure" leaves (0.95, 0.05): factors (1, 0.05/0.95).
+        assert!((c.factors(1)[1] - 0.05 / 0.95).abs() < 1e-12);
+        // Class a's row: 280 of 280 samples, plus one pseudo-count spread like the table's
+        // class-a outcomes (290 of 290 "a, sure") → 281 / 281; class b: (20 + 1·20/120) / 121.
+        assert!((c.prob(0, 1) - 1.0).abs() < 1e-12);
+        assert!((c.prob(1, 1) - (20.0 + 20.0 / 120.0) / 121.0).abs() < 1e-12);
+        // Outcomes never seen leave the belief as it is.
+        assert_eq!(c.factors(4), &[1.0, 1.0]);
+        // The sparse bin borrows its (pooled) row, 410 samples.
+        let c1 = m.channel(0.7, 50.0);
+        assert!((c1.prob(1, 2) - (100.0 + 100.0 / 120.0) / 121.0).abs() < 1e-12);
+        assert_eq!(m.samples(1), 10);
+        let mut bad = fused_file();
+        bad.fused.as_mut().unwrap().log_evidence_sums[0][0].pop();
+        assert!(ObservationModel::from_file(&bad)
+            .unwrap_err()
+            .contains("log_evidence_sums"));
+        let mut bad = fused_file();
+        bad.fused.as_mut().unwrap().confidence_edges = vec![0.0, 0.95];
+        assert!(ObservationModel::from_file(&bad)
+            .unwrap_err()
+            .contains("confidence_edges"));
+        // The file round-trips through JSON; a label model keeps its old form.
+        let f = fused_file();
+        let back: ObservationModelFile =
+            serde_json::from_str(&serde_json::to_string(&f).unwrap()).unwrap();
+        assert_eq!(back, f);
+        assert!(!serde_json::to_string(&file()).unwrap().contains("fused"));
+    }
+
+    #[test]
+    fn outcome_index_of_a_posterior() {
+        let fo = fused_file().fused.unwrap();
+        assert_eq!(fo.outcome_count(2), 5);
+        assert_eq!(fo.outcome_of(2, Some(&[0.95, 0.05])), 1);
+        assert_eq!(fo.outcome_of(2, Some(&[0.3, 0.7])), 2);
+        assert_eq!(fo.outcome_of(2, Some(&[0.02, 0.98])), 3);
+        assert_eq!(fo.outcome_of(2, None), 4);
     }
 
     #[test]
