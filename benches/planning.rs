@@ -21,8 +21,17 @@ fn bench(c: &mut Criterion) {
         border_px: 4.0,
     };
     let rules = VisibilityRules::default();
-    let model =
+    // The measured model the planner uses (the fused belief after one frame, 25 outcomes per
+    // bin); `label` keeps the old comparison with a 4-outcome label confusion.
+    let model = ObservationModel::read("datasets/observation_model.json".as_ref()).unwrap();
+    let label =
         ObservationModel::uniform(scene.class_names().to_vec(), Confusion::symmetric(4, 0.9));
+    eprintln!(
+        "observation model: {} bins, fused = {}, {} outcomes per view",
+        model.bin_count(),
+        model.is_fused(),
+        model.bin(0).outcomes()
+    );
     let surfels = &prior.surfels.surfels;
     eprintln!("{} surfels", surfels.len());
     let poses = propose_poses(
@@ -80,6 +89,19 @@ fn bench(c: &mut Criterion) {
                 &cands,
                 surfels,
                 &model,
+                &GreedyOptions {
+                    views: 10,
+                    ..Default::default()
+                },
+            )
+        })
+    });
+    g.bench_function("greedy_10_of_500_label_confusion", |b| {
+        b.iter(|| {
+            select_greedy(
+                &cands,
+                surfels,
+                &label,
                 &GreedyOptions {
                     views: 10,
                     ..Default::default()

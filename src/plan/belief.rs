@@ -18,7 +18,8 @@
 //! carried exactly as a [`PlannedOutcomes`]: the distribution of the surfel's future belief over
 //! the outcomes those views may return — a list of weighted branches, one per distinct posterior
 //! (views of the same channel give the same posterior for the same outcome counts, so branches
-//! merge; at most [`MAX_BRANCHES`] are kept, the lightest pruned). The gain of one more view is
+//! merge; at most [`MAX_BRANCHES`] are kept, the lightest pruned, and none below
+//! [`MIN_BRANCH_WEIGHT`]). The gain of one more view is
 //! then `Σ_branches w · gain(branch belief)`; for label channels this is the conditional mutual
 //! information `I(class; new label | planned labels)`. Labels of different views are
 //! independent given the class, so this gain is never negative and never grows when a view is
@@ -189,6 +190,34 @@ impl Channel {
         Some(Channel { k, m, p, factor })
     }
 
+    /// The channel without the outcomes that no class returns with probability `min_prob` or
+    /// more (each row renormalised over the others): fewer outcomes to sum over when planning.
+    pub fn compact(&self, min_prob: f64) -> Self {
+        let keep: Vec<usize> = (0..self.m)
+            .filter(|&o| (0..self.k).any(|c| self.prob(c, o) >= min_prob))
+            .collect();
+        if keep.is_empty() || keep.len() == self.m {
+            return self.clone();
+        }
+        let m = keep.len();
+        let mut p = Vec::with_capacity(self.k * m);
+        for c in 0..self.k {
+            let mut row: Vec<f64> = keep.iter().map(|&o| self.prob(c, o)).collect();
+            normalise(&mut row);
+            p.extend(row);
+        }
+        let factor = keep
+            .iter()
+            .flat_map(|&o| self.factors(o).iter().copied())
+            .collect();
+        Channel {
+            k: self.k,
+            m,
+            p,
+            factor,
+        }
+    }
+
     /// Number of classes.
     pub fn classes(&self) -> usize {
         self.k
@@ -331,7 +360,16 @@ impl GainKind {
 }
 
 /// Most branches a [`PlannedOutcomes`] keeps.
-pub const MAX_BRANCHES: usize = 96;
+pub const MAX_BRANCHES: usize = 32;
+
+/// Branches whose beliefs agree to `1 / MERGE_RESOLUTION` in every class are merged (their
+/// weights add) when a planned view is added.
+pub const MERGE_RESOLUTION: f64 = 1e3;
+
+/// Branches lighter than this are dropped when a planned view is added (their weight goes to the
+/// others): a fused channel has K·Q + 1 outcomes (25 for 4 classes), most of them nearly
+/// impossible for a given belief, and carrying them would multiply the planning time.
+pub const MIN_BRANCH_WEIGHT: f64 = 1e-4;
 
 /// The distribution of a surfel's belief after the views planned so far (see the module doc).
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -375,14 +413,18 @@ impl PlannedOutcomes {
             for o in 0..channel.outcomes() {
                 let mut post = vec![0.0; k];
                 let po = channel.posterior_into(b, o, &mut post);
-                if po <= 0.0 || w * po < 1e-12 {
+                if po <= 0.0 || w * po < MIN_BRANCH_WEIGHT {
                     continue;
                 }
                 next.push((w * po, post));
             }
         });
         // Merge branches with the same posterior (same label counts through the same confusion).
-        let key = |b: &[f64]| -> Vec<i64> { b.iter().map(|x| (x * 1e6).round() as i64).collect() };
+        let key = |b: &[f64]| -> Vec<i64> {
+            b.iter()
+                .map(|x| (x * MERGE_RESOLUTION).round() as i64)
+                .collect()
+        };
         next.sort_by_cached_key(|a| key(&a.1));
         let mut merged: Vec<(f64, Vec<f64>)> = Vec::with_capacity(next.len());
         for (w, b) in next {
@@ -577,6 +619,11 @@ mod tests {
         // Confident gain by hand: P(confident & correct) rises from 0 to 0.5 · 0.7.
         let g = expected_confident_gain(&[0.5, 0.5], &ch, 0.9);
         assert!((g - 0.35).abs() < 1e-12, "{g}");
+        // Without its rare outcomes ("not observed" is below 0.15 for both classes here).
+        let c = ch.compact(0.15);
+        assert_eq!(c.outcomes(), 2);
+        assert!((c.prob(0, 0) - 0.7 / 0.9).abs() < 1e-12 && c.factors(1) == ch.factors(1));
+        assert_eq!(ch.compact(0.01), ch);
         assert!(Channel::fused(&prob, &ev[..2]).is_none());
         assert!(
             Channel::fused(&prob, &[vec![f64::NAN, 0.0], ev[1].clone(), ev[2].clone()]).is_none()

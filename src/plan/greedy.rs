@@ -9,6 +9,13 @@
 //! pick, the surfels it sees carry its expected evidence, so a second view of the same surfels
 //! gains less (diminishing returns; a surfel that is certain gains nothing). The picks are the
 //! visiting order.
+//!
+//! The selection is *lazy* (Minoux's accelerated greedy, as in CELF, Leskovec et al. 2007):
+//! a pick only lowers the gains of the candidates that share a surfel with it, so their old sums
+//! are upper bounds; a candidate's gain is summed again only when it leads the race, and the
+//! leader is taken once its gain is current. With a diminishing-returns gain this picks exactly
+//! what the plain greedy picks, re-evaluating a few candidates per pick instead of all (the
+//! fused observation model's many outcomes made the plain version 5 s for 10 of 500 views).
 
 use rayon::prelude::*;
 
@@ -78,7 +85,8 @@ pub fn candidate_gain(
 
 /// Per-surfel, per-bin cache of the expected gain of one more observation: a surfel's gain in a
 /// view depends only on its planned outcomes and the confusion bin the view puts it in, so it is
-/// computed once per (surfel, bin) and again only when a pick changes the surfel.
+/// computed once per (surfel, bin), and again (lazily, when a candidate needs it) after a pick
+/// changes the surfel.
 struct GainCache {
     bins: usize,
     /// `gain[s * bins + b]`, NaN until needed.
@@ -88,9 +96,9 @@ struct GainCache {
 }
 
 impl GainCache {
+    /// Every needed entry, for the surfels' current planned outcomes.
     fn fill(
         &mut self,
-        rows: Option<&[bool]>,
         surfels: &[PlanSurfel],
         planned: &[PlannedOutcomes],
         model: &ObservationModel,
@@ -101,7 +109,6 @@ impl GainCache {
             .par_chunks_mut(bins)
             .zip(self.needed.par_chunks(bins))
             .enumerate()
-            .filter(|(s, _)| rows.is_none_or(|r| r[*s]))
             .for_each(|(s, (g, need))| {
                 for b in 0..bins {
                     if need[b] {
@@ -146,7 +153,7 @@ pub fn select_greedy(
         }
     }
     let mut planned = vec![PlannedOutcomes::none(); surfels.len()];
-    cache.fill(None, surfels, &planned, model, options.gain);
+    cache.fill(surfels, &planned, model, options.gain);
     let sum = |list: &[(u32, u16)], cache: &GainCache| -> f64 {
         list.iter()
             .map(|&(s, b)| cache.gain[s as usize * bins + b as usize])
@@ -154,6 +161,9 @@ pub fn select_greedy(
     };
     let mut gains: Vec<f64> = seen.par_iter().map(|l| sum(l, &cache)).collect();
     let mut used = vec![false; candidates.len()];
+    // `stale[i]`: a pick changed a surfel candidate i sees since its gain was summed, so
+    // `gains[i]` is an upper bound of its gain (lazy greedy, see the module doc).
+    let mut stale = vec![false; candidates.len()];
     let mut changed = vec![false; surfels.len()];
     let mut previous = options.start.clone();
     let mut out = Vec::new();
@@ -163,13 +173,55 @@ pub fn select_greedy(
                 .as_ref()
                 .map_or(0.0, |p| p.travel_to(&candidates[i].reached.joints))
         };
-        let best = (0..candidates.len())
-            .filter(|&i| !used[i] && gains[i] > options.min_gain_bits)
-            .map(|i| {
-                let t = travel(i);
-                (i, gains[i] / (1.0 + t / options.travel_scale_rad), t)
-            })
-            .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)));
+        let best = loop {
+            // The best scores by the (possibly stale) gains; the first fresh one is the pick,
+            // else the stale ones among the leaders are summed again and the race re-run.
+            let mut ranked: Vec<(usize, f64, f64)> = (0..candidates.len())
+                .filter(|&i| !used[i] && gains[i] > options.min_gain_bits)
+                .map(|i| {
+                    let t = travel(i);
+                    (i, gains[i] / (1.0 + t / options.travel_scale_rad), t)
+                })
+                .collect();
+            let order = |a: &(usize, f64, f64), b: &(usize, f64, f64)| {
+                b.1.total_cmp(&a.1).then(a.0.cmp(&b.0))
+            };
+            let lead = ranked.len().min(LAZY_BATCH);
+            if lead == 0 {
+                break None;
+            }
+            if lead < ranked.len() {
+                ranked.select_nth_unstable_by(lead - 1, order);
+                ranked.truncate(lead);
+            }
+            ranked.sort_by(order);
+            if !stale[ranked[0].0] {
+                break Some(ranked[0]);
+            }
+            let targets: Vec<usize> = ranked.iter().map(|r| r.0).filter(|&i| stale[i]).collect();
+            let mut entries: Vec<usize> = targets
+                .iter()
+                .flat_map(|&i| seen[i].iter())
+                .map(|&(s, b)| s as usize * bins + b as usize)
+                .filter(|&e| cache.gain[e].is_nan())
+                .collect();
+            entries.sort_unstable();
+            entries.dedup();
+            let values: Vec<f64> = entries
+                .par_iter()
+                .map(|&e| {
+                    let (s, b) = (e / bins, e % bins);
+                    planned[s].gain_of_kind(&surfels[s].belief, model.bin(b), options.gain)
+                })
+                .collect();
+            for (&e, v) in entries.iter().zip(values) {
+                cache.gain[e] = v;
+            }
+            for &i in &targets {
+                gains[i] = sum(&seen[i], &cache);
+                stale[i] = false;
+            }
+        };
         let Some((i, _, t)) = best else { break };
         used[i] = true;
         out.push(Selection {
@@ -182,25 +234,32 @@ pub fn select_greedy(
         for &(s, b) in &seen[i] {
             let s = s as usize;
             planned[s].add(&surfels[s].belief, model.bin(b as usize));
-            changed[s] = true;
+            if !changed[s] {
+                changed[s] = true;
+                cache.gain[s * bins..(s + 1) * bins].fill(f64::NAN);
+            }
         }
         previous = Some(candidates[i].reached.joints.clone());
-        cache.fill(Some(&changed), surfels, &planned, model, options.gain);
-        // Only candidates that share a surfel with the pick change their gain.
-        let (cache_ref, changed_ref) = (&cache, &changed);
-        gains
+        // Only candidates that share a surfel with the pick change their gain; it can only
+        // fall, so the old sum stays as an upper bound until the candidate leads the race.
+        let changed_ref = &changed;
+        stale
             .par_iter_mut()
             .zip(seen.par_iter())
             .enumerate()
             .filter(|(j, _)| !used[*j])
-            .for_each(|(_, (g, list))| {
+            .for_each(|(_, (st, list))| {
                 if list.iter().any(|&(s, _)| changed_ref[s as usize]) {
-                    *g = sum(list, cache_ref);
+                    *st = true;
                 }
             });
     }
     out
 }
+
+/// Candidates whose stale gains are summed again together (in parallel) when the leader of a
+/// lazy-greedy race is stale.
+const LAZY_BATCH: usize = 16;
 
 #[cfg(test)]
 mod tests {
@@ -350,6 +409,53 @@ mod tests {
         );
         let ev = vec![PlannedOutcomes::none(); 1];
         assert!(candidate_gain(&c[0], &[hidden], &ev, &m) > 0.5);
+    }
+
+    #[test]
+    fn lazy_selection_picks_what_the_plain_greedy_picks() {
+        // 60 random views of 80 surfels at random joints; the plain greedy re-sums every
+        // candidate's gain through `candidate_gain` after each pick.
+        let mut rng = crate::plan::rng::SplitMix64::new(7);
+        let s = surfels(80);
+        let cands: Vec<Candidate> = (0..60)
+            .map(|_| {
+                let ids: Vec<usize> = (0..80).filter(|_| rng.uniform() < 0.15).collect();
+                cand(&ids, rng.range(-3.0, 3.0))
+            })
+            .collect();
+        let m = model(0.8);
+        let opts = GreedyOptions {
+            views: 12,
+            start: Some(JointValues(vec![0.0])),
+            ..Default::default()
+        };
+        let lazy: Vec<usize> = select_greedy(&cands, &s, &m, &opts)
+            .iter()
+            .map(|x| x.candidate)
+            .collect();
+        let mut planned = vec![PlannedOutcomes::none(); s.len()];
+        let mut used = vec![false; cands.len()];
+        let mut at = 0.0;
+        let mut plain = Vec::new();
+        for _ in 0..opts.views {
+            let best = (0..cands.len())
+                .filter(|&i| !used[i])
+                .map(|i| {
+                    let g = candidate_gain(&cands[i], &s, &planned, &m);
+                    let t = (cands[i].reached.joints.0[0] - at).abs();
+                    (i, g / (1.0 + t), g)
+                })
+                .filter(|x| x.2 > opts.min_gain_bits)
+                .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)));
+            let Some((i, _, _)) = best else { break };
+            used[i] = true;
+            plain.push(i);
+            for v in &cands[i].seen {
+                planned[v.surfel].add(&s[v.surfel].belief, m.bin(0));
+            }
+            at = cands[i].reached.joints.0[0];
+        }
+        assert_eq!(lazy, plain);
     }
 
     #[test]

@@ -342,12 +342,24 @@ mod tests {
         let m = ObservationModel::from_file(&c.into_file("test", "unit test")).unwrap();
         // Near, class a: outcome 1 ("a, sure") with mean belief (0.96, 0.04).
         let near = m.channel(0.6, 10.0);
-        assert!(near.prob(0, 1) > 0.99);
-        assert!((near.factors(1)[1] - 0.04 / 0.96).abs() < 1e-9);
-        assert!((near.confident_alone(0, 0.9) - near.prob(0, 1)).abs() < 1e-12);
-        // Far: class a stays unsure, class b is not observed.
+        assert!(near.confident_alone(0, 0.9) > 0.99);
+        assert!(near.confident_alone(1, 0.9) < 0.01);
+        let sure = (0..near.outcomes())
+            .max_by(|&a, &b| near.prob(0, a).total_cmp(&near.prob(0, b)))
+            .unwrap();
+        assert!((near.factors(sure)[1] - 0.04 / 0.96).abs() < 1e-9);
+        // Far: class a stays unsure (right label, weak), class b is not observed.
         let far = m.channel(0.9, 10.0);
-        assert!(far.prob(0, 0) > 0.99 && far.prob(1, 4) > 0.99);
         assert!(far.confident_alone(0, 0.9) < 0.01);
+        let mut post = [0.0; 2];
+        let likely = |c: usize| {
+            (0..far.outcomes())
+                .max_by(|&a, &b| far.prob(c, a).total_cmp(&far.prob(c, b)))
+                .unwrap()
+        };
+        far.posterior_into(&[0.5, 0.5], likely(0), &mut post);
+        assert!((post[0] - 0.7).abs() < 1e-9, "{post:?}");
+        far.posterior_into(&[0.5, 0.5], likely(1), &mut post);
+        assert!((post[0] - 0.5).abs() < 1e-12, "not observed: {post:?}");
     }
 }

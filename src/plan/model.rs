@@ -156,6 +156,10 @@ pub struct ObservationModel {
     fused: bool,
 }
 
+/// Outcomes of a fused bin that no class returns this often are dropped (the rows renormalised):
+/// most of the K·Q + 1 outcomes are nearly impossible in a given bin, and each costs planning time.
+pub const MIN_OUTCOME_PROB: f64 = 1e-3;
+
 /// Bins with fewer samples than this borrow the pooled counts of their distance row (or of all).
 pub const MIN_SAMPLES_PER_BIN: u64 = 200;
 
@@ -263,10 +267,10 @@ impl ObservationModel {
         };
         let mut all = zero();
         let mut rows = vec![zero(); nd];
-        for d in 0..nd {
+        for (d, row) in rows.iter_mut().enumerate() {
             for i in 0..ni {
                 let p = bin_pool(d, i);
-                add(&mut rows[d], &p);
+                add(row, &p);
                 add(&mut all, &p);
             }
         }
@@ -309,20 +313,22 @@ impl ObservationModel {
                                 .collect()
                         })
                         .collect();
-                    Channel::fused(&prob, &evidence).expect("finite measured channel")
+                    Channel::fused(&prob, &evidence)
+                        .expect("finite measured channel")
+                        .compact(MIN_OUTCOME_PROB)
                 }
             }
         };
         let mut bins = Vec::with_capacity(nd * ni);
         let mut samples = Vec::with_capacity(nd * ni);
-        for d in 0..nd {
+        for (d, row) in rows.iter().enumerate() {
             for i in 0..ni {
                 let p = bin_pool(d, i);
                 samples.push(p.total);
                 let src = if p.total >= MIN_SAMPLES_PER_BIN {
                     &p
-                } else if rows[d].total >= MIN_SAMPLES_PER_BIN {
-                    &rows[d]
+                } else if row.total >= MIN_SAMPLES_PER_BIN {
+                    row
                 } else {
                     &all
                 };
@@ -476,18 +482,17 @@ mod tests {
         let m = ObservationModel::from_file(&fused_file()).unwrap();
         assert!(m.is_fused());
         let c = m.channel(0.7, 10.0);
-        assert_eq!(c.outcomes(), 5);
+        // Only "a, sure" and "b, unsure" were ever seen; the other outcomes are dropped.
+        assert_eq!(c.outcomes(), 2);
         // Outcome "a, sure" leaves (0.95, 0.05): factors (1, 0.05/0.95).
-        assert!((c.factors(1)[1] - 0.05 / 0.95).abs() < 1e-12);
+        assert!((c.factors(0)[1] - 0.05 / 0.95).abs() < 1e-12);
         // Class a's row: 280 of 280 samples, plus one pseudo-count spread like the table's
         // class-a outcomes (290 of 290 "a, sure") → 281 / 281; class b: (20 + 1·20/120) / 121.
-        assert!((c.prob(0, 1) - 1.0).abs() < 1e-12);
-        assert!((c.prob(1, 1) - (20.0 + 20.0 / 120.0) / 121.0).abs() < 1e-12);
-        // Outcomes never seen leave the belief as it is.
-        assert_eq!(c.factors(4), &[1.0, 1.0]);
+        assert!((c.prob(0, 0) - 1.0).abs() < 1e-12);
+        assert!((c.prob(1, 0) - (20.0 + 20.0 / 120.0) / 121.0).abs() < 1e-12);
         // The sparse bin borrows its (pooled) row, 410 samples.
         let c1 = m.channel(0.7, 50.0);
-        assert!((c1.prob(1, 2) - (100.0 + 100.0 / 120.0) / 121.0).abs() < 1e-12);
+        assert!((c1.prob(1, 1) - (100.0 + 100.0 / 120.0) / 121.0).abs() < 1e-12);
         assert_eq!(m.samples(1), 10);
         let mut bad = fused_file();
         bad.fused.as_mut().unwrap().log_evidence_sums[0][0].pop();
