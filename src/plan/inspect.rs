@@ -7,8 +7,10 @@
 //! map's uncertain and unseen surfels — most of them aimed at surfels some known feasible view
 //! sees and that are not yet confident, the tail of the inspection
 //! ([`CandidateLibrary::propose`]) — plus every feasible view of the sweep's laid-out passes
-//! (lawnmower passes at several standoffs and tilts, IK-checked once, [`InspectWorld::library`];
-//! both configurable in [`InspectOptions`]); **sweep** flies the coverage sweep of the structure planned from scratch
+//! (lawnmower passes at several standoffs and tilts, IK-checked once, [`InspectWorld::library`],
+//! optionally with passes at further standoffs, [`InspectWorld::extend_library`]; both
+//! configurable in [`InspectOptions`]), less the poses already flown ([`same_view`]: from the
+//! same pose the outcomes are not independent of the first time, which the gain assumes); **sweep** flies the coverage sweep of the structure planned from scratch
 //! ([`super::coverage`]: boustrophedon passes per face at several standoffs and tilts, chosen by
 //! set cover until every surfel a feasible view sees is seen, then again in further layers from
 //! other views), starting again when it runs out; **random** takes a feasible view of a

@@ -1,13 +1,28 @@
-//! The observation model of the planner: the classifier's confusion as a function of the viewing
-//! geometry, measured from data (never guessed), and the working range the classifier was trained
-//! for.
+//! The observation model of the planner: what one view does to a surfel as a function of the
+//! viewing geometry, measured from data (never guessed), and the working range the classifier was
+//! trained for.
 //!
-//! The model is a table of confusion matrices `P(label j | true class c)` over bins of the view
-//! incidence angle (degrees between the surfel normal and the direction to the camera) and the
-//! distance (metres, camera centre to surfel). It is stored as JSON (`datasets/observation_model.json`)
-//! together with the command that measured it and the number of samples in every bin; a bin with
-//! too few samples falls back to the pooled matrix of its distance row, then of the whole table.
-//! Outside the working range ([`WorkingRange`]) a view yields no observation.
+//! The model is a table over bins of the view incidence angle (degrees between the surfel normal
+//! and the direction to the camera) and the distance (metres, camera centre to surfel). Each bin
+//! holds counts of outcomes per true class, from which the planner builds a
+//! [`Channel`]. Two kinds of outcome are stored:
+//! - **fused** ([`FusedOutcomes`], what `surfmap simulate inspect --measure-model` measures and
+//!   the planner uses): a random feasible view is rendered, classified by the single-view core
+//!   and fused *alone* into an empty surface map; every structure surfel the planner's ray casts
+//!   say it sees is one sample, and its outcome is what the map then holds — the most probable
+//!   class, the confidence level of its probability ([`FusedOutcomes::confidence_edges`]), or
+//!   nothing (no map surfel). The sums of the map's `ln P_k` per outcome are stored too; their
+//!   mean is the belief the outcome leaves, and because the map adds a frame's log-evidence, a
+//!   prior belief `b` becomes `b ⊙ exp(mean ln P)`. So the planner predicts the fused belief
+//!   after a view, with the map's tempering (range, incidence, correlated pixels) included —
+//!   not the label, which is right far more often than it makes a surfel confident.
+//! - **label** (no `fused` key): `P(label j | true class c)`, a confusion per bin, updated by
+//!   Bayes' rule.
+//!
+//! It is stored as JSON (`datasets/observation_model.json`) together with the command that
+//! measured it and what one sample is; a bin with fewer than [`MIN_SAMPLES_PER_BIN`] samples
+//! falls back to the pooled counts of its distance row, then of the whole table. Outside the
+//! working range ([`WorkingRange`]) a view yields no observation.
 
 use std::path::Path;
 
