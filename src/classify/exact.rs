@@ -218,6 +218,19 @@ impl ExactSvm {
         }
     }
 
+    /// [`ExactSvm::scale`] for `D` feature channels (the per-pixel loops of the lookup grid).
+    #[inline(always)]
+    pub fn scale_fixed<const D: usize>(&self, raw: &[f32]) -> [f64; MAX_DIMS] {
+        let mut x = [0.0; MAX_DIMS];
+        for d in 0..D {
+            x[d] = raw[d] as f64;
+        }
+        if !matches!(self.scaling, FeatureScaling::None) {
+            self.scaling.apply(&mut x[..D]);
+        }
+        x
+    }
+
     /// Scale a raw feature vector into the SVM's input space (`MAX_DIMS` padded with 0).
     #[inline]
     pub fn scale(&self, raw: &[f32]) -> [f64; MAX_DIMS] {

@@ -803,7 +803,7 @@ impl LookupGrid {
         if !raw.iter().all(|v| v.is_finite()) {
             return false;
         }
-        let x = exact.scale(raw);
+        let x = exact.scale_fixed::<D>(raw);
         let exact_pixel = match self.walk::<D>(cache, &x) {
             Walk::Posterior(c, t) => {
                 // in f32, the precision the posteriors are stored in

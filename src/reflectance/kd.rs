@@ -208,9 +208,10 @@ pub fn kd_image_into(
     out.width = cloud.width;
     out.height = cloud.height;
     out.channels = 3;
-    out.data.clear();
+    // every pixel is written below (the buffer of an earlier frame is reused as it is)
     out.data.resize(3 * n, f32::NAN);
     if rgb.data.len() != 3 * n || normals.normals.len() != n || cloud.points.len() != n {
+        out.data.fill(f32::NAN);
         return;
     }
     let w = cloud.width.max(1);
@@ -230,8 +231,9 @@ pub fn kd_image_into(
                 .zip(prow)
                 .zip(nrow)
             {
-                if let Some(k) = kd_pixel([c[0], c[1], c[2]], p, nrm, light, params) {
-                    o.copy_from_slice(&k);
+                match kd_pixel([c[0], c[1], c[2]], p, nrm, light, params) {
+                    Some(k) => o.copy_from_slice(&k),
+                    None => o.fill(f32::NAN),
                 }
             }
         });
