@@ -6,10 +6,10 @@
 //! unclassified for every kind, as the paper crops regions without depth), and then the SVM
 //! posteriors (section II.E). Points in the camera optical frame, metres.
 
-use crate::classify::{Classifier, GridStats, PosteriorImage, PredictionMode};
-use crate::error::{Error, Result};
 use rayon::prelude::*;
 
+use crate::classify::{Classifier, GridStats, PosteriorImage, PredictionMode};
+use crate::error::{Error, Result};
 use crate::features::{FeatureImage, FeatureKind, FeatureParams, SurfaceSampler, SurfaceSamples};
 use crate::frame::Frame;
 use crate::reflectance::LightSource;
@@ -186,15 +186,8 @@ pub fn analyse_with(
     params: &FeatureParams,
     mode: PredictionMode,
 ) -> Result<(SingleView, Option<GridStats>)> {
-    check_frame(frame, light, classifier)?;
-    let obs = observe(frame, light, classifier.model().feature, params)?;
-    let (posteriors, stats) = classifier.posteriors_with(&obs.features, mode)?;
-    Ok((
-        SingleView {
-            samples: obs.samples,
-            features: obs.features,
-            posteriors,
-        },
-        stats,
-    ))
+    let mut view = SingleView::empty();
+    let stats =
+        SingleViewAnalyser::new(*params).analyse_into(frame, light, classifier, mode, &mut view)?;
+    Ok((view, stats))
 }
