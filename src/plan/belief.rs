@@ -46,6 +46,17 @@ pub fn normalise(p: &mut [f64]) {
     }
 }
 
+/// The rows, each normalised ([`normalise`]), one after the other.
+fn normalised_rows(rows: &[Vec<f64>]) -> Vec<f64> {
+    let mut p = Vec::with_capacity(rows.iter().map(Vec::len).sum());
+    for r in rows {
+        let at = p.len();
+        p.extend_from_slice(r);
+        normalise(&mut p[at..]);
+    }
+    p
+}
+
 /// A K×K confusion matrix, row `c` = true class, column `j` = label: `P(label j | class c)`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Confusion {
@@ -65,13 +76,10 @@ impl Confusion {
         if rows.iter().flatten().any(|x| !x.is_finite() || *x < 0.0) {
             return None;
         }
-        let mut p = Vec::with_capacity(k * k);
-        for r in rows {
-            let mut r = r.clone();
-            normalise(&mut r);
-            p.extend(r);
-        }
-        Some(Confusion { k, p })
+        Some(Confusion {
+            k,
+            p: normalised_rows(rows),
+        })
     }
 
     /// A classifier that is right with probability `accuracy` and otherwise picks one of the
@@ -176,12 +184,7 @@ impl Channel {
         {
             return None;
         }
-        let mut p = Vec::with_capacity(k * m);
-        for r in prob_rows {
-            let mut r = r.clone();
-            normalise(&mut r);
-            p.extend(r);
-        }
+        let p = normalised_rows(prob_rows);
         let mut factor = Vec::with_capacity(m * k);
         for u in log_evidence {
             let max = u.iter().copied().fold(f64::NEG_INFINITY, f64::max);
