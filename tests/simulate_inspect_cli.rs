@@ -88,7 +88,7 @@ fn wrong_planner_options_are_one_line_errors_before_any_output() {
     for (flag, value) in [
         ("--nbv-candidates", "sweep,psychic"),
         ("--explore-fraction", "1.5"),
-        ("--travel-scale", "0"),
+        ("--view-time", "0"),
         ("--sweep-standoffs", "1.4"),
         ("--max-incidence", "95"),
         ("--nbv-standoffs", "1.4"),

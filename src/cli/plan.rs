@@ -13,7 +13,7 @@ use surfmap::plan::prior::{occluder_of, prior_from_scene};
 use surfmap::plan::reach::ArmReach;
 use surfmap::plan::visibility::MeshOccluder;
 use surfmap::plan::{
-    output, CandidateLibrary, CandidateOptions, GreedyOptions, ObservationModel, Sensor,
+    output, CandidateLibrary, CandidateOptions, GreedyOptions, ObservationModel, Sensor, TravelCost,
 };
 use surfmap::robot::RobotModel;
 use surfmap::sim::Scene;
@@ -147,7 +147,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             ..Default::default()
         },
         greedy: GreedyOptions {
-            travel_scale_rad: p.travel_scale,
+            travel: TravelCost::of_chain(arm.chain(), p.view_time),
             ..Default::default()
         },
         aimed: sources.aimed.then(|| p.steer()),

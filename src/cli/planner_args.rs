@@ -40,9 +40,11 @@ pub struct PlannerArgs {
     /// proposals aim below it; the simulator scores with it).
     #[arg(long, default_value_t = 0.9)]
     pub confident: f64,
-    /// Joint travel (radians) that halves a view's score.
+    /// Fixed time of one view (settling after the move, capture), seconds: a candidate's gain is
+    /// divided by its time, this plus the move from the previous view at the URDF's joint
+    /// velocity limits, relative to a view without a move.
     #[arg(long, default_value_t = 1.0)]
-    pub travel_scale: f64,
+    pub view_time: f64,
     /// Nearest working distance, metres.
     #[arg(long, default_value_t = 0.5)]
     pub min_distance: f64,
@@ -93,8 +95,11 @@ impl PlannerArgs {
 
     /// The visibility rules of the working range, and the other shared numbers checked.
     pub fn rules(&self) -> anyhow::Result<VisibilityRules> {
-        if self.travel_scale.is_nan() || self.travel_scale <= 0.0 {
-            bail!("--travel-scale {} must be positive", self.travel_scale);
+        if !(self.view_time.is_finite() && self.view_time > 0.0) {
+            bail!(
+                "--view-time {} must be a positive number of seconds",
+                self.view_time
+            );
         }
         if !(0.0..=1.0).contains(&self.explore_fraction) {
             bail!(

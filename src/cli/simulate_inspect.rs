@@ -133,11 +133,11 @@ fn write_table(
     let json = serde_json::json!({ "summary": summary, "steps": steps });
     surfmap::atomic::write_json(&out.join("inspect.json"), &json)?;
     let mut csv = String::from(
-        "policy,view,accuracy,confident_coverage,mean_entropy_bits,observed,expected_gain_bits,travel_rad,camera_x,camera_y,camera_z\n",
+        "policy,view,accuracy,confident_coverage,mean_entropy_bits,observed,expected_gain_bits,travel_rad,camera_x,camera_y,camera_z,travel_s\n",
     );
     for s in steps {
         csv.push_str(&format!(
-            "{},{},{:.5},{:.5},{:.5},{:.5},{},{:.4},{:.4},{:.4},{:.4}\n",
+            "{},{},{:.5},{:.5},{:.5},{:.5},{},{:.4},{:.4},{:.4},{:.4},{:.4}\n",
             s.policy.name(),
             s.view,
             s.accuracy,
@@ -149,7 +149,8 @@ fn write_table(
             s.travel_rad,
             s.camera_position[0],
             s.camera_position[1],
-            s.camera_position[2]
+            s.camera_position[2],
+            s.travel_s
         ));
     }
     surfmap::atomic::write_bytes(&out.join("inspect.csv"), csv.as_bytes())?;
@@ -178,6 +179,7 @@ fn chart(runs: &[(Policy, Vec<StepResult>)], views: usize, target: f64, log_k: f
                         observed: 0.0,
                         expected_gain_bits: None,
                         travel_rad: 0.0,
+                        travel_s: 0.0,
                         camera_position: [0.0; 3],
                     }),
                 ))
@@ -343,7 +345,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         candidates: planner.candidates,
         confident: planner.confident,
         seed: planner.seed,
-        travel_scale_rad: planner.travel_scale,
+        view_time_s: planner.view_time,
         sweep_views: sources.sweep,
         aimed_proposals: sources.aimed,
         explore_fraction: planner.explore_fraction,
@@ -422,13 +424,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     })?;
     let mut runs = Vec::new();
     println!(
-        "policy view accuracy  coverage  entropy  observed  exp. gain  travel   time\n{:>6} {:>4} {:>8}  {:>8}  {:>7}  {:>8}  {:>9}  {:>6}",
-        "", "", "%", "%", "bits", "%", "bits", "rad"
+        "policy view accuracy  coverage  entropy  observed  exp. gain  travel  travel   time\n{:>6} {:>4} {:>8}  {:>8}  {:>7}  {:>8}  {:>9}  {:>6}  {:>6}",
+        "", "", "%", "%", "bits", "%", "bits", "rad", "s"
     );
     for &policy in &policies {
         let steps = world.run(policy, &classifier, &obs_model, &options, &mut |s| {
             println!(
-                "{:6} {:4} {:8.2}  {:8.2}  {:7.3}  {:8.2}  {:>9}  {:6.2}  {:4.0} s",
+                "{:6} {:4} {:8.2}  {:8.2}  {:7.3}  {:8.2}  {:>9}  {:6.2}  {:6.2}  {:4.0} s",
                 s.policy.name(),
                 s.view,
                 s.accuracy * 100.0,
@@ -438,6 +440,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 s.expected_gain_bits
                     .map_or("-".to_string(), |g| format!("{g:.1}")),
                 s.travel_rad,
+                s.travel_s,
                 t0.elapsed().as_secs_f64()
             );
         })?;

@@ -1,11 +1,12 @@
 //! Greedy next-best-view selection: pick N views one after another, each time the candidate with
-//! the best expected information gain per unit of joint travel from the previous view,
+//! the best expected information gain per second of the robot's time from the previous view,
 //!
-//! `score = gain / (1 + travel / travel_scale)`,
+//! `score = gain / (1 + travel / view_time)`,
 //!
 //! where `gain` is the expected class-entropy reduction (bits, [`super::belief`]) summed over the
 //! surfels the candidate sees, through the confusion the observation model measured for each
-//! surfel's distance and incidence, and `travel` is the largest joint change (radians). After a
+//! surfel's distance and incidence, `travel` the time of the move from the previous view and
+//! `view_time` the fixed time of a view, seconds ([`super::travel`]). After a
 //! pick, the surfels it sees carry its expected evidence, so a second view of the same surfels
 //! gains less (diminishing returns; a surfel that is certain gains nothing). The picks are the
 //! visiting order.
@@ -24,14 +25,15 @@ use super::candidates::Candidate;
 use super::model::ObservationModel;
 use super::reach::JointValues;
 use super::surfels::PlanSurfel;
+use super::travel::TravelCost;
 
 /// Options of the greedy selection.
 #[derive(Debug, Clone)]
 pub struct GreedyOptions {
     /// Number of views to choose.
     pub views: usize,
-    /// Joint travel (radians) that halves a view's score; `f64::INFINITY` ignores travel.
-    pub travel_scale_rad: f64,
+    /// Time cost of the moves between views (the default costs nothing).
+    pub travel: TravelCost,
     /// Joints of the arm before the first view (travel to the first view counts from here).
     pub start: Option<JointValues>,
     /// Stop early when the best remaining gain is below this, bits.
@@ -44,7 +46,7 @@ impl Default for GreedyOptions {
     fn default() -> Self {
         GreedyOptions {
             views: 10,
-            travel_scale_rad: 1.0,
+            travel: TravelCost::default(),
             start: None,
             min_gain_bits: 1e-6,
             gain: GainKind::Entropy,
@@ -61,9 +63,9 @@ pub struct Selection {
     pub expected_gain_bits: f64,
     /// Surfels it sees.
     pub visible_surfels: usize,
-    /// Joint travel from the previous view (or the start), radians; 0 for the first view
+    /// Time of the move from the previous view (or the start), seconds; 0 for the first view
     /// without a start.
-    pub travel_rad: f64,
+    pub travel_s: f64,
 }
 
 /// Expected information gain of one candidate given the planned evidence of every surfel.
@@ -169,9 +171,9 @@ pub fn select_greedy(
     let mut out = Vec::new();
     for _ in 0..options.views {
         let travel = |i: usize| {
-            previous
-                .as_ref()
-                .map_or(0.0, |p| p.travel_to(&candidates[i].reached.joints))
+            previous.as_ref().map_or(0.0, |p| {
+                options.travel.seconds(p, &candidates[i].reached.joints)
+            })
         };
         let best = loop {
             // The best scores by the (possibly stale) gains; the first fresh one is the pick,
@@ -180,7 +182,7 @@ pub fn select_greedy(
                 .filter(|&i| !used[i] && gains[i] > options.min_gain_bits)
                 .map(|i| {
                     let t = travel(i);
-                    (i, gains[i] / (1.0 + t / options.travel_scale_rad), t)
+                    (i, gains[i] * options.travel.discount(t), t)
                 })
                 .collect();
             let order = |a: &(usize, f64, f64), b: &(usize, f64, f64)| {
@@ -228,7 +230,7 @@ pub fn select_greedy(
             candidate: i,
             expected_gain_bits: gains[i],
             visible_surfels: candidates[i].seen.len(),
-            travel_rad: t,
+            travel_s: t,
         });
         changed.iter_mut().for_each(|c| *c = false);
         for &(s, b) in &seen[i] {
@@ -427,6 +429,8 @@ mod tests {
         let opts = GreedyOptions {
             views: 12,
             start: Some(JointValues(vec![0.0])),
+            // 1 rad/s and 1 s per view: the plain score below is g / (1 + |Δq|).
+            travel: TravelCost::new(vec![1.0], 1.0),
             ..Default::default()
         };
         let lazy: Vec<usize> = select_greedy(&cands, &s, &m, &opts)
@@ -465,10 +469,12 @@ mod tests {
         let opts = GreedyOptions {
             views: 1,
             start: Some(JointValues(vec![0.0])),
+            travel: TravelCost::new(vec![2.0], 1.0),
             ..Default::default()
         };
         let sel = select_greedy(&cands, &s, &model(0.9), &opts);
         assert_eq!(sel[0].candidate, 1);
-        assert!((sel[0].travel_rad - 0.2).abs() < 1e-12);
+        // 0.2 rad at 2 rad/s.
+        assert!((sel[0].travel_s - 0.1).abs() < 1e-12);
     }
 }

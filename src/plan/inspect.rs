@@ -42,6 +42,7 @@ use super::prior::{occluder_of, prior_from_scene, PriorStructure};
 use super::reach::{ArmReach, JointValues, Reachability, Reached};
 use super::rng::SplitMix64;
 use super::sweep::SweepOptions;
+use super::travel::TravelCost;
 use super::view::Sensor;
 use super::visibility::{camera_is_clear, MeshOccluder, VisibilityRules};
 use crate::classify::Classifier;
@@ -121,8 +122,10 @@ pub struct InspectOptions {
     pub confident: f64,
     /// Seed of candidate sampling, the random policy and the sensor noise.
     pub seed: u64,
-    /// Joint travel that halves an NBV candidate's score, radians.
-    pub travel_scale_rad: f64,
+    /// Fixed time of a view, seconds: NBV ranks candidates by gain per second of the robot's
+    /// time, this plus the move from the previous view at the URDF's joint speed limits
+    /// ([`TravelCost`]).
+    pub view_time_s: f64,
     /// NBV also takes the sweep's feasible pass views as candidates ([`InspectWorld::library`]).
     pub sweep_views: bool,
     /// NBV aims most proposals at surfels some known feasible view sees that are not yet
@@ -144,7 +147,7 @@ impl Default for InspectOptions {
             candidates: 500,
             confident: 0.9,
             seed: 1,
-            travel_scale_rad: 1.0,
+            view_time_s: 1.0,
             sweep_views: true,
             aimed_proposals: true,
             explore_fraction: LibraryProposals::default().explore_fraction,
@@ -173,6 +176,8 @@ pub struct StepResult {
     pub expected_gain_bits: Option<f64>,
     /// Largest joint change from the previous view, radians.
     pub travel_rad: f64,
+    /// Time of the move from the previous view at the joints' speed limits, seconds.
+    pub travel_s: f64,
     /// Camera position of the view, base frame, metres.
     pub camera_position: [f64; 3],
 }
@@ -501,6 +506,7 @@ impl InspectWorld {
         let mut rng = SplitMix64::new(options.seed ^ 0x5a17);
         let mut planning = self.prior.surfels.clone();
         let mut previous: Option<JointValues> = None;
+        let travel = TravelCost::of_chain(self.arm.chain(), options.view_time_s);
         let mut library = if options.sweep_views {
             self.library.clone()
         } else {
@@ -565,7 +571,7 @@ impl InspectWorld {
                         model,
                         &GreedyOptions {
                             views: 1,
-                            travel_scale_rad: options.travel_scale_rad,
+                            travel: travel.clone(),
                             start: previous.clone(),
                             gain: options.gain,
                             ..Default::default()
@@ -592,9 +598,12 @@ impl InspectWorld {
                 FrameId::new(format!("inspect-{}", policy.name()), step as i64),
                 options.seed.wrapping_mul(7919) + step as u64,
             )?;
-            let travel = previous
-                .as_ref()
-                .map_or(0.0, |p| p.travel_to(&chosen.joints));
+            let (travel_rad, travel_s) = previous.as_ref().map_or((0.0, 0.0), |p| {
+                (
+                    p.travel_to(&chosen.joints),
+                    travel.seconds(p, &chosen.joints),
+                )
+            });
             flown.push(chosen.camera_to_base);
             let (accuracy, coverage, entropy, observed) = score(self, &map, options.confident);
             let t = chosen.camera_to_base.translation.vector;
@@ -606,7 +615,8 @@ impl InspectWorld {
                 mean_entropy_bits: entropy,
                 observed,
                 expected_gain_bits: gain,
-                travel_rad: travel,
+                travel_rad,
+                travel_s,
                 camera_position: [t.x, t.y, t.z],
             };
             progress(&r);

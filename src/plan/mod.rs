@@ -9,7 +9,7 @@
 //! [`CandidateLibrary`] (the coverage passes' views) that also aims proposals at reachable, not
 //! yet confident surfels; [`greedy`] picks N of them by expected
 //! information gain ([`belief`]) through an observation model measured from data ([`model`]),
-//! with diminishing returns and a joint-travel cost; [`coverage`] plans a fixed inspection sweep
+//! with diminishing returns and a cost for the arm's travel time ([`travel`]); [`coverage`] plans a fixed inspection sweep
 //! of a structure from scratch (boustrophedon passes laid out by [`sweep`], chosen by set cover). Positions in metres in the robot base (URDF root) frame; camera
 //! poses are the ROS optical frame (x right, y down, z forward) in that frame.
 
@@ -29,6 +29,7 @@ pub mod reach;
 pub mod rng;
 pub mod surfels;
 pub mod sweep;
+pub mod travel;
 pub mod view;
 pub mod visibility;
 
@@ -40,5 +41,6 @@ pub use greedy::{GreedyOptions, Selection};
 pub use model::{ObservationModel, WorkingRange};
 pub use reach::{JointValues, Reachability, Reached};
 pub use surfels::{PlanSurfel, PlanningSurfels};
+pub use travel::TravelCost;
 pub use view::Sensor;
 pub use visibility::{MeshOccluder, Occluder, VisibilityRules};

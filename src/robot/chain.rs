@@ -48,7 +48,17 @@ pub struct Chain {
     joints: Vec<ChainJoint>,
     variables: Vec<String>,
     limits: Vec<(f64, f64)>,
+    speeds: Vec<f64>,
     robot_joints: Arc<BTreeSet<String>>,
+}
+
+/// A URDF `velocity` as a speed limit: non-positive or non-finite values mean "not given".
+fn speed_limit(velocity: f64) -> f64 {
+    if velocity.is_finite() && velocity > 0.0 {
+        velocity
+    } else {
+        f64::INFINITY
+    }
 }
 
 impl Chain {
@@ -61,6 +71,7 @@ impl Chain {
     ) -> Result<Chain> {
         let mut variables: Vec<String> = Vec::new();
         let mut limits: Vec<(f64, f64)> = Vec::new();
+        let mut speeds: Vec<f64> = Vec::new();
         let mut var_index = |name: &str, variables: &mut Vec<String>| -> Result<usize> {
             if let Some(i) = variables.iter().position(|v| v == name) {
                 return Ok(i);
@@ -77,6 +88,7 @@ impl Chain {
             };
             variables.push(name.to_string());
             limits.push((lo, hi));
+            speeds.push(j.limits.map_or(f64::INFINITY, |l| speed_limit(l.velocity)));
             Ok(variables.len() - 1)
         };
         let mut joints = Vec::with_capacity(path.len());
@@ -119,7 +131,7 @@ impl Chain {
             };
             joints.push(ChainJoint { joint: j, role });
         }
-        // A mimic joint's own limits restrict its leader: m·q + o ∈ [l, u].
+        // A mimic joint's own limits restrict its leader: m·q + o ∈ [l, u], |m·q̇| ≤ v.
         for cj in &joints {
             if let (
                 JointRole::Mimic {
@@ -131,6 +143,8 @@ impl Chain {
             ) = (cj.role, cj.joint.limits)
             {
                 if multiplier != 0.0 {
+                    let speed = &mut speeds[variable];
+                    *speed = speed.min(speed_limit(l.velocity) / multiplier.abs());
                     let a = (l.lower - offset) / multiplier;
                     let b = (l.upper - offset) / multiplier;
                     let (lo, hi) = if a <= b { (a, b) } else { (b, a) };
@@ -152,6 +166,7 @@ impl Chain {
             joints,
             variables,
             limits,
+            speeds,
             robot_joints,
         })
     }
@@ -185,6 +200,13 @@ impl Chain {
     /// limits of mimic joints mapped onto their leader.
     pub fn limits(&self) -> &[(f64, f64)] {
         &self.limits
+    }
+
+    /// Speed limits per variable, rad/s (m/s for prismatic joints): the URDF's `velocity`,
+    /// including mimic joints' limits mapped onto their leader; `f64::INFINITY` where the URDF
+    /// gives none (continuous joints without limits, or `velocity` 0).
+    pub fn speed_limits(&self) -> &[f64] {
+        &self.speeds
     }
 
     /// The variable vector of `positions`: every joint name must belong to the robot, and every
@@ -325,6 +347,8 @@ mod tests {
         assert_eq!(c.variable_names(), ["j1", "j3"]);
         // j2 = -0.5 j1 + 0.1 ∈ [-2, 2]  ⇒  j1 ∈ [-3.8, 4.2].
         assert!((c.limits()[0].0 + 3.8).abs() < 1e-12 && (c.limits()[0].1 - 4.2).abs() < 1e-12);
+        // j1 is continuous (no speed of its own); |−0.5 q̇1| ≤ 1 rad/s ⇒ q̇1 ≤ 2 rad/s.
+        assert_eq!(c.speed_limits(), [2.0, 1.0]);
         let q = [0.7, 0.1];
         let p = c.positions_from(&q);
         assert!((p.get("j2").unwrap() - (-0.35 + 0.1)).abs() < 1e-15);
