@@ -106,6 +106,38 @@ fn train_args(f: &Fixture, kind: &str, out: &Path) -> Command {
     c
 }
 
+/// `surfmap train --features rgb` from the one training folder `dir_class` (`DIR:CLASS`) into
+/// `out`: the bad-input cases that must fail before any model is written.
+fn train_rgb_from(dir_class: String, out: &Path) -> Command {
+    let mut c = bin();
+    c.args([
+        "train",
+        "--features",
+        "rgb",
+        "--classes",
+        CLASSES,
+        "--train",
+    ])
+    .arg(dir_class)
+    .arg("--out")
+    .arg(out);
+    c
+}
+
+/// `surfmap classify` of `frame` with `model` and the fixture's light into `out`.
+fn classify_args(f: &Fixture, model: &Path, frame: &Path, out: &Path) -> Command {
+    let mut c = bin();
+    c.args(["classify", "--model"])
+        .arg(model)
+        .arg("--light")
+        .arg(f.root.join("light.json"))
+        .arg("--frame")
+        .arg(frame)
+        .arg("--out")
+        .arg(out);
+    c
+}
+
 #[test]
 fn train_classify_round_trip_and_bad_input() {
     let f = fixture();
@@ -127,15 +159,7 @@ fn train_classify_round_trip_and_bad_input() {
 
     // classify the multi-surface frame (it has labels.png → report.json)
     let out = r.join("out");
-    let stdout = ok(bin()
-        .args(["classify", "--model"])
-        .arg(&model)
-        .arg("--light")
-        .arg(r.join("light.json"))
-        .arg("--frame")
-        .arg(r.join("multi"))
-        .arg("--out")
-        .arg(&out));
+    let stdout = ok(&mut classify_args(&f, &model, &r.join("multi"), &out));
     assert!(stdout.contains("accuracy"), "{stdout}");
     let labels = image::open(out.join("labels.png")).unwrap();
     assert_eq!(labels.color(), image::ColorType::L8);
@@ -172,15 +196,7 @@ fn train_classify_round_trip_and_bad_input() {
 
     // exact mode gives the same labels
     let out_exact = r.join("out_exact");
-    ok(bin()
-        .args(["classify", "--exact", "--model"])
-        .arg(&model)
-        .arg("--light")
-        .arg(r.join("light.json"))
-        .arg("--frame")
-        .arg(r.join("multi"))
-        .arg("--out")
-        .arg(&out_exact));
+    ok(classify_args(&f, &model, &r.join("multi"), &out_exact).arg("--exact"));
 
     // LIBSVM export → import gives the same model numbers
     let exported = r.join("kd.model");
@@ -208,18 +224,7 @@ fn train_classify_round_trip_and_bad_input() {
     assert_eq!(a["libsvm_model"], b["libsvm_model"]);
 
     // --- bad input ---
-    let classify = |model: &Path, frame: &Path, out: &Path| {
-        let mut c = bin();
-        c.args(["classify", "--model"])
-            .arg(model)
-            .arg("--light")
-            .arg(r.join("light.json"))
-            .arg("--frame")
-            .arg(frame)
-            .arg("--out")
-            .arg(out);
-        c
-    };
+    let classify = |model: &Path, frame: &Path, out: &Path| classify_args(&f, model, frame, out);
     // a model for another feature kind
     let rgb_model = r.join("rgb.json");
     ok(&mut train_args(&f, "rgb", &rgb_model));
@@ -284,18 +289,7 @@ fn train_classify_round_trip_and_bad_input() {
     // a class name in DIR:CLASS that is not in --classes
     let bad_model = r.join("never.json");
     fails(
-        bin()
-            .args([
-                "train",
-                "--features",
-                "rgb",
-                "--classes",
-                CLASSES,
-                "--train",
-            ])
-            .arg(format!("{}:moss", r.join("painted").display()))
-            .arg("--out")
-            .arg(&bad_model),
+        &mut train_rgb_from(format!("{}:moss", r.join("painted").display()), &bad_model),
         &["moss", "--classes"],
     );
     // no training pixels: a frame without depth
@@ -304,34 +298,15 @@ fn train_classify_round_trip_and_bad_input() {
     let zero = image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::new(160, 120);
     zero.save(empty.join("depth.png")).unwrap();
     fails(
-        bin()
-            .args([
-                "train",
-                "--features",
-                "rgb",
-                "--classes",
-                CLASSES,
-                "--train",
-            ])
-            .arg(format!("{}:painted", empty.display()))
-            .arg("--out")
-            .arg(&bad_model),
+        &mut train_rgb_from(format!("{}:painted", empty.display()), &bad_model),
         &["no training pixels"],
     );
     // a class without training pixels
     fails(
-        bin()
-            .args([
-                "train",
-                "--features",
-                "rgb",
-                "--classes",
-                CLASSES,
-                "--train",
-            ])
-            .arg(format!("{}:painted", r.join("painted").display()))
-            .arg("--out")
-            .arg(&bad_model),
+        &mut train_rgb_from(
+            format!("{}:painted", r.join("painted").display()),
+            &bad_model,
+        ),
         &["class 'timber' has no training pixels"],
     );
     assert!(!bad_model.exists(), "no model written on error");
