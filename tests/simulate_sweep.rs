@@ -5,6 +5,7 @@
 //! dropped frames.
 
 use std::path::Path;
+use std::process::{Command, Output};
 
 use surfmap::log::{read_frames, SyncOptions, Topics};
 use surfmap::robot::RobotModel;
@@ -13,40 +14,48 @@ use surfmap::sim::scene::Scene;
 use surfmap::sim::sweep::SweepTruth;
 use surfmap::LightSource;
 
+/// `surfmap simulate sweep` of the UR5e with its camera over `structure`, the log written to
+/// `out`; the caller adds the layout and image options.
+fn sweep(structure: &Path, out: &Path) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_surfmap"));
+    c.args(["simulate", "sweep", "--robot", "robots/ur5e_camera.urdf"])
+        .arg("--structure")
+        .arg(structure)
+        .arg("--out")
+        .arg(out);
+    c
+}
+
+/// Run `cmd`; assert that it succeeded (showing its stderr if not) and return its output.
+fn succeeds(cmd: &mut Command) -> Output {
+    let output = cmd.output().unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    output
+}
+
 #[test]
 fn sweep_log_reads_back_as_rendered() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("sweep.mcap");
-    let status = std::process::Command::new(env!("CARGO_BIN_EXE_surfmap"))
-        .args([
-            "simulate",
-            "sweep",
-            "--robot",
-            "robots/ur5e_camera.urdf",
-            "--structure",
-        ])
-        .arg("maps/bridge_channel.json")
-        .arg("--out")
-        .arg(&out)
-        .args([
-            "--columns",
-            "3",
-            "--rows",
-            "1",
-            "--width",
-            "64",
-            "--height",
-            "48",
-            "--focal-px",
-            "52",
-        ])
-        .args(["--seed", "7", "--base-pose", "0.05,0,0,0,0,0.1"])
-        .output()
-        .unwrap();
-    assert!(
-        status.status.success(),
-        "{}",
-        String::from_utf8_lossy(&status.stderr)
+    succeeds(
+        sweep(Path::new("maps/bridge_channel.json"), &out)
+            .args([
+                "--columns",
+                "3",
+                "--rows",
+                "1",
+                "--width",
+                "64",
+                "--height",
+                "48",
+                "--focal-px",
+                "52",
+            ])
+            .args(["--seed", "7", "--base-pose", "0.05,0,0,0,0,0.1"]),
     );
     let truth: SweepTruth =
         surfmap::atomic::read_json(&dir.path().join("sweep.truth.json")).unwrap();
@@ -100,21 +109,16 @@ fn sweep_log_reads_back_as_rendered() {
         );
         assert_eq!(f.frame.labels, r.frame.labels);
     }
-    let info = std::process::Command::new(env!("CARGO_BIN_EXE_surfmap"))
-        .args([
-            "log",
-            "info",
-            "--json",
-            "--robot",
-            "robots/ur5e_camera.urdf",
-        ])
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(
-        info.status.success(),
-        "{}",
-        String::from_utf8_lossy(&info.stderr)
+    let info = succeeds(
+        Command::new(env!("CARGO_BIN_EXE_surfmap"))
+            .args([
+                "log",
+                "info",
+                "--json",
+                "--robot",
+                "robots/ur5e_camera.urdf",
+            ])
+            .arg(&out),
     );
     let v: serde_json::Value = serde_json::from_slice(&info.stdout).unwrap();
     assert_eq!(v["synchronised_frames"], truth.frames.len());
@@ -125,17 +129,7 @@ fn sweep_log_reads_back_as_rendered() {
 fn unreachable_structure_is_an_error() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("far.mcap");
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_surfmap"))
-        .args([
-            "simulate",
-            "sweep",
-            "--robot",
-            "robots/ur5e_camera.urdf",
-            "--structure",
-            "maps/bridge_channel.json",
-        ])
-        .arg("--out")
-        .arg(&out)
+    let o = sweep(Path::new("maps/bridge_channel.json"), &out)
         .args([
             "--columns",
             "2",
@@ -180,21 +174,11 @@ fn coverage_layout_sees_the_whole_structure_twice() {
     )
     .unwrap();
     let out = dir.path().join("sweep.mcap");
-    let run = std::process::Command::new(env!("CARGO_BIN_EXE_surfmap"))
-        .args(["simulate", "sweep", "--robot", "robots/ur5e_camera.urdf"])
-        .arg("--structure")
-        .arg(&structure)
-        .arg("--out")
-        .arg(&out)
-        .args(["--layout", "coverage", "--coverage-layers", "2"])
-        .args(["--width", "64", "--height", "48", "--focal-px", "52.5"])
-        .args(["--base-pose", "0.05,0,0,0,0,0.1"])
-        .output()
-        .unwrap();
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
+    succeeds(
+        sweep(&structure, &out)
+            .args(["--layout", "coverage", "--coverage-layers", "2"])
+            .args(["--width", "64", "--height", "48", "--focal-px", "52.5"])
+            .args(["--base-pose", "0.05,0,0,0,0,0.1"]),
     );
     let truth: SweepTruth =
         surfmap::atomic::read_json(&dir.path().join("sweep.truth.json")).unwrap();
