@@ -9,45 +9,25 @@
 use std::time::Instant;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use surfmap::classify::{
-    max_posterior_deviation, train, Classifier, PixelClasses, PredictionMode, TrainOptions,
-    TrainingSet,
-};
+use surfmap::classify::experiment::{render_view, single_class_scene, single_class_training_set};
+use surfmap::classify::{max_posterior_deviation, train, Classifier, PredictionMode, TrainOptions};
 use surfmap::features::{FeatureKind, FeatureParams, SurfaceSampler, SurfaceSamples};
-use surfmap::sim::{self, render::RenderOptions, scene::Scene};
+use surfmap::sim::{scene::Scene, CLASS_NAMES};
 use surfmap::single_view::{analyse_with, observe, SingleView, SingleViewAnalyser};
-use surfmap::{CameraIntrinsics, Frame, LightSource};
-
-fn frame(scene: &Scene, d: f64, t: f64, seed: u64) -> Frame {
-    let cam = CameraIntrinsics::centred(640, 480, 525.0);
-    let pose = sim::camera_at_view(scene.view(), d, t).unwrap();
-    let light = LightSource::at(0.06, -0.04, 0.0);
-    sim::render(
-        scene,
-        &cam,
-        &pose,
-        &light,
-        &RenderOptions::default().with_seed(seed),
-    )
-    .frame
-}
+use surfmap::{CameraIntrinsics, LightSource};
 
 fn bench(c: &mut Criterion) {
     let maps = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("maps");
+    let camera = CameraIntrinsics::centred(640, 480, 525.0);
     let light = LightSource::at(0.06, -0.04, 0.0);
+    let frame = |scene: &Scene, d: f64, t: f64, seed: u64| {
+        render_view(scene, &camera, &light, d, t, seed).unwrap()
+    };
     let params = FeatureParams::default();
-    let classes: Vec<String> = ["painted", "timber", "rusted", "blasted"]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
-    let mut set = TrainingSet::new(3);
-    for class in 0..4 {
-        let mut scene = Scene::load(&maps.join("plane.json")).unwrap();
-        scene.set_single_class(class as u8).unwrap();
-        let f = frame(&scene, 0.5, 0.0, class as u64 + 1);
-        let obs = observe(&f, Some(&light), FeatureKind::Kd, &params).unwrap();
-        set.add_frame(&obs.features, PixelClasses::All(class), 4, 10);
-    }
+    let classes: Vec<String> = CLASS_NAMES.iter().map(|s| s.to_string()).collect();
+    let plane = maps.join("plane.json");
+    let set =
+        single_class_training_set(&plane, &camera, &light, FeatureKind::Kd, &params, 10).unwrap();
     let model = train(&set, FeatureKind::Kd, &classes, &TrainOptions::default()).unwrap();
     println!(
         "kd model: C = {}, gamma = {:.3}, {} support vectors, {} training pixels",
@@ -57,8 +37,7 @@ fn bench(c: &mut Criterion) {
         set.len()
     );
     let multi = Scene::load(&maps.join("multi_planes.json")).unwrap();
-    let mut painted = Scene::load(&maps.join("plane.json")).unwrap();
-    painted.set_single_class(0).unwrap();
+    let painted = single_class_scene(&plane, 0).unwrap();
     let frames = [
         ("multi_planes 900 mm 10°", frame(&multi, 0.9, 10.0, 1000)),
         ("multi_planes 1000 mm 30°", frame(&multi, 1.0, 30.0, 1002)),

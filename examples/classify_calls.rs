@@ -8,43 +8,33 @@
 
 use std::path::Path;
 
-use surfmap::classify::{
-    train, Classifier, PixelClasses, PredictionMode, SurfaceModel, TrainOptions, TrainingSet,
-};
+use surfmap::classify::experiment::{render_view, single_class_training_set};
+use surfmap::classify::{train, Classifier, PredictionMode, SurfaceModel, TrainOptions};
 use surfmap::features::{FeatureImage, FeatureKind, FeatureParams};
-use surfmap::sim::{self, render::RenderOptions, scene::Scene};
+use surfmap::sim::{scene::Scene, CLASS_NAMES};
 use surfmap::single_view::observe;
-use surfmap::{CameraIntrinsics, Frame, LightSource};
-
-fn frame(scene: &Scene, d: f64, t: f64, seed: u64) -> Frame {
-    let cam = CameraIntrinsics::centred(640, 480, 525.0);
-    let pose = sim::camera_at_view(scene.view(), d, t).expect("view");
-    let light = LightSource::at(0.06, -0.04, 0.0);
-    let options = RenderOptions::default().with_seed(seed);
-    sim::render(scene, &cam, &pose, &light, &options).frame
-}
+use surfmap::{CameraIntrinsics, LightSource};
 
 fn prepare(dir: &Path) {
     let maps = Path::new(env!("CARGO_MANIFEST_DIR")).join("maps");
+    let camera = CameraIntrinsics::centred(640, 480, 525.0);
     let light = LightSource::at(0.06, -0.04, 0.0);
     let params = FeatureParams::default();
-    let classes: Vec<String> = ["painted", "timber", "rusted", "blasted"]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
-    let mut set = TrainingSet::new(3);
-    for class in 0..4 {
-        let mut scene = Scene::load(&maps.join("plane.json")).expect("plane.json");
-        scene.set_single_class(class as u8).expect("class");
-        let f = frame(&scene, 0.5, 0.0, class as u64 + 1);
-        let obs = observe(&f, Some(&light), FeatureKind::Kd, &params).expect("features");
-        set.add_frame(&obs.features, PixelClasses::All(class), 4, 10);
-    }
+    let classes: Vec<String> = CLASS_NAMES.iter().map(|s| s.to_string()).collect();
+    let set = single_class_training_set(
+        &maps.join("plane.json"),
+        &camera,
+        &light,
+        FeatureKind::Kd,
+        &params,
+        10,
+    )
+    .expect("training frames");
     let model = train(&set, FeatureKind::Kd, &classes, &TrainOptions::default()).expect("train");
     std::fs::create_dir_all(dir).expect("output folder");
     model.write(&dir.join("model.json")).expect("model");
     let multi = Scene::load(&maps.join("multi_planes.json")).expect("multi_planes.json");
-    let f = frame(&multi, 0.9, 10.0, 1000);
+    let f = render_view(&multi, &camera, &light, 0.9, 10.0, 1000).expect("view");
     let obs = observe(&f, Some(&light), FeatureKind::Kd, &params).expect("features");
     obs.features
         .write_npy(&dir.join("features.npy"))

@@ -14,11 +14,12 @@
 use std::io::Write;
 use std::path::Path;
 
+use surfmap::classify::experiment::{render_view, single_class_scene};
 use surfmap::classify::{
     train, Classifier, PixelClasses, PredictionMode, TrainOptions, TrainingSet,
 };
 use surfmap::features::{FeatureKind, FeatureParams};
-use surfmap::sim::{self, render::RenderOptions, scene::Scene};
+use surfmap::sim::{self, render::RenderOptions};
 use surfmap::single_view::{analyse_with, observe};
 use surfmap::{CameraIntrinsics, LightSource};
 
@@ -47,25 +48,14 @@ fn main() {
         .iter()
         .map(|s| s.to_string())
         .collect();
-    let render = |scene: &Scene, d: f64, t: f64, seed: u64| {
-        let pose = sim::camera_at_view(scene.view(), d * 1e-3, t).unwrap();
-        sim::render(
-            scene,
-            &cam,
-            &pose,
-            &light,
-            &RenderOptions::default().with_seed(seed),
-        )
-    };
     let mut set = TrainingSet::new(3);
     let mut tw = std::io::BufWriter::new(
         std::fs::File::create(out_base.with_extension("train.csv")).unwrap(),
     );
     writeln!(tw, "class,kr,kg,kb").unwrap();
     for k in 0..4 {
-        let mut scene = Scene::load(&maps.join("plane.json")).unwrap();
-        scene.set_single_class(k as u8).unwrap();
-        let f = render(&scene, 500.0, 0.0, 1 + k as u64).frame;
+        let scene = single_class_scene(&maps.join("plane.json"), k).unwrap();
+        let f = render_view(&scene, &cam, &light, 0.5, 0.0, 1 + k as u64).unwrap();
         let mut obs = observe(&f, Some(&light), FeatureKind::Kd, &params).unwrap();
         for i in 0..f.width() * f.height() {
             if too_dark(&f.rgb.data[3 * i..3 * i + 3]) {
@@ -94,8 +84,7 @@ fn main() {
             out_base.to_path_buf()
         };
         let out = out.as_path();
-        let mut scene = Scene::load(&maps.join("plane.json")).unwrap();
-        scene.set_single_class(class as u8).unwrap();
+        let scene = single_class_scene(&maps.join("plane.json"), class).unwrap();
         let (d, t) = samples[sample];
         let mut ro = RenderOptions::default().with_seed(1 + 100 + (class * 10 + sample) as u64);
         if std::env::var("NO_RGB_NOISE").is_ok() {

@@ -2,49 +2,35 @@
 //! trained as in Experiment 1): the largest deviation must stay ≤ 1e-3, every classified pixel's
 //! posteriors sum to 1, and both paths classify the same pixels.
 
-use surfmap::classify::{
-    max_posterior_deviation, train, Classifier, PixelClasses, PredictionMode, TrainOptions,
-    TrainingSet,
-};
+use surfmap::classify::experiment::{render_view, single_class_scene, single_class_training_set};
+use surfmap::classify::{max_posterior_deviation, train, Classifier, PredictionMode, TrainOptions};
 use surfmap::features::{FeatureKind, FeatureParams};
-use surfmap::sim::{self, render::RenderOptions, scene::Scene};
-use surfmap::single_view::{analyse_with, observe, SingleView, SingleViewAnalyser};
+use surfmap::sim::{scene::Scene, CLASS_NAMES};
+use surfmap::single_view::{analyse_with, SingleView, SingleViewAnalyser};
 use surfmap::{CameraIntrinsics, Frame, LightSource};
 
 fn maps() -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("maps")
 }
 
+/// The camera of this test: a quarter of the bench's 640×480 frame, the same field of view.
+fn camera() -> CameraIntrinsics {
+    CameraIntrinsics::centred(320, 240, 262.5)
+}
+
 fn frame(scene: &Scene, d: f64, t: f64, seed: u64) -> Frame {
-    let cam = CameraIntrinsics::centred(320, 240, 262.5);
-    let pose = sim::camera_at_view(scene.view(), d, t).unwrap();
     let light = LightSource::at(0.06, -0.04, 0.0);
-    sim::render(
-        scene,
-        &cam,
-        &pose,
-        &light,
-        &RenderOptions::default().with_seed(seed),
-    )
-    .frame
+    render_view(scene, &camera(), &light, d, t, seed).unwrap()
 }
 
 /// The K_d model of Experiment 1 (at this test's image size) and three test frames.
 fn model_and_frames() -> (Classifier, [Frame; 3]) {
     let light = LightSource::at(0.06, -0.04, 0.0);
     let params = FeatureParams::default();
-    let classes: Vec<String> = ["painted", "timber", "rusted", "blasted"]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
-    let mut set = TrainingSet::new(3);
-    for class in 0..4 {
-        let mut scene = Scene::load(&maps().join("plane.json")).unwrap();
-        scene.set_single_class(class as u8).unwrap();
-        let f = frame(&scene, 0.5, 0.0, class as u64 + 1);
-        let obs = observe(&f, Some(&light), FeatureKind::Kd, &params).unwrap();
-        set.add_frame(&obs.features, PixelClasses::All(class), 4, 5);
-    }
+    let classes: Vec<String> = CLASS_NAMES.iter().map(|s| s.to_string()).collect();
+    let plane = maps().join("plane.json");
+    let set =
+        single_class_training_set(&plane, &camera(), &light, FeatureKind::Kd, &params, 5).unwrap();
     // C and γ as the grid search picks them for these frames (Experiment 1), fixed for speed
     let opts = TrainOptions {
         c: Some(8.0),
@@ -54,8 +40,7 @@ fn model_and_frames() -> (Classifier, [Frame; 3]) {
     let model = train(&set, FeatureKind::Kd, &classes, &opts).unwrap();
     let clf = Classifier::new(model);
     let multi = Scene::load(&maps().join("multi_planes.json")).unwrap();
-    let mut painted = Scene::load(&maps().join("plane.json")).unwrap();
-    painted.set_single_class(0).unwrap();
+    let painted = single_class_scene(&plane, 0).unwrap();
     let frames = [
         frame(&multi, 0.9, 10.0, 1000),
         frame(&multi, 1.0, 30.0, 1001),

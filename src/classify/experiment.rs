@@ -154,15 +154,55 @@ fn render(
     seed: u64,
 ) -> Result<Frame> {
     let camera = CameraIntrinsics::centred(o.width, o.height, o.focal_px);
-    let pose = sim::camera_at_view(scene.view(), distance_mm * 1e-3, tilt_deg)?;
-    let options = RenderOptions::default().with_seed(seed);
-    Ok(sim::render(scene, &camera, &pose, &o.light, &options).frame)
+    render_view(scene, &camera, &o.light, distance_mm * 1e-3, tilt_deg, seed)
 }
 
-fn single_class_scene(plane: &Path, class: usize) -> Result<Scene> {
+/// A frame of `scene` as the experiments render it: `camera` placed by [`sim::camera_at_view`]
+/// `distance_m` metres from the scene's view point at `tilt_deg` degrees of incidence, `light` in
+/// the camera optical frame (metres), default render options with sensor-noise seed `seed`.
+pub fn render_view(
+    scene: &Scene,
+    camera: &CameraIntrinsics,
+    light: &LightSource,
+    distance_m: f64,
+    tilt_deg: f64,
+    seed: u64,
+) -> Result<Frame> {
+    let pose = sim::camera_at_view(scene.view(), distance_m, tilt_deg)?;
+    let options = RenderOptions::default().with_seed(seed);
+    Ok(sim::render(scene, camera, &pose, light, &options).frame)
+}
+
+/// The scene file `plane` (`maps/plane.json`) with every surface of class index `class`.
+pub fn single_class_scene(plane: &Path, class: usize) -> Result<Scene> {
     let mut scene = Scene::load(plane)?;
     scene.set_single_class(class as u8)?;
     Ok(scene)
+}
+
+/// Experiment 1's training set of one feature kind: for each class of the scene file `plane`
+/// (`maps/plane.json`), the plane all of that class ([`single_class_scene`]) rendered by
+/// [`render_view`] at 0.5 m and 0° with noise seed class + 1 (the seeds [`run`] uses with the
+/// default [`ExperimentOptions::seed`]), its `kind` features (computed with `params`, `light`
+/// known) added with class `PixelClasses::All(class)` every `stride`-th pixel. Benches, tests
+/// and examples train their K_d model on it.
+pub fn single_class_training_set(
+    plane: &Path,
+    camera: &CameraIntrinsics,
+    light: &LightSource,
+    kind: FeatureKind,
+    params: &FeatureParams,
+    stride: usize,
+) -> Result<TrainingSet> {
+    let classes = Scene::load(plane)?.class_names().len();
+    let mut set = TrainingSet::new(kind.channels());
+    for class in 0..classes {
+        let scene = single_class_scene(plane, class)?;
+        let frame = render_view(&scene, camera, light, 0.5, 0.0, class as u64 + 1)?;
+        let obs = crate::single_view::observe(&frame, Some(light), kind, params)?;
+        set.add_frame(&obs.features, PixelClasses::All(class), classes, stride);
+    }
+    Ok(set)
 }
 
 /// Fraction of labelled pixels that got a prediction.
