@@ -444,22 +444,11 @@ fn evaluate_cost(terms: &[SampleTerms], values: &[f64], x: &Vector4<f64>) -> f64
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::brdf::test_lights::ring_lights;
 
     /// Directions of a 42-LED hemisphere (rows at 15°, 30°, 45°, 60° from the axis).
     fn lights() -> Vec<Vector3<f64>> {
-        let mut out = Vec::new();
-        for (theta, count) in [(15.0f64, 6), (30.0, 10), (45.0, 12), (60.0, 14)] {
-            for k in 0..count {
-                let phi = (k as f64 + 0.5) / count as f64 * std::f64::consts::TAU;
-                let t = theta.to_radians();
-                out.push(Vector3::new(
-                    t.sin() * phi.cos(),
-                    t.sin() * phi.sin(),
-                    -t.cos(),
-                ));
-            }
-        }
-        out
+        ring_lights(&[(15.0, 6), (30.0, 10), (45.0, 12), (60.0, 14)], 0.5)
     }
 
     fn synth(p: &BrdfParams, frame: &TangentFrame, noise: f64, seed: u64) -> Vec<LightSample> {

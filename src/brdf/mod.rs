@@ -17,6 +17,8 @@ pub mod point;
 pub mod rng;
 pub mod stack;
 pub mod surfel;
+#[cfg(test)]
+pub(crate) mod test_lights;
 pub mod truth;
 
 pub use ashikhmin_shirley::{BrdfParams, SampleTerms, TangentFrame};

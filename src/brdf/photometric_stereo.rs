@@ -122,21 +122,11 @@ pub fn corrected_normal(
 mod tests {
     use super::*;
     use crate::brdf::ashikhmin_shirley::pixel_value;
+    use crate::brdf::test_lights::ring_lights;
 
+    /// Directions of a 42-LED hemisphere (rows at 20°, 35°, 50°, 65° from the axis).
     fn lights() -> Vec<Vector3<f64>> {
-        let mut out = Vec::new();
-        for (theta, count) in [(20.0f64, 6), (35.0, 10), (50.0, 12), (65.0, 14)] {
-            for k in 0..count {
-                let phi = (k as f64 + 0.25) / count as f64 * std::f64::consts::TAU;
-                let t = theta.to_radians();
-                out.push(Vector3::new(
-                    t.sin() * phi.cos(),
-                    t.sin() * phi.sin(),
-                    -t.cos(),
-                ));
-            }
-        }
-        out
+        ring_lights(&[(20.0, 6), (35.0, 10), (50.0, 12), (65.0, 14)], 0.25)
     }
 
     #[test]

@@ -150,6 +150,7 @@ pub fn fit_point(
 mod tests {
     use super::*;
     use crate::brdf::ashikhmin_shirley::pixel_value;
+    use crate::brdf::test_lights::ring_lights;
 
     #[test]
     fn recovers_normal_and_parameters_of_a_tilted_glossy_point() {
@@ -163,20 +164,15 @@ mod tests {
         };
         let v = Vector3::new(0.03, 0.02, -1.0).normalize();
         let mut samples = Vec::new();
-        for (theta, count) in [(25.0f64, 6), (40.0, 9), (55.0, 12), (70.0, 15)] {
-            for k in 0..count {
-                let phi = (k as f64 + 0.5) / count as f64 * std::f64::consts::TAU;
-                let t = theta.to_radians();
-                let l = Vector3::new(t.sin() * phi.cos(), t.sin() * phi.sin(), -t.cos());
-                let value = pixel_value(&truth, &frame, &l, &v, 0.6);
-                if value > 0.0 {
-                    samples.push(LightSample {
-                        light_dir: l,
-                        view_dir: v,
-                        intensity: 0.6,
-                        value,
-                    });
-                }
+        for l in ring_lights(&[(25.0, 6), (40.0, 9), (55.0, 12), (70.0, 15)], 0.5) {
+            let value = pixel_value(&truth, &frame, &l, &v, 0.6);
+            if value > 0.0 {
+                samples.push(LightSample {
+                    light_dir: l,
+                    view_dir: v,
+                    intensity: 0.6,
+                    value,
+                });
             }
         }
         let r = fit_point(
