@@ -19,7 +19,7 @@
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
-use image::{ColorType, ImageEncoder};
+use image::ColorType;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
@@ -511,7 +511,7 @@ pub fn write_png16(path: &Path, width: usize, height: usize, values: &[f32]) -> 
 }
 
 /// Encode raw PNG samples (16-bit samples in native byte order, as the encoder takes them) and
-/// write atomically.
+/// write atomically (the frame images' PNG writer).
 pub fn write_png_bytes(
     path: &Path,
     data: &[u8],
@@ -519,11 +519,7 @@ pub fn write_png_bytes(
     height: usize,
     color: ColorType,
 ) -> Result<()> {
-    crate::atomic::write_with(path, |w| {
-        image::codecs::png::PngEncoder::new(w)
-            .write_image(data, width as u32, height as u32, color.into())
-            .map_err(std::io::Error::other)
-    })
+    crate::frame::write_png(path, data, width, height, color)
 }
 
 #[cfg(test)]

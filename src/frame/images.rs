@@ -200,7 +200,8 @@ pub(crate) fn decode_png(path: &Path) -> Result<image::DynamicImage> {
         .map_err(|e| Error::invalid_file(path, format!("cannot decode PNG: {e}")))
 }
 
-/// Encode raw samples as PNG and write them atomically.
+/// Encode raw samples as PNG (16-bit samples in native byte order, as the encoder takes them) and
+/// write them atomically.
 pub(crate) fn write_png(
     path: &Path,
     data: &[u8],
