@@ -6,11 +6,9 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use nalgebra::Point3;
 use surfmap::export::ply;
-use surfmap::map::synthetic::SyntheticView;
-use surfmap::map::{integrate, FrameId, MapConfig, SurfelMap};
-use surfmap::CameraIntrinsics;
+use surfmap::map::synthetic::fused_orbit_map;
+use surfmap::map::{MapConfig, SurfelMap};
 
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_surfmap"))
@@ -25,22 +23,7 @@ fn classes() -> Vec<String> {
 
 /// A map of frames `range` of run `source` (synthetic striped plane).
 fn map_of(source: &str, range: std::ops::Range<i64>) -> SurfelMap {
-    let mut m = SurfelMap::new(MapConfig::default(), classes()).unwrap();
-    for n in range {
-        let a = n as f64 * 0.9;
-        let eye = Point3::new(0.1 * a.cos(), 0.1 * a.sin(), 0.6);
-        let mut v = SyntheticView::new(
-            FrameId::new(source, n),
-            CameraIntrinsics::centred(96, 72, 100.0),
-            eye,
-            Point3::origin(),
-        );
-        v.seed = n as u64;
-        let f = v.render();
-        let r = integrate(&f.observation(), 0.01, 4, &m.config().rule).unwrap();
-        m.add_frame(r).unwrap();
-    }
-    m
+    fused_orbit_map(source, range, classes()).unwrap()
 }
 
 fn run(cmd: &mut Command) -> (i32, String, String) {

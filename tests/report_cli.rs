@@ -26,6 +26,17 @@ fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
+/// Write an empty map of two classes (painted, rusted) to `path`.
+fn write_empty_map(path: &Path) {
+    SurfelMap::new(
+        MapConfig::default(),
+        vec!["painted".into(), "rusted".into()],
+    )
+    .unwrap()
+    .write(path)
+    .unwrap();
+}
+
 #[test]
 fn bad_inputs_are_one_line_errors_and_leave_the_output_alone() {
     let dir = tempfile::tempdir().unwrap();
@@ -46,13 +57,7 @@ fn bad_inputs_are_one_line_errors_and_leave_the_output_alone() {
     );
 
     let map_path = dir.path().join("empty.map");
-    SurfelMap::new(
-        MapConfig::default(),
-        vec!["painted".into(), "rusted".into()],
-    )
-    .unwrap()
-    .write(&map_path)
-    .unwrap();
+    write_empty_map(&map_path);
     let views = dir.path().join("views.json");
     std::fs::write(&views, "[{\"joint_positions\": 3}]").unwrap();
     assert_fails(
@@ -84,13 +89,7 @@ fn bad_inputs_are_one_line_errors_and_leave_the_output_alone() {
 fn an_empty_map_still_gives_a_whole_page() {
     let dir = tempfile::tempdir().unwrap();
     let map_path = dir.path().join("empty.map");
-    SurfelMap::new(
-        MapConfig::default(),
-        vec!["painted".into(), "rusted".into()],
-    )
-    .unwrap()
-    .write(&map_path)
-    .unwrap();
+    write_empty_map(&map_path);
     let out = dir.path().join("report.html");
     let o = report(&["--map", s(&map_path), "--out", s(&out)]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -102,29 +101,11 @@ fn an_empty_map_still_gives_a_whole_page() {
 
 /// A map of `frames` synthetic views of a striped plane (enough samples per surfel to fit).
 fn fused_map(frames: i64) -> SurfelMap {
-    use nalgebra::Point3;
-    use surfmap::map::synthetic::SyntheticView;
-    use surfmap::map::{integrate, FrameId};
-    let classes: Vec<String> = ["painted", "timber", "rusted", "blasted"]
+    let classes: Vec<String> = surfmap::sim::CLASS_NAMES
         .iter()
         .map(|s| s.to_string())
         .collect();
-    let mut m = SurfelMap::new(MapConfig::default(), classes).unwrap();
-    for n in 0..frames {
-        let a = n as f64 * 0.9;
-        let eye = Point3::new(0.1 * a.cos(), 0.1 * a.sin(), 0.6);
-        let mut v = SyntheticView::new(
-            FrameId::new("r", n),
-            surfmap::CameraIntrinsics::centred(96, 72, 100.0),
-            eye,
-            Point3::origin(),
-        );
-        v.seed = n as u64;
-        let f = v.render();
-        let r = integrate(&f.observation(), 0.01, 4, &m.config().rule).unwrap();
-        m.add_frame(r).unwrap();
-    }
-    m
+    surfmap::map::synthetic::fused_orbit_map("r", 0..frames, classes).unwrap()
 }
 
 #[test]

@@ -10,7 +10,7 @@ use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaterni
 
 use super::record::FrameId;
 use super::surfel::mix64;
-use super::Observation;
+use super::{integrate, MapConfig, Observation, SurfelMap};
 use crate::classify::PosteriorImage;
 use crate::features::FeatureImage;
 use crate::frame::{CameraIntrinsics, RgbImage};
@@ -216,4 +216,33 @@ impl SyntheticFrame {
         }
         ok as f64 / n.max(1) as f64
     }
+}
+
+/// A map of `classes` fused from the synthetic views `frames` of run `source`: frame `n` looks
+/// from a 96×72 camera (focal length 100 px) at eye (0.1 cos 0.9n, 0.1 sin 0.9n, 0.6) m onto the
+/// origin of the striped plane, noise seed `n`, integrated with 1 cm cells under the default
+/// [`MapConfig`]'s fusion rule. Enough samples per surfel for the reflectance fits; the map
+/// tests and the report tests share it.
+pub fn fused_orbit_map(
+    source: &str,
+    frames: std::ops::Range<i64>,
+    classes: Vec<String>,
+) -> crate::error::Result<SurfelMap> {
+    let class_count = classes.len();
+    let mut m = SurfelMap::new(MapConfig::default(), classes)?;
+    for n in frames {
+        let a = n as f64 * 0.9;
+        let eye = Point3::new(0.1 * a.cos(), 0.1 * a.sin(), 0.6);
+        let mut v = SyntheticView::new(
+            FrameId::new(source, n),
+            CameraIntrinsics::centred(96, 72, 100.0),
+            eye,
+            Point3::origin(),
+        );
+        v.seed = n as u64;
+        let f = v.render();
+        let r = integrate(&f.observation(), 0.01, class_count, &m.config().rule)?;
+        m.add_frame(r)?;
+    }
+    Ok(m)
 }
