@@ -147,7 +147,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             ..Default::default()
         },
         greedy: GreedyOptions {
-            travel: TravelCost::of_chain(arm.chain(), p.view_time),
+            travel: TravelCost::of(&arm, p.view_time),
             ..Default::default()
         },
         aimed: sources.aimed.then(|| p.steer()),

@@ -15,9 +15,10 @@
 //!    standoff or tilt, not the same picture again). After each layer, views whose every surfel
 //!    is seen more than `L` times without them are dropped (redundancy pruning).
 //! 4. Fly each layer pass by pass: the chosen views of one pass in its boustrophedon order, the
-//!    passes in nearest-neighbour order of joint travel (the largest joint change; each pass
-//!    entered from its nearer end), the path then shortened by 2-opt, and solve IK along the way
-//!    seeded with the previous view's joints when that moves the arm less.
+//!    passes in nearest-neighbour order of travel time (the slowest joint relative to its URDF
+//!    speed limit, [`super::travel`]; each pass entered from its nearer end), the path then
+//!    shortened by 2-opt, and solve IK along the way seeded with the previous view's joints when
+//!    that makes the move shorter.
 //!
 //! Positions in metres in the frame of the surfels, which is the frame the [`Reachability`]
 //! takes poses in (the robot base frame for planning).
@@ -28,6 +29,7 @@ use super::candidates::{feasible_view, Candidate};
 use super::reach::{JointValues, Reachability, Reached};
 use super::surfels::PlanSurfel;
 use super::sweep::{plan_passes, SweepOptions};
+use super::travel::TravelCost;
 use super::view::{look_at, Sensor};
 use super::visibility::{camera_is_clear, Occluder, VisibilityRules};
 
@@ -289,12 +291,14 @@ pub fn cover_pass_views(
     let mut layer_views = Vec::new();
     let mut layer_covered = Vec::new();
     let mut here: Option<JointValues> = start.cloned();
+    // Only the move times matter for the order, not the view time.
+    let travel = TravelCost::of(robot, 1.0);
     for layer in 1..=options.layers.max(1) {
         let chosen = cover_layer(&mut cands, &mut used, &mut counts, layer as u32, options);
         if chosen.is_empty() {
             break;
         }
-        let ordered = order_layer(&cands, &chosen, here.as_ref());
+        let ordered = order_layer(&cands, &chosen, here.as_ref(), &travel);
         layer_views.push(ordered.len());
         layer_covered.push(counts.iter().filter(|&&c| c > 0).count());
         for i in ordered {
@@ -304,7 +308,7 @@ pub fn cover_pass_views(
             views.push(v);
         }
     }
-    reseed_ik(&mut views, start, occ, rules, robot);
+    reseed_ik(&mut views, start, occ, rules, robot, &travel);
     CoverageSweep {
         views,
         layer_views,
@@ -364,8 +368,13 @@ fn cover_layer(
 }
 
 /// The chosen views of a layer in flying order: pass by pass (boustrophedon order inside a pass,
-/// entered from its nearer end), passes in nearest-neighbour order of joint travel from `from`.
-fn order_layer(cands: &[SweepView], chosen: &[usize], from: Option<&JointValues>) -> Vec<usize> {
+/// entered from its nearer end), passes in nearest-neighbour order of travel time from `from`.
+fn order_layer(
+    cands: &[SweepView],
+    chosen: &[usize],
+    from: Option<&JointValues>,
+    travel: &TravelCost,
+) -> Vec<usize> {
     let mut groups: std::collections::BTreeMap<usize, Vec<usize>> = Default::default();
     for &i in chosen {
         groups.entry(cands[i].pass).or_default().push(i);
@@ -387,8 +396,8 @@ fn order_layer(cands: &[SweepView], chosen: &[usize], from: Option<&JointValues>
                 let mut best = (0, false, f64::INFINITY);
                 for (gi, g) in groups.iter().enumerate() {
                     let last = *g.last().expect("groups are not empty");
-                    let d_first = q.travel_to(joints(g[0]));
-                    let d_last = q.travel_to(joints(last));
+                    let d_first = travel.seconds(q, joints(g[0]));
+                    let d_last = travel.seconds(q, joints(last));
                     if d_first < best.2 {
                         best = (gi, false, d_first);
                     }
@@ -406,7 +415,7 @@ fn order_layer(cands: &[SweepView], chosen: &[usize], from: Option<&JointValues>
         here = Some(joints(*g.last().expect("groups are not empty")).clone());
         out.extend(g);
     }
-    two_opt(&mut out, &|a, b| joints(a).travel_to(joints(b)));
+    two_opt(&mut out, &|a, b| travel.seconds(joints(a), joints(b)));
     out
 }
 
@@ -447,21 +456,22 @@ fn two_opt(order: &mut [usize], cost: &dyn Fn(usize, usize) -> f64) {
     }
 }
 
-/// Solve each view's IK again from the previous view's joints and keep the answer if it moves
-/// the arm less (the camera pose is the same within the IK tolerance).
+/// Solve each view's IK again from the previous view's joints and keep the answer if that is a
+/// shorter move in time (the camera pose is the same within the IK tolerance).
 fn reseed_ik(
     views: &mut [SweepView],
     start: Option<&JointValues>,
     occ: &dyn Occluder,
     rules: &VisibilityRules,
     robot: &dyn Reachability,
+    travel: &TravelCost,
 ) {
     let mut previous = start.cloned();
     for v in views.iter_mut() {
         if let Some(prev) = &previous {
             if let Some(r) = robot.reach(&v.reached.camera_to_base, Some(prev)) {
                 if camera_is_clear(&r.camera_to_base, occ, rules)
-                    && prev.travel_to(&r.joints) < prev.travel_to(&v.reached.joints)
+                    && travel.seconds(prev, &r.joints) < travel.seconds(prev, &v.reached.joints)
                 {
                     v.reached = r;
                 }

@@ -363,14 +363,15 @@ impl InspectWorld {
         .ok()
     }
 
-    /// `reached` solved again by IK from `seed` if that stays clear of the structure and moves
-    /// the arm less (the camera pose is the same within the IK tolerance); else `reached`.
+    /// `reached` solved again by IK from `seed` if that stays clear of the structure and is a
+    /// shorter move in time (the camera pose is the same within the IK tolerance); else `reached`.
     pub fn reseeded(&self, reached: Reached, seed: Option<&JointValues>) -> Reached {
         let Some(q) = seed else { return reached };
+        let travel = TravelCost::of(&self.arm, 1.0);
         match self.arm.reach(&reached.camera_to_base, Some(q)) {
             Some(r)
                 if camera_is_clear(&r.camera_to_base, &self.occluder, &self.rules)
-                    && q.travel_to(&r.joints) < q.travel_to(&reached.joints) =>
+                    && travel.seconds(q, &r.joints) < travel.seconds(q, &reached.joints) =>
             {
                 r
             }
@@ -506,7 +507,7 @@ impl InspectWorld {
         let mut rng = SplitMix64::new(options.seed ^ 0x5a17);
         let mut planning = self.prior.surfels.clone();
         let mut previous: Option<JointValues> = None;
-        let travel = TravelCost::of_chain(self.arm.chain(), options.view_time_s);
+        let travel = TravelCost::of(&self.arm, options.view_time_s);
         let mut library = if options.sweep_views {
             self.library.clone()
         } else {

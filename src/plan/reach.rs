@@ -41,6 +41,9 @@ pub trait Reachability: Sync {
         -> Option<Reached>;
     /// Forward kinematics of `joints`.
     fn forward(&self, joints: &JointValues) -> Isometry3<f64>;
+    /// Speed limit of each joint, in [`JointValues`] order (rad/s, m/s; `f64::INFINITY` where
+    /// none is known), for the travel time between views ([`super::travel::TravelCost`]).
+    fn speed_limits(&self) -> Vec<f64>;
 }
 
 /// A free-flying camera: every pose is reachable, the "joints" are the pose itself
@@ -66,6 +69,10 @@ impl Reachability for FreeCamera {
             nalgebra::Vector3::new(j.0[0], j.0[1], j.0[2]),
             nalgebra::Vector3::new(j.0[3], j.0[4], j.0[5]),
         )
+    }
+    /// 1 m/s and 1 rad/s.
+    fn speed_limits(&self) -> Vec<f64> {
+        vec![1.0; 6]
     }
 }
 
@@ -204,6 +211,9 @@ impl Reachability for ArmReach {
     fn forward(&self, joints: &JointValues) -> Isometry3<f64> {
         self.chain.forward_vec(&joints.0)
     }
+    fn speed_limits(&self) -> Vec<f64> {
+        self.chain.speed_limits().to_vec()
+    }
 }
 
 /// An arm whose base sits at `base_to_world` in a world frame: poses in and out are in the
@@ -235,6 +245,9 @@ impl<R: Reachability> Reachability for PlacedArm<R> {
     }
     fn forward(&self, joints: &JointValues) -> Isometry3<f64> {
         self.base_to_world * self.arm.forward(joints)
+    }
+    fn speed_limits(&self) -> Vec<f64> {
+        self.arm.speed_limits()
     }
 }
 

@@ -12,9 +12,11 @@
 //! i.e. it ranks views by gain per second of the robot's time. (Before, the score halved at a
 //! fixed 1 rad of the largest joint change, which for the UR5e — π rad/s on its three large
 //! joints, 2π rad/s on the wrist — meant a 0.3 s move cost as much as a whole view.)
+//! The coverage sweep orders its views by the same travel time, and a view's IK is solved again
+//! from the previous joints when that makes the move shorter in time.
 //! Units: radians (metres for prismatic joints) and seconds.
 
-use super::reach::JointValues;
+use super::reach::{JointValues, Reachability};
 
 /// Time cost of the moves between views (see the module doc).
 #[derive(Debug, Clone, PartialEq)]
@@ -50,9 +52,10 @@ impl TravelCost {
         }
     }
 
-    /// The speed limits of a URDF chain ([`crate::robot::Chain::speed_limits`]).
-    pub fn of_chain(chain: &crate::robot::Chain, view_time_s: f64) -> Self {
-        Self::new(chain.speed_limits().to_vec(), view_time_s)
+    /// The speed limits of an arm ([`Reachability::speed_limits`]; for a URDF chain its
+    /// joints' `velocity`, [`crate::robot::Chain::speed_limits`]).
+    pub fn of(arm: &dyn Reachability, view_time_s: f64) -> Self {
+        Self::new(arm.speed_limits(), view_time_s)
     }
 
     /// Fixed time of a view, seconds.
@@ -119,8 +122,9 @@ mod tests {
         let robot =
             crate::robot::RobotModel::from_file(std::path::Path::new("robots/ur5e_camera.urdf"))
                 .unwrap();
-        let chain = robot.chain("camera_color_optical_frame").unwrap();
-        let c = TravelCost::of_chain(&chain, 1.0);
+        let arm =
+            super::super::reach::ArmReach::new(robot.chain("camera_color_optical_frame").unwrap());
+        let c = TravelCost::of(&arm, 1.0);
         let a = JointValues(vec![0.0; 6]);
         let mut b = a.clone();
         b.0[0] = std::f64::consts::PI; // the base, velocity="3.14159"
