@@ -3,20 +3,13 @@
 //! written `params.npy` / `normals.npy` / `clusters.png` (read with `npyz` and `image`) against the
 //! simulator's truth files.
 
-use std::path::Path;
-use std::process::Command;
+mod common;
 
+use std::path::Path;
+
+/// Run `surfmap args`, which must succeed; its output.
 fn surfmap(args: &[&str]) -> std::process::Output {
-    let out = Command::new(env!("CARGO_BIN_EXE_surfmap"))
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "surfmap {args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
+    common::succeeds(common::surfmap().args(args))
 }
 
 fn npy(path: &Path) -> (Vec<u64>, Vec<f32>) {

@@ -7,8 +7,9 @@
 //! must be equal. The per-frame single-view accuracies must equal the ones `fuse` computes on
 //! its own per frame (another code path).
 
+mod common;
+
 use std::path::Path;
-use std::process::Command;
 
 use surfmap::classify::{Classifier, SurfaceModel};
 use surfmap::log::{read_frames, SyncOptions, Topics};
@@ -20,19 +21,11 @@ use surfmap::LightSource;
 const CAMERA: &str = "camera_color_optical_frame";
 const SIZE: [&str; 6] = ["--width", "64", "--height", "48", "--focal-px", "52.5"];
 
+/// Run `surfmap args` on one thread, which must succeed; its standard output.
 fn surfmap(args: &[&str]) -> String {
-    let out = Command::new(env!("CARGO_BIN_EXE_surfmap"))
-        .args(args)
-        .env("RAYON_NUM_THREADS", "1")
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "surfmap {}: {}",
-        args.join(" "),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout).unwrap()
+    let mut cmd = common::surfmap();
+    cmd.args(args).env("RAYON_NUM_THREADS", "1");
+    String::from_utf8(common::succeeds(&mut cmd).stdout).unwrap()
 }
 
 #[test]

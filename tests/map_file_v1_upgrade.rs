@@ -4,8 +4,9 @@
 //! geometry, counts, K_d unchanged), its samples are valid, and `surfmap merge` of it alone writes
 //! a version-2 file that is smaller and reads back as the same map, bit for bit.
 
+mod common;
+
 use std::path::Path;
-use std::process::Command;
 
 use surfmap::export::ply;
 use surfmap::map::file::{FORMAT_VERSION, FORMAT_VERSION_V1};
@@ -14,18 +15,9 @@ use surfmap::map::SurfelMap;
 const V1_MAP: &str = "tests/fixtures/map_v1/bridge_v1.surfmap";
 const V1_PLY: &str = "tests/fixtures/map_v1/bridge_v1.ply";
 
+/// Run `surfmap args`, which must succeed; its standard output.
 fn surfmap(args: &[&str]) -> String {
-    let o = Command::new(env!("CARGO_BIN_EXE_surfmap"))
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(
-        o.status.success(),
-        "surfmap {}: {}",
-        args.join(" "),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8(o.stdout).unwrap()
+    String::from_utf8(common::succeeds(common::surfmap().args(args)).stdout).unwrap()
 }
 
 fn version_of(path: &Path) -> u32 {

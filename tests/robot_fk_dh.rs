@@ -3,9 +3,11 @@
 //! T = Π_i Rz(θ_i)·Tz(d_i)·Tx(a_i)·Rx(α_i), written out here as plain 4×4 matrices, independent
 //! of the URDF code. The URDF's `base` frame is the DH base and `tool0` the DH flange frame.
 
-use std::path::Path;
-use std::process::Command;
+mod common;
 
+use std::path::Path;
+
+use common::{succeeds_json, surfmap, JOINTS as NAMES};
 use nalgebra::Matrix4;
 use surfmap::robot::{JointPositions, RobotModel};
 
@@ -18,14 +20,6 @@ const ALPHA: [f64; 6] = [
     std::f64::consts::FRAC_PI_2,
     -std::f64::consts::FRAC_PI_2,
     0.0,
-];
-const NAMES: [&str; 6] = [
-    "shoulder_pan_joint",
-    "shoulder_lift_joint",
-    "elbow_joint",
-    "wrist_1_joint",
-    "wrist_2_joint",
-    "wrist_3_joint",
 ];
 
 /// The standard DH link transform, element by element.
@@ -101,24 +95,18 @@ fn cli_fk_prints_the_dh_pose_of_the_camera() {
         .zip(q)
         .map(|(n, v)| format!("{n}={v}"))
         .collect();
-    let out = Command::new(env!("CARGO_BIN_EXE_surfmap"))
-        .args([
-            "robot",
-            "fk",
-            "--robot",
-            "robots/ur5e_camera.urdf",
-            "--link",
-        ])
-        .arg("camera_color_optical_frame")
-        .args(["--joints", &joints.join(",")])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let v = succeeds_json(
+        surfmap()
+            .args([
+                "robot",
+                "fk",
+                "--robot",
+                "robots/ur5e_camera.urdf",
+                "--link",
+            ])
+            .arg("camera_color_optical_frame")
+            .args(["--joints", &joints.join(",")]),
     );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let p: Vec<f64> = serde_json::from_value(v["position"].clone()).unwrap();
     let quat: Vec<f64> = serde_json::from_value(v["quaternion_xyzw"].clone()).unwrap();
     assert_eq!(quat.len(), 4);

@@ -4,8 +4,11 @@
 //! `mcap` + `mcap-ros2-support` (lz4 chunks; 32FC1 depth). `make_fixture.py` there made them; the
 //! expected pixels and joint values follow its formulas.
 
+mod common;
+
 use std::path::Path;
 
+use common::{succeeds_json, surfmap, JOINTS as NAMES};
 use surfmap::log::{read_frames, InspectionLog, SyncOptions, Topics};
 
 const W: usize = 8;
@@ -28,15 +31,6 @@ fn joint(j: usize, t: f64) -> f64 {
     let frac = t - t.floor();
     0.1 * j as f64 + 0.25 * t.floor() + if frac > 0.5 { 0.5 * (frac - 0.5) } else { 0.0 }
 }
-
-const NAMES: [&str; 6] = [
-    "shoulder_pan_joint",
-    "shoulder_lift_joint",
-    "elbow_joint",
-    "wrist_1_joint",
-    "wrist_2_joint",
-    "wrist_3_joint",
-];
 
 fn check_frames(path: &Path, n: usize, depth_offset_ns: i64) {
     let options = SyncOptions {
@@ -98,21 +92,12 @@ fn reads_the_mcap_ros2_support_fixture() {
 
 #[test]
 fn log_info_counts_the_fixture() {
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_surfmap"))
-        .args([
-            "log",
-            "info",
-            "tests/fixtures/rosbag2/rosbags_zstd.mcap",
-            "--json",
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = succeeds_json(surfmap().args([
+        "log",
+        "info",
+        "tests/fixtures/rosbag2/rosbags_zstd.mcap",
+        "--json",
+    ]));
     assert_eq!(v["messages"], 42);
     assert_eq!(v["synchronised_frames"], 3);
     assert_eq!(v["dropped_frames"], 0);

@@ -3,8 +3,11 @@
 //! (ISO 25178-2, least-squares levelling) with `tests/fixtures/roughness/make_reference.py` on the
 //! height maps beside it. Agreement within 0.5 % is required for every parameter.
 
+mod common;
+
 use std::path::Path;
-use std::process::Command;
+
+use common::{succeeds_json, surfmap};
 
 fn fixtures() -> &'static Path {
     Path::new(concat!(
@@ -14,19 +17,13 @@ fn fixtures() -> &'static Path {
 }
 
 fn run_roughness(height: &Path, spacing_um: f64, out: &Path) -> serde_json::Value {
-    let status = Command::new(env!("CARGO_BIN_EXE_surfmap"))
-        .args(["roughness", "--height"])
-        .arg(height)
-        .args(["--spacing-um", &spacing_um.to_string(), "--out"])
-        .arg(out)
-        .output()
-        .unwrap();
-    assert!(
-        status.status.success(),
-        "{}",
-        String::from_utf8_lossy(&status.stderr)
+    let printed = succeeds_json(
+        surfmap()
+            .args(["roughness", "--height"])
+            .arg(height)
+            .args(["--spacing-um", &spacing_um.to_string(), "--out"])
+            .arg(out),
     );
-    let printed: serde_json::Value = serde_json::from_slice(&status.stdout).unwrap();
     let written: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out).unwrap()).unwrap();
     assert_eq!(printed, written);

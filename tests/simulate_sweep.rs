@@ -4,8 +4,12 @@
 //! higher rate than images, the truth sidecar agrees with the log, and `log info` finds no
 //! dropped frames.
 
+mod common;
+
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Command;
+
+use common::{succeeds, succeeds_json, surfmap};
 
 use surfmap::log::{read_frames, SyncOptions, Topics};
 use surfmap::robot::RobotModel;
@@ -17,24 +21,13 @@ use surfmap::LightSource;
 /// `surfmap simulate sweep` of the UR5e with its camera over `structure`, the log written to
 /// `out`; the caller adds the layout and image options.
 fn sweep(structure: &Path, out: &Path) -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_surfmap"));
+    let mut c = surfmap();
     c.args(["simulate", "sweep", "--robot", "robots/ur5e_camera.urdf"])
         .arg("--structure")
         .arg(structure)
         .arg("--out")
         .arg(out);
     c
-}
-
-/// Run `cmd`; assert that it succeeded (showing its stderr if not) and return its output.
-fn succeeds(cmd: &mut Command) -> Output {
-    let output = cmd.output().unwrap();
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    output
 }
 
 #[test]
@@ -109,7 +102,7 @@ fn sweep_log_reads_back_as_rendered() {
         );
         assert_eq!(f.frame.labels, r.frame.labels);
     }
-    let info = succeeds(
+    let v = succeeds_json(
         Command::new(env!("CARGO_BIN_EXE_surfmap"))
             .args([
                 "log",
@@ -120,7 +113,6 @@ fn sweep_log_reads_back_as_rendered() {
             ])
             .arg(&out),
     );
-    let v: serde_json::Value = serde_json::from_slice(&info.stdout).unwrap();
     assert_eq!(v["synchronised_frames"], truth.frames.len());
     assert_eq!(v["dropped_frames"], 0);
 }

@@ -1,8 +1,10 @@
-//! Helpers shared by the log tests: synthetic frames and a small inspection log written with the
-//! crate's own writer.
+//! Helpers shared by the integration tests: running the real binary (one-line errors, success
+//! with its stderr shown otherwise), the UR5e joint names, and for the log tests synthetic frames
+//! and a small inspection log written with the crate's own writer.
 #![allow(dead_code)]
 
 use std::path::Path;
+use std::process::{Command, Output};
 
 use surfmap::frame::{CameraIntrinsics, DepthImage, LabelImage, RgbImage};
 use surfmap::log::{ChunkCompression, DepthEncoding, LogWriter, Topics};
@@ -116,13 +118,32 @@ pub fn write_log(
     wr.finish().unwrap();
 }
 
+/// A command running the `surfmap` binary under test.
+pub fn surfmap() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_surfmap"))
+}
+
+/// Run `cmd`; assert that it succeeded (showing the command and its stderr if not) and return its
+/// output.
+pub fn succeeds(cmd: &mut Command) -> Output {
+    let out = cmd.output().unwrap();
+    assert!(
+        out.status.success(),
+        "{cmd:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// Run `cmd` as [`succeeds`] does and parse its standard output as JSON.
+pub fn succeeds_json(cmd: &mut Command) -> serde_json::Value {
+    serde_json::from_slice(&succeeds(cmd).stdout).unwrap()
+}
+
 /// Run the binary; return (exit code, stderr). Asserts it did not panic and, on failure, printed
 /// exactly one line.
 pub fn run_surfmap(args: &[&str]) -> (i32, String) {
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_surfmap"))
-        .args(args)
-        .output()
-        .unwrap();
+    let out = surfmap().args(args).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr).to_string();
     assert!(!err.contains("panicked"), "panic: {err}");
     let code = out.status.code().unwrap_or(-1);
