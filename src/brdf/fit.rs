@@ -83,6 +83,20 @@ pub fn fit_samples(
 ) -> Option<BrdfFit> {
     let mut terms = Vec::with_capacity(samples.len());
     let mut values = Vec::with_capacity(samples.len());
+    push_usable_terms(samples, frame, &mut terms, &mut values, |_| {});
+    fit_terms(&terms, &values, opts, 0, None)
+}
+
+/// Append the model terms and measured values of the usable `samples` in `frame` to `terms` and
+/// `values`: a finite value, a positive light intensity, and the light and the camera above the
+/// tangent plane. `kept` sees each sample used, in order.
+pub(crate) fn push_usable_terms(
+    samples: &[LightSample],
+    frame: &TangentFrame,
+    terms: &mut Vec<SampleTerms>,
+    values: &mut Vec<f64>,
+    mut kept: impl FnMut(&LightSample),
+) {
     for s in samples {
         if !(s.value.is_finite() && s.intensity > 0.0) {
             continue;
@@ -90,9 +104,9 @@ pub fn fit_samples(
         if let Some(t) = SampleTerms::new(frame, &s.light_dir, &s.view_dir, s.intensity) {
             terms.push(t);
             values.push(s.value);
+            kept(s);
         }
     }
-    fit_terms(&terms, &values, opts, 0, None)
 }
 
 /// Fit from precomputed terms and measured values (same length). `stream` is mixed into the seed

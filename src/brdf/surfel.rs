@@ -53,7 +53,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::ashikhmin_shirley::{BrdfParams, SampleTerms, TangentFrame};
-use super::fit::{fit_samples, fit_terms, BrdfFit, FitOptions, LightSample};
+use super::fit::{fit_samples, fit_terms, push_usable_terms, BrdfFit, FitOptions, LightSample};
 use super::stack::Channel;
 use crate::error::{Error, Result};
 use crate::map::{ReflectanceSample, Surfel, SurfelMap};
@@ -274,16 +274,7 @@ pub fn fit_light_samples(
     let mut terms = Vec::with_capacity(samples.len());
     let mut values = Vec::with_capacity(samples.len());
     let mut kept = Vec::with_capacity(samples.len());
-    for s in samples {
-        if !(s.value.is_finite() && s.intensity > 0.0) {
-            continue;
-        }
-        if let Some(t) = SampleTerms::new(frame, &s.light_dir, &s.view_dir, s.intensity) {
-            terms.push(t);
-            values.push(s.value);
-            kept.push(*s);
-        }
-    }
+    push_usable_terms(samples, frame, &mut terms, &mut values, |s| kept.push(*s));
     let spread_deg = half_vector_spread_deg(&kept);
     let full = if kept.len() >= opts.fit.min_samples && spread_deg >= opts.min_spread_deg {
         fit_terms(&terms, &values, &opts.fit, stream, None)
