@@ -8,13 +8,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use surfmap::frame::{CameraIntrinsics, DepthImage, RgbImage};
 use surfmap::log::{read_frames, DepthEncoding, LogWriter, SyncOptions, Topics};
 use surfmap::robot::JointPositions;
-
-fn hash(i: u64) -> u64 {
-    let mut z = i.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
+use surfmap::sim::rng::mix64 as hash;
 
 fn write_log(path: &std::path::Path) {
     let (w, h) = (640usize, 480usize);

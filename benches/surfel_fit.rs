@@ -8,30 +8,22 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::Vector3;
 use rayon::prelude::*;
 use surfmap::brdf::ashikhmin_shirley::{pixel_value, BrdfParams, TangentFrame};
+use surfmap::brdf::rng::SplitMix64;
 use surfmap::brdf::surfel::{fit_light_samples, SurfelFitOptions};
 use surfmap::brdf::LightSample;
 
 const SURFELS: usize = 30_000;
 const SAMPLES: usize = 16;
 
-/// A small deterministic generator (splitmix64).
-fn unit(state: &mut u64) -> f64 {
-    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    let mut z = *state;
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-}
-
 fn sample_sets(frame: &TangentFrame, truth: &BrdfParams, e1: f64) -> Vec<Vec<LightSample>> {
-    let mut rng = 7u64;
+    let mut rng = SplitMix64::new(7);
     (0..SURFELS)
         .map(|_| {
             (0..SAMPLES)
                 .map(|_| {
-                    let theta = 40f64.to_radians() * unit(&mut rng).sqrt();
-                    let phi = std::f64::consts::TAU * unit(&mut rng);
-                    let d = 0.4 + 0.4 * unit(&mut rng);
+                    let theta = 40f64.to_radians() * rng.uniform().sqrt();
+                    let phi = std::f64::consts::TAU * rng.uniform();
+                    let d = 0.4 + 0.4 * rng.uniform();
                     let cam = Vector3::new(
                         theta.sin() * phi.cos(),
                         theta.sin() * phi.sin(),

@@ -78,14 +78,9 @@ impl VoxelKey {
     }
 }
 
-/// A 64-bit mixing hash (splitmix64 finaliser): stable across runs and machines.
-#[inline]
-pub fn mix64(mut x: u64) -> u64 {
-    x = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    x = (x ^ (x >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    x = (x ^ (x >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    x ^ (x >> 31)
-}
+/// The 64-bit mixing hash of voxel keys and frame identities: the simulator's splitmix64
+/// finaliser, stable across runs and machines.
+pub use crate::sim::rng::mix64;
 
 /// One reflectance observation of a surfel by one frame, in the URDF root frame: the means over
 /// the frame's pixels in the surfel, stored compactly (24 bytes instead of 48) because a surfel
