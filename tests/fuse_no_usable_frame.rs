@@ -8,7 +8,7 @@ mod common;
 
 use std::path::Path;
 
-use common::{images, model_and_light, run_surfmap, write_log, JOINTS, T0};
+use common::{fuse_args, images, model_and_light, run_surfmap, write_log, JOINTS, T0};
 use surfmap::frame::CameraIntrinsics;
 use surfmap::log::{ChunkCompression, DepthEncoding, LogWriter, Topics};
 use surfmap::map::{MapConfig, SurfelMap};
@@ -41,24 +41,6 @@ fn write_moving_log(path: &Path, n: usize) {
             .unwrap();
     }
     wr.finish().unwrap();
-}
-
-fn fuse_args<'a>(log: &'a str, model: &'a str, light: &'a str, out: &'a str) -> Vec<&'a str> {
-    vec![
-        "fuse",
-        "--log",
-        log,
-        "--robot",
-        "robots/ur5e_camera.urdf",
-        "--camera-frame",
-        "camera_color_optical_frame",
-        "--model",
-        model,
-        "--light",
-        light,
-        "--out",
-        out,
-    ]
 }
 
 #[test]

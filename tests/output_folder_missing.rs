@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{model_and_light, run_surfmap, write_log};
+use common::{fuse_args, model_and_light, run_surfmap, write_log};
 use surfmap::log::{ChunkCompression, DepthEncoding};
 
 const MAP: &str = "tests/fixtures/map_v1/bridge_v1.surfmap";
@@ -26,23 +26,10 @@ fn outputs_in_missing_folders_are_refused_before_any_work() {
     );
     let out = dir.path().join("ok.map");
     let fuse = |out: &str, stats: &str| {
-        run_surfmap(&[
-            "fuse",
-            "--log",
-            &s(&log),
-            "--robot",
-            "robots/ur5e_camera.urdf",
-            "--camera-frame",
-            "camera_color_optical_frame",
-            "--model",
-            &s(&model),
-            "--light",
-            &s(&light),
-            "--out",
-            out,
-            "--stats",
-            stats,
-        ])
+        let (log, model, light) = (s(&log), s(&model), s(&light));
+        let mut args = fuse_args(&log, &model, &light, out);
+        args.extend(["--stats", stats]);
+        run_surfmap(&args)
     };
     let bad_map = missing.join("m.map");
     let (code, err) = fuse(&s(&bad_map), &s(&dir.path().join("stats.json")));

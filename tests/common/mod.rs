@@ -226,5 +226,25 @@ pub fn model_and_light(dir: &Path) -> (std::path::PathBuf, std::path::PathBuf) {
     (model_path, light_path)
 }
 
+/// The arguments of `surfmap fuse` of `log` (written by [`write_log`]) with the UR5e and its
+/// camera frame, `model` and `light` (from [`model_and_light`]), into the map `out`.
+pub fn fuse_args<'a>(log: &'a str, model: &'a str, light: &'a str, out: &'a str) -> Vec<&'a str> {
+    vec![
+        "fuse",
+        "--log",
+        log,
+        "--robot",
+        "robots/ur5e_camera.urdf",
+        "--camera-frame",
+        "camera_color_optical_frame",
+        "--model",
+        model,
+        "--light",
+        light,
+        "--out",
+        out,
+    ]
+}
+
 /// The classes of [`model_and_light`]'s model.
 pub const MODEL_CLASSES: [&str; 4] = ["painted", "timber", "rusted", "blasted"];
