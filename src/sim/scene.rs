@@ -715,15 +715,16 @@ impl Scene {
             .map_or(f64::INFINITY, |n| n.distance)
     }
 
+    /// The name of class id `class`; an error naming the scene's classes if there is none.
+    fn class_name_of(&self, class: u8) -> Result<String> {
+        self.classes.get(class as usize).cloned().ok_or_else(|| {
+            Error::InvalidInput(format!("class id {class} is not in {:?}", self.classes))
+        })
+    }
+
     /// Make every face one class with no patches (single-surface scenes, `--material`).
     pub fn set_single_class(&mut self, class: u8) -> Result<()> {
-        let name = self
-            .classes
-            .get(class as usize)
-            .ok_or_else(|| {
-                Error::InvalidInput(format!("class id {class} is not in {:?}", self.classes))
-            })?
-            .clone();
+        let name = self.class_name_of(class)?;
         for f in &mut self.faces {
             f.class = class;
             f.patches.clear();
@@ -746,13 +747,7 @@ impl Scene {
 
     /// Override fields of class `class`'s material.
     pub fn override_material(&mut self, class: u8, o: &MaterialOverride) -> Result<()> {
-        let name = self
-            .classes
-            .get(class as usize)
-            .ok_or_else(|| {
-                Error::InvalidInput(format!("class id {class} is not in {:?}", self.classes))
-            })?
-            .clone();
+        let name = self.class_name_of(class)?;
         let m = self.materials[class as usize].with(o);
         m.validate()
             .map_err(|e| Error::InvalidInput(format!("material \"{name}\": {e}")))?;
