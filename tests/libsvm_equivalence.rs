@@ -69,6 +69,22 @@ fn max_diff(a: &[f64], b: &[f64]) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// Print the largest deviations from the reference of `who`'s decision values and probabilities
+/// on model `what`, and require both to be at most 1e-3.
+fn within_reference(what: &str, who: &str, worst_dec: f64, worst_prob: f64) {
+    println!(
+        "{what}: {who}: max |Δ decision| = {worst_dec:.2e}, max |Δ probability| = {worst_prob:.2e}"
+    );
+    assert!(
+        worst_dec <= 1e-3,
+        "{what}: decision values differ by {worst_dec}"
+    );
+    assert!(
+        worst_prob <= 1e-3,
+        "{what}: probabilities differ by {worst_prob}"
+    );
+}
+
 /// Check a libsvm-rs model (labels 1..4) against the reference with libsvm-rs's own prediction.
 fn check_trained(
     model: &libsvm_rs::SvmModel,
@@ -89,15 +105,7 @@ fn check_trained(
         );
         worst_prob = worst_prob.max(max_diff(&prob, &r.probabilities[i]));
     }
-    println!("{what}: trained by libsvm-rs: max |Δ decision| = {worst_dec:.2e}, max |Δ probability| = {worst_prob:.2e}");
-    assert!(
-        worst_dec <= 1e-3,
-        "{what}: decision values differ by {worst_dec}"
-    );
-    assert!(
-        worst_prob <= 1e-3,
-        "{what}: probabilities differ by {worst_prob}"
-    );
+    within_reference(what, "trained by libsvm-rs", worst_dec, worst_prob);
 }
 
 /// Check our exact evaluator on a model against the reference (classes 0..3 = labels 1..4).
@@ -128,15 +136,7 @@ fn check_ours(model: &SurfaceModel, test: &libsvm_rs::SvmProblem, r: &Reference,
         exact.posterior(&raw, &mut s, &mut p);
         assert_eq!(surfmap::classify::argmax(&p) as i32 + 1, r.prob_labels[i]);
     }
-    println!("{what}: surfmap evaluator: max |Δ decision| = {worst_dec:.2e}, max |Δ probability| = {worst_prob:.2e}");
-    assert!(
-        worst_dec <= 1e-3,
-        "{what}: decision values differ by {worst_dec}"
-    );
-    assert!(
-        worst_prob <= 1e-3,
-        "{what}: probabilities differ by {worst_prob}"
-    );
+    within_reference(what, "surfmap evaluator", worst_dec, worst_prob);
 }
 
 #[test]
