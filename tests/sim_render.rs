@@ -18,6 +18,17 @@ fn scene_from(json: &str) -> Scene {
     Scene::from_description(serde_json::from_str(json).unwrap()).unwrap()
 }
 
+/// The painted plane of [`plane_scene`] with neither specular lobe nor texture (a uniform
+/// Lambertian surface), plus the `extra` surfaces.
+fn matte_painted_plane(extra: &str) -> Scene {
+    plane_scene(
+        "painted",
+        r#""painted":{"specular":0.0,"texture":0.0}"#,
+        "",
+        extra,
+    )
+}
+
 /// A plane at y = 0 facing −y, one class, optionally with extra surfaces and patches.
 fn plane_scene(class: &str, materials: &str, patches: &str, extra: &str) -> Scene {
     scene_from(&format!(
@@ -125,12 +136,7 @@ fn labels_follow_the_patch_layout() {
 #[test]
 fn lambert_inverse_square_and_cosine_law() {
     // uniform matte surface: I r² / cos θ_i = E k_d for every pixel, distance and angle
-    let scene = plane_scene(
-        "painted",
-        r#""painted":{"specular":0.0,"texture":0.0}"#,
-        "",
-        "",
-    );
+    let scene = matte_painted_plane("");
     let kd = scene.material(0).albedo;
     let cam = CameraIntrinsics::centred(320, 240, 262.5);
     let o = RenderOptions::noise_free();
@@ -202,12 +208,7 @@ fn lambert_inverse_square_and_cosine_law() {
 fn shadow_falls_where_the_occluder_projects_from_the_light() {
     // a 4 cm square at y = −0.1 between the camera (y = −0.5) and the plane
     let occluder = r#",{"type":"quad","name":"occluder","origin":[-0.02,-0.1,-0.02],"u":[0.04,0,0],"v":[0,0,0.04],"class":"timber"}"#;
-    let scene = plane_scene(
-        "painted",
-        r#""painted":{"specular":0.0,"texture":0.0}"#,
-        "",
-        occluder,
-    );
+    let scene = matte_painted_plane(occluder);
     let cam = CameraIntrinsics::centred(640, 480, 525.0);
     let (r, pose) = render_at(&scene, &cam, 0.5, 0.0, &RenderOptions::noise_free());
     let lw = pose * Point3::from(light().position_m);
@@ -335,12 +336,7 @@ fn working_range_is_neither_black_nor_saturated() {
 
 #[test]
 fn colour_noise_matches_shot_plus_read_model() {
-    let scene = plane_scene(
-        "painted",
-        r#""painted":{"specular":0.0,"texture":0.0}"#,
-        "",
-        "",
-    );
+    let scene = matte_painted_plane("");
     let cam = CameraIntrinsics::centred(640, 480, 525.0);
     let o = RenderOptions::default().with_seed(5);
     let (r, _) = render_at(&scene, &cam, 0.7, 0.0, &o);
