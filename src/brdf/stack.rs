@@ -26,9 +26,6 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::frame::CameraIntrinsics;
 
-/// Largest image side read (as for frame folders).
-const MAX_SIDE: u32 = 16384;
-
 /// How far a `direction` may be from unit length.
 pub const UNIT_TOLERANCE: f64 = 1e-3;
 
@@ -317,32 +314,11 @@ struct Plane {
 }
 
 fn read_plane(path: &Path, channel: Channel) -> Result<Plane> {
-    let reader = image::ImageReader::open(path).map_err(|e| Error::io(path, e))?;
-    let mut reader = reader
-        .with_guessed_format()
-        .map_err(|e| Error::io(path, e))?;
-    let mut limits = image::Limits::default();
-    limits.max_image_width = Some(MAX_SIDE);
-    limits.max_image_height = Some(MAX_SIDE);
-    reader.limits(limits);
-    if reader.format() != Some(image::ImageFormat::Png) {
-        return Err(Error::invalid_file(path, "not a PNG file"));
-    }
-    let img = reader
-        .decode()
-        .map_err(|e| Error::invalid_file(path, format!("cannot decode PNG: {e}")))?;
+    // the frame folders' PNG decoder and image size limit
+    let img = crate::frame::decode_png(path)?;
     let (width, height) = (img.width() as usize, img.height() as usize);
     let (channels, raw, full): (usize, Vec<u16>, f32) = match img.color() {
-        ColorType::L8 => (
-            1,
-            img.into_luma8()
-                .into_raw()
-                .into_iter()
-                .map(u16::from)
-                .collect(),
-            255.0,
-        ),
-        ColorType::La8 => (
+        ColorType::L8 | ColorType::La8 => (
             1,
             img.into_luma8()
                 .into_raw()

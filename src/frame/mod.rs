@@ -8,7 +8,7 @@ mod folder;
 mod images;
 
 pub use camera::{CameraIntrinsics, MAX_IMAGE_SIDE};
-pub(crate) use images::write_png;
+pub(crate) use images::{decode_png, write_png};
 pub use images::{DepthImage, LabelImage, RgbImage, IGNORE_LABEL};
 
 /// One RGB-D observation, as read from a frame folder or decoded from a log.
