@@ -19,14 +19,10 @@ fn peak_rss_kb(pid_status: &str) -> Option<u64> {
 
 #[test]
 fn huge_declared_size_is_refused() {
-    let dir = tempfile::tempdir().unwrap();
-    let p = dir.path().join("huge.mcap");
-    write_log_with_raw_color(
-        &p,
+    let err = log_info_fails_on_raw_color(
+        "huge.mcap",
         &image_bytes("rgb8", u32::MAX, u32::MAX, u32::MAX, &[0u8; 144]),
     );
-    let (code, err) = run_surfmap(&["log", "info", p.to_str().unwrap()]);
-    assert_eq!(code, 2);
     assert!(
         err.contains("huge.mcap") && err.contains("more than 16384 a side"),
         "{err}"
@@ -60,11 +56,7 @@ fn huge_sequence_length_in_cdr_is_refused() {
     // The data length field is the last u32 before the 144 data bytes.
     let at = b.len() - 144 - 4;
     b[at..at + 4].copy_from_slice(&u32::MAX.to_le_bytes());
-    let dir = tempfile::tempdir().unwrap();
-    let p = dir.path().join("seq.mcap");
-    write_log_with_raw_color(&p, &b);
-    let (code, err) = run_surfmap(&["log", "info", p.to_str().unwrap()]);
-    assert_eq!(code, 2);
+    let err = log_info_fails_on_raw_color("seq.mcap", &b);
     assert!(
         err.contains("seq.mcap") && err.contains("CDR decoding failed"),
         "{err}"
@@ -75,10 +67,6 @@ fn huge_sequence_length_in_cdr_is_refused() {
 fn xcdr2_encapsulation_is_refused_by_name() {
     let mut b = image_bytes("rgb8", 8, 6, 24, &[1u8; 144]);
     b[1] = 0x07; // CDR2_LE
-    let dir = tempfile::tempdir().unwrap();
-    let p = dir.path().join("xcdr2.mcap");
-    write_log_with_raw_color(&p, &b);
-    let (code, err) = run_surfmap(&["log", "info", p.to_str().unwrap()]);
-    assert_eq!(code, 2);
+    let err = log_info_fails_on_raw_color("xcdr2.mcap", &b);
     assert!(err.contains("XCDR2"), "{err}");
 }

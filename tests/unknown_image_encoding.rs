@@ -7,11 +7,7 @@ use common::*;
 
 #[test]
 fn unknown_encoding_is_named() {
-    let dir = tempfile::tempdir().unwrap();
-    let p = dir.path().join("yuv.mcap");
-    write_log_with_raw_color(&p, &image_bytes("yuv422", 8, 6, 16, &[0u8; 96]));
-    let (code, err) = run_surfmap(&["log", "info", p.to_str().unwrap()]);
-    assert_eq!(code, 2);
+    let err = log_info_fails_on_raw_color("yuv.mcap", &image_bytes("yuv422", 8, 6, 16, &[0u8; 96]));
     assert!(
         err.contains("yuv.mcap") && err.contains("/camera/color/image_raw"),
         "{err}"
@@ -21,11 +17,8 @@ fn unknown_encoding_is_named() {
 
 #[test]
 fn depth_encoding_on_colour_topic_is_refused() {
-    let dir = tempfile::tempdir().unwrap();
-    let p = dir.path().join("mixed.mcap");
-    write_log_with_raw_color(&p, &image_bytes("16UC1", 8, 6, 16, &[0u8; 96]));
-    let (code, err) = run_surfmap(&["log", "info", p.to_str().unwrap()]);
-    assert_eq!(code, 2);
+    let err =
+        log_info_fails_on_raw_color("mixed.mcap", &image_bytes("16UC1", 8, 6, 16, &[0u8; 96]));
     assert!(
         err.contains("'16UC1' cannot be used here; expected rgb8 or bgr8"),
         "{err}"

@@ -176,6 +176,18 @@ pub fn write_log_with_raw_color(path: &Path, raw: &[u8]) {
     wr.finish().unwrap();
 }
 
+/// Write [`write_log_with_raw_color`]'s log with the colour message `raw` to the file `name` in a
+/// fresh temporary folder and run `surfmap log info` on it, which must fail with exit status 2;
+/// its one-line error.
+pub fn log_info_fails_on_raw_color(name: &str, raw: &[u8]) -> String {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join(name);
+    write_log_with_raw_color(&p, raw);
+    let (code, err) = run_surfmap(&["log", "info", p.to_str().unwrap()]);
+    assert_eq!(code, 2);
+    err
+}
+
 /// CDR bytes of an image message with the given fields.
 pub fn image_bytes(encoding: &str, width: u32, height: u32, step: u32, data: &[u8]) -> Vec<u8> {
     let msg = surfmap::log::image::ImageMsg {
