@@ -1,6 +1,6 @@
 //! A small seeded pseudo-random generator (SplitMix64) for the fit's random starting points, the
-//! K-means++ seeding and the stack simulator's noise: reproducible across runs and machines, no
-//! dependency.
+//! K-means++ seeding, the stack simulator's noise and the report's display decimation:
+//! reproducible across runs and machines, no dependency.
 
 /// SplitMix64 (Steele, Lea & Flood 2014): 64-bit state, one multiply-xorshift chain per draw.
 #[derive(Debug, Clone)]

@@ -6,32 +6,17 @@
 //! frame rate up, and the whole set when the view is still. Only the 3D view is decimated; the area
 //! table is computed from every surfel.
 
+use crate::brdf::rng::SplitMix64;
+
 /// Default upper bound on the number of surfels drawn in the 3D view.
 pub const DEFAULT_MAX_DISPLAY_POINTS: usize = 200_000;
-
-/// SplitMix64: a small, well-mixed, deterministic 64-bit generator.
-struct SplitMix64(u64);
-
-impl SplitMix64 {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [0, 1).
-    fn next_f64(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-    }
-}
 
 /// Increasing indices of a uniform random subset of `min(n, max)` of `0..n`.
 pub fn display_indices(n: usize, max: usize) -> Vec<usize> {
     if n <= max {
         return (0..n).collect();
     }
-    let mut rng = SplitMix64(0x5u64 << 32 | n as u64);
+    let mut rng = SplitMix64::new(0x5u64 << 32 | n as u64);
     let mut out = Vec::with_capacity(max);
     let mut needed = max;
     for i in 0..n {
@@ -40,7 +25,7 @@ pub fn display_indices(n: usize, max: usize) -> Vec<usize> {
         }
         let remaining = n - i;
         // Select i with probability needed / remaining (Algorithm S): exactly `max` are chosen.
-        if (remaining as f64) * rng.next_f64() < needed as f64 {
+        if (remaining as f64) * rng.uniform() < needed as f64 {
             out.push(i);
             needed -= 1;
         }
@@ -51,7 +36,7 @@ pub fn display_indices(n: usize, max: usize) -> Vec<usize> {
 /// [`display_indices`] in a deterministic random order (every prefix is a uniform subset).
 pub fn display_order(n: usize, max: usize) -> Vec<usize> {
     let mut idx = display_indices(n, max);
-    let mut rng = SplitMix64(0x9e37_79b9 ^ (idx.len() as u64) << 20);
+    let mut rng = SplitMix64::new(0x9e37_79b9 ^ (idx.len() as u64) << 20);
     for i in (1..idx.len()).rev() {
         let j = (rng.next_u64() % (i as u64 + 1)) as usize;
         idx.swap(i, j);
