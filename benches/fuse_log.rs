@@ -14,15 +14,15 @@ use std::path::{Path, PathBuf};
 use std::time::{Instant, SystemTime};
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use surfmap::classify::{train, Classifier, PixelClasses, SurfaceModel, TrainOptions, TrainingSet};
+use surfmap::classify::experiment::single_class_training_set;
+use surfmap::classify::{train, Classifier, SurfaceModel, TrainOptions};
 use surfmap::features::{FeatureKind, FeatureParams};
 use surfmap::log::{SyncOptions, Topics};
 use surfmap::map::fuse::{fuse_log, FuseInputs, FuseOptions};
 use surfmap::map::{MapConfig, SurfelMap};
 use surfmap::robot::RobotModel;
+use surfmap::sim::scene::Scene;
 use surfmap::sim::sweep::{simulate_sweep, SweepOptions, SweepTruth};
-use surfmap::sim::{self, render::RenderOptions, scene::Scene};
-use surfmap::single_view::observe;
 use surfmap::{CameraIntrinsics, LightSource};
 
 const CAMERA_LINK: &str = "camera_color_optical_frame";
@@ -102,23 +102,16 @@ fn inputs(root: &Path) -> (PathBuf, LightSource, SurfaceModel) {
         Some(m) => m,
         None => {
             let t = Instant::now();
-            let params = FeatureParams::default();
-            let mut set = TrainingSet::new(3);
             let cam = CameraIntrinsics::centred(640, 480, 525.0);
-            for class in 0..truth.classes.len() {
-                let mut scene = Scene::load(&root.join("maps/plane.json")).unwrap();
-                scene.set_single_class(class as u8).unwrap();
-                let pose = sim::camera_at_view(scene.view(), 0.5, 0.0).unwrap();
-                let options = RenderOptions::default().with_seed(class as u64 + 1);
-                let f = sim::render(&scene, &cam, &pose, &light, &options).frame;
-                let obs = observe(&f, Some(&light), FeatureKind::Kd, &params).unwrap();
-                set.add_frame(
-                    &obs.features,
-                    PixelClasses::All(class),
-                    truth.classes.len(),
-                    10,
-                );
-            }
+            let set = single_class_training_set(
+                &root.join("maps/plane.json"),
+                &cam,
+                &light,
+                FeatureKind::Kd,
+                &FeatureParams::default(),
+                10,
+            )
+            .unwrap();
             let m = train(
                 &set,
                 FeatureKind::Kd,
