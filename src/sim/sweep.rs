@@ -190,13 +190,7 @@ fn grid_views(
     let view = scene.view();
     let n = Vector3::from(view.normal).normalize();
     let up_w = view.up.map(Vector3::from).unwrap_or_else(Vector3::z);
-    let along = view
-        .tilt_towards
-        .map(Vector3::from)
-        .map(|t| t - n * t.dot(&n))
-        .filter(|t| t.norm() > 1e-9)
-        .map(|t| t.normalize())
-        .unwrap_or_else(|| super::view::any_perpendicular(&n));
+    let along = super::view::tilt_direction(view, &n);
     let up_face = {
         let u = up_w - n * up_w.dot(&n) - along * up_w.dot(&along);
         if u.norm() > 1e-9 {

@@ -18,6 +18,18 @@ pub fn any_perpendicular(n: &Vector3<f64>) -> Vector3<f64> {
     (a - n * a.dot(n) / n.norm_squared()).normalize()
 }
 
+/// The unit direction in the plane of `view`'s surface (unit normal `n`) that views tilt
+/// towards: `view.tilt_towards` projected onto the plane, or [`any_perpendicular`] when it is
+/// absent or (nearly) along the normal.
+pub fn tilt_direction(view: &ViewTarget, n: &Vector3<f64>) -> Vector3<f64> {
+    view.tilt_towards
+        .map(Vector3::from)
+        .map(|t| t - n * t.dot(n))
+        .filter(|t| t.norm() > 1e-9)
+        .map(|t| t.normalize())
+        .unwrap_or_else(|| any_perpendicular(n))
+}
+
 /// The camera-to-world pose of a camera at `from` looking at `target`, with world up +z.
 /// Looking straight along ±z, image "up" is world +y instead.
 pub fn camera_looking_at(target: &Point3<f64>, from: &Point3<f64>) -> Isometry3<f64> {
@@ -60,13 +72,7 @@ pub fn camera_at_view(view: &ViewTarget, distance_m: f64, tilt_deg: f64) -> Resu
         )));
     }
     let n = Vector3::from(view.normal).normalize();
-    let towards = view
-        .tilt_towards
-        .map(Vector3::from)
-        .map(|t| t - n * t.dot(&n))
-        .filter(|t| t.norm() > 1e-9)
-        .map(|t| t.normalize())
-        .unwrap_or_else(|| any_perpendicular(&n));
+    let towards = tilt_direction(view, &n);
     let t = tilt_deg.to_radians();
     let target = Point3::from(view.point);
     let from = target + (n * t.cos() + towards * t.sin()) * distance_m;
