@@ -5,25 +5,20 @@
 
 use nalgebra::Vector3;
 
+use crate::brdf::rng::SplitMix64;
 use crate::frame::{CameraIntrinsics, DepthImage, Frame, RgbImage};
 
-/// Standard normal samples from SplitMix64 through Box–Muller.
-pub struct Gaussian(u64);
+/// Standard normal samples from SplitMix64 (the crate's [`SplitMix64`] stream) through
+/// Box–Muller.
+pub struct Gaussian(SplitMix64);
 
 impl Gaussian {
     pub fn new(seed: u64) -> Self {
-        Gaussian(seed)
-    }
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        Gaussian(SplitMix64::new(seed))
     }
     /// Uniform in (0, 1).
     pub fn uniform(&mut self) -> f64 {
-        ((self.next_u64() >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        ((self.0.next_u64() >> 11) as f64 + 0.5) / (1u64 << 53) as f64
     }
     pub fn sample(&mut self) -> f64 {
         let (a, b) = (self.uniform(), self.uniform());
