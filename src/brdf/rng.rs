@@ -1,6 +1,7 @@
-//! A small seeded pseudo-random generator (SplitMix64) for the fit's random starting points, the
-//! K-means++ seeding, the stack simulator's noise and the report's display decimation:
-//! reproducible across runs and machines, no dependency.
+//! A small seeded pseudo-random generator (SplitMix64), the crate's one seeded stream: the fit's
+//! random starting points, the K-means++ seeding, the stack simulator's noise, RANSAC's samples,
+//! the IK's random restarts and the report's display decimation draw from it. Reproducible
+//! across runs and machines, no dependency.
 
 /// SplitMix64 (Steele, Lea & Flood 2014): 64-bit state, one multiply-xorshift chain per draw.
 #[derive(Debug, Clone)]

@@ -8,6 +8,7 @@ use rayon::prelude::*;
 
 use super::cloud::is_valid_point;
 use super::plane::Plane;
+use crate::brdf::rng::SplitMix64;
 use crate::error::{Error, Result};
 
 /// Settings of [`fit_plane_ransac`].
@@ -51,21 +52,10 @@ pub struct PlaneFit {
     pub valid_points: usize,
 }
 
-/// SplitMix64: a tiny, good-enough, seedable generator for sampling.
-struct SplitMix64(u64);
-
-impl SplitMix64 {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in `0..n` (n > 0).
-    fn below(&mut self, n: usize) -> usize {
-        (((self.next_u64() >> 11) as u128 * n as u128) >> 53) as usize
-    }
+/// A uniform index in `0..n` (n > 0) from the next 53 random bits of `rng`, by an exact
+/// multiply-shift (not [`SplitMix64::below`]'s floating-point product).
+fn index_below(rng: &mut SplitMix64, n: usize) -> usize {
+    (((rng.next_u64() >> 11) as u128 * n as u128) >> 53) as usize
 }
 
 #[inline]
@@ -86,20 +76,20 @@ pub fn fit_plane_ransac(points: &[Point3<f32>], params: &RansacParams) -> Result
             valid.len()
         )));
     }
-    let mut rng = SplitMix64(params.seed);
+    let mut rng = SplitMix64::new(params.seed);
     let score_set: Vec<Point3<f64>> = if valid.len() <= params.max_score_points {
         valid.iter().map(|&i| to_f64(&points[i])).collect()
     } else {
         (0..params.max_score_points)
-            .map(|_| to_f64(&points[valid[rng.below(valid.len())]]))
+            .map(|_| to_f64(&points[valid[index_below(&mut rng, valid.len())]]))
             .collect()
     };
     let thr = params.inlier_threshold_m;
     let mut best: Option<(usize, Plane)> = None;
     for _ in 0..params.iterations.max(1) {
-        let a = to_f64(&points[valid[rng.below(valid.len())]]);
-        let b = to_f64(&points[valid[rng.below(valid.len())]]);
-        let c = to_f64(&points[valid[rng.below(valid.len())]]);
+        let a = to_f64(&points[valid[index_below(&mut rng, valid.len())]]);
+        let b = to_f64(&points[valid[index_below(&mut rng, valid.len())]]);
+        let c = to_f64(&points[valid[index_below(&mut rng, valid.len())]]);
         let Some(plane) = Plane::through(&a, &b, &c) else {
             continue;
         };
@@ -164,12 +154,12 @@ mod tests {
         let c = Point3::new(0.0, 0.0, 0.7);
         let a = n.cross(&Vector3::x()).normalize();
         let b = n.cross(&a);
-        let mut rng = SplitMix64(7);
+        let mut rng = SplitMix64::new(7);
         let mut pts = Vec::new();
         for i in 0..3000 {
-            let s = (rng.below(1000) as f64 / 1000.0 - 0.5) * 0.4;
-            let t = (rng.below(1000) as f64 / 1000.0 - 0.5) * 0.4;
-            let e = (rng.below(1000) as f64 / 1000.0 - 0.5) * 0.004;
+            let s = (index_below(&mut rng, 1000) as f64 / 1000.0 - 0.5) * 0.4;
+            let t = (index_below(&mut rng, 1000) as f64 / 1000.0 - 0.5) * 0.4;
+            let e = (index_below(&mut rng, 1000) as f64 / 1000.0 - 0.5) * 0.004;
             let p = c + a * s + b * t + n * e;
             pts.push(Point3::new(p.x as f32, p.y as f32, p.z as f32));
             if i % 3 == 0 {
@@ -200,13 +190,13 @@ mod tests {
         let pts = vec![Point3::new(f32::NAN, 0.0, 0.0); 10];
         assert!(fit_plane_ransac(&pts, &RansacParams::default()).is_err());
         // a random cloud has no plane with 20 % of the points within 1 cm
-        let mut rng = SplitMix64(1);
+        let mut rng = SplitMix64::new(1);
         let cloud: Vec<Point3<f32>> = (0..2000)
             .map(|_| {
                 Point3::new(
-                    rng.below(1000) as f32 / 1000.0,
-                    rng.below(1000) as f32 / 1000.0,
-                    1.0 + rng.below(1000) as f32 / 1000.0,
+                    index_below(&mut rng, 1000) as f32 / 1000.0,
+                    index_below(&mut rng, 1000) as f32 / 1000.0,
+                    1.0 + index_below(&mut rng, 1000) as f32 / 1000.0,
                 )
             })
             .collect();

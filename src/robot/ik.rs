@@ -11,6 +11,7 @@ use nalgebra::{DMatrix, DVector, Isometry3, Vector3, Vector6};
 
 use super::chain::Chain;
 use super::positions::JointPositions;
+use crate::brdf::rng::SplitMix64;
 use crate::error::{Error, Result};
 
 /// Settings of [`Chain::inverse`].
@@ -58,19 +59,6 @@ pub struct IkSolution {
     pub iterations: usize,
     /// Which seed succeeded (0 = the caller's seed, if given).
     pub seed_index: usize,
-}
-
-/// SplitMix64: a tiny deterministic generator for the seeds.
-struct SplitMix(u64);
-impl SplitMix {
-    fn next_f64(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 53) as f64
-    }
 }
 
 fn pose_error(target: &Isometry3<f64>, current: &Isometry3<f64>) -> (Vector3<f64>, Vector3<f64>) {
@@ -138,11 +126,11 @@ impl Chain {
             })
             .collect();
         out.push(range.iter().map(|&(a, b)| 0.5 * (a + b)).collect());
-        let mut rng = SplitMix(options.random_seed);
+        let mut rng = SplitMix64::new(options.random_seed);
         while out.len() < options.seeds.max(1) {
             out.push(
                 (0..n)
-                    .map(|i| range[i].0 + rng.next_f64() * (range[i].1 - range[i].0))
+                    .map(|i| range[i].0 + rng.uniform() * (range[i].1 - range[i].0))
                     .collect(),
             );
         }
