@@ -8,6 +8,7 @@
 use criterion::{criterion_group, Criterion};
 use nalgebra::Vector3;
 
+use surfmap::brdf::rng::SplitMix64;
 use surfmap::features::{FeatureImage, FeatureParams, SurfaceSampler, SurfaceSamples};
 use surfmap::frame::{CameraIntrinsics, DepthImage, RgbImage};
 use surfmap::reflectance::kd::kd_image_into;
@@ -21,14 +22,9 @@ fn synthetic_frame() -> Frame {
     let normal = Vector3::new(t.sin(), 0.0, -t.cos());
     let centre = Vector3::new(0.0, 0.0, 0.75);
     let light = Vector3::new(0.07, 0.0, 0.0);
-    let mut state = 42u64;
-    let mut uniform = move || {
-        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        (((z ^ (z >> 31)) >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-    };
+    let mut rng = SplitMix64::new(42);
+    // uniform in (0, 1): never 0, for Box–Muller's logarithm
+    let mut uniform = move || ((rng.next_u64() >> 11) as f64 + 0.5) / (1u64 << 53) as f64;
     let mut rgb = RgbImage::new(640, 480);
     let mut depth = DepthImage::new(640, 480);
     for v in 0..480 {
