@@ -563,16 +563,7 @@ fn exact_normal(
             let x = q.x as f64 - centre.x;
             let y = q.y as f64 - centre.y;
             let z = q.z as f64 - centre.z;
-            s[0] += 1.0;
-            s[1] += x;
-            s[2] += y;
-            s[3] += z;
-            s[4] += x * x;
-            s[5] += x * y;
-            s[6] += x * z;
-            s[7] += y * y;
-            s[8] += y * z;
-            s[9] += z * z;
+            add_point_moments(&mut s, x, y, z);
         }
     }
     let need = p
