@@ -4,6 +4,9 @@
 //! and converted as the log reader does. Any input must give Ok or Err: a panic fails the test.
 //! Runs a fixed number of inputs from a fixed seed (deterministic, about a second).
 
+mod common;
+
+use common::Xorshift64;
 use surfmap::frame::CameraIntrinsics;
 use surfmap::log::camera_info::CameraInfoMsg;
 use surfmap::log::cdr::{decode, encode, encode_big_endian};
@@ -12,19 +15,6 @@ use surfmap::log::image::{EncodedImage, ImageMsg};
 use surfmap::log::joint_state::JointStateMsg;
 use surfmap::log::tf::{TfMessage, TransformStampedMsg};
 use surfmap::robot::JointPositions;
-
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        self.0
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n.max(1) as u64) as usize
-    }
-}
 
 fn exercise(data: &[u8]) -> usize {
     let mut ok = 0;
@@ -89,13 +79,13 @@ fn cdr_decoder_survives_mutated_and_random_input() {
     for s in &seeds {
         assert!(exercise(s) >= 1, "valid seeds decode");
     }
-    let mut rng = Rng(0x5eed);
+    let mut rng = Xorshift64(0x5eed);
     let extremes = [0u8, 0xff, 0x7f, 0x80, 0x01];
     let n = 1_000_000;
     let mut decoded = 0;
     for i in 0..n {
         let mut d = if i % 10 == 9 {
-            (0..rng.below(64)).map(|_| rng.next() as u8).collect()
+            (0..rng.below(64)).map(|_| rng.next_u64() as u8).collect()
         } else {
             seeds[rng.below(seeds.len())].clone()
         };
@@ -115,7 +105,7 @@ fn cdr_decoder_survives_mutated_and_random_input() {
                 }
                 3 => {
                     let j = rng.below(d.len() + 1);
-                    d.insert(j, rng.next() as u8);
+                    d.insert(j, rng.next_u64() as u8);
                 }
                 _ if d.len() >= 4 => {
                     // A length or size field set to a huge value.

@@ -8,11 +8,14 @@
 //! If Chromium is missing these tests FAIL (they never pass silently): install it with
 //! `apt-get install chromium`, or point `SURFMAP_CHROMIUM` at a Chromium binary.
 
+mod common;
+
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+use common::Xorshift64;
 use nalgebra::{Isometry3, Point3};
 use surfmap::map::{
     Contribution, FrameId, FrameRecord, FrameStats, MapConfig, ReflectanceSample, RunInfo,
@@ -23,17 +26,6 @@ const CLASSES: [&str; 4] = ["painted", "timber", "rusted", "blasted"];
 
 fn bin() -> &'static str {
     env!("CARGO_BIN_EXE_surfmap")
-}
-
-/// A deterministic xorshift stream in [0, 1).
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
 }
 
 /// One surfel of the synthetic structure.
@@ -50,7 +42,7 @@ struct TrueSurfel {
 /// confidence lower near class borders and in a dark corner.
 fn structure(cell: f64) -> Vec<TrueSurfel> {
     let length = 4.0f64;
-    let mut rng = Rng(0x1234_5678_9abc_def0);
+    let mut rng = Xorshift64(0x1234_5678_9abc_def0);
     let mut out: BTreeMap<u64, TrueSurfel> = BTreeMap::new();
     // (plane, v extent): web (x,z) at y=0, flanges (x,y) at z=±0.2, deck (x,y) at z=0.26
     for (plane, ve) in [(0u8, 0.4f64), (1, 0.2), (2, 0.2), (3, 1.0)] {
@@ -81,11 +73,15 @@ fn structure(cell: f64) -> Vec<TrueSurfel> {
                 };
                 let dark_corner = plane == 0 && u > 3.6 && v < -0.1;
                 let confidence = if edge < 0.03 || dark_corner {
-                    0.38 + 0.3 * rng.next()
+                    0.38 + 0.3 * rng.uniform()
                 } else {
-                    0.93 + 0.065 * rng.next()
+                    0.93 + 0.065 * rng.uniform()
                 };
-                let mut shares = [rng.next() + 0.05, rng.next() + 0.05, rng.next() + 0.05];
+                let mut shares = [
+                    rng.uniform() + 0.05,
+                    rng.uniform() + 0.05,
+                    rng.uniform() + 0.05,
+                ];
                 let total: f64 = shares.iter().sum();
                 shares
                     .iter_mut()
@@ -113,7 +109,7 @@ fn structure(cell: f64) -> Vec<TrueSurfel> {
                     centre: [c.x, c.y, c.z],
                     normal,
                     posteriors,
-                    kd: base.map(|b| b * (0.9 + 0.2 * rng.next() as f32)),
+                    kd: base.map(|b| b * (0.9 + 0.2 * rng.uniform() as f32)),
                 });
             }
         }
@@ -132,13 +128,13 @@ fn synthetic_map(n: usize, frames: usize) -> SurfelMap {
         ..MapConfig::default()
     };
     let mut map = SurfelMap::new(config, CLASSES.map(String::from).to_vec()).unwrap();
-    let mut rng = Rng(99);
+    let mut rng = Xorshift64(99);
     let seen: Vec<Vec<bool>> = surfels
         .iter()
         .map(|_| {
-            let mut s: Vec<bool> = (0..frames).map(|_| rng.next() < 0.6).collect();
+            let mut s: Vec<bool> = (0..frames).map(|_| rng.uniform() < 0.6).collect();
             if !s.iter().any(|&b| b) {
-                s[(rng.next() * frames as f64) as usize] = true;
+                s[(rng.uniform() * frames as f64) as usize] = true;
             }
             s
         })

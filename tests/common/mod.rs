@@ -21,6 +21,28 @@ pub const JOINTS: [&str; 6] = [
 
 pub const T0: i64 = 1_700_000_000_000_000_000;
 
+/// A deterministic xorshift64 stream (Marsaglia 2003, shifts 13, 7, 17) for generated test
+/// inputs; the state must not be 0.
+pub struct Xorshift64(pub u64);
+
+impl Xorshift64 {
+    /// The next 64 bits.
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        self.0
+    }
+    /// An index in `0..n` (`0..1` for n = 0), by the remainder.
+    pub fn below(&mut self, n: usize) -> usize {
+        (self.next_u64() % n.max(1) as u64) as usize
+    }
+    /// Uniform in [0, 1) from the top 53 bits.
+    pub fn uniform(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
 /// Colour, depth (mm-exact) and labels of frame `k`, all different per frame and pixel.
 pub fn images(k: usize, w: usize, h: usize) -> (RgbImage, DepthImage, LabelImage) {
     let mut rgb = RgbImage::new(w, h);
