@@ -35,7 +35,7 @@ fn inspect(out: &Path, extra: &[&str]) -> std::process::Output {
 fn two_views_per_policy_are_scored_and_tabled() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("inspect");
-    let run = inspect(&out, &[]);
+    let run = inspect(&out, &["--tail-at", "2"]);
     let err = String::from_utf8_lossy(&run.stderr);
     let stdout = String::from_utf8_lossy(&run.stdout);
     assert!(run.status.success(), "{err}\n{stdout}");
@@ -81,6 +81,30 @@ fn two_views_per_policy_are_scored_and_tabled() {
         serde_json::from_str(&std::fs::read_to_string(out.join("inspect.json")).unwrap()).unwrap();
     assert_eq!(json["steps"].as_array().unwrap().len(), 4);
     assert!(out.join("inspect.png").exists());
+    // --tail-at 2: the per-surfel dump of each policy after view 2, one row per inspectable
+    // surfel, and its summary table printed; the kinds add up to the coverage of view 2.
+    let inspectable = json["summary"]["inspectable_surfels"].as_u64().unwrap() as usize;
+    for (policy, row) in [("nbv", &rows[1]), ("sweep", &rows[3])] {
+        assert!(
+            stdout.contains(&format!("tail of {policy} after 2 views")),
+            "{stdout}"
+        );
+        let dump = std::fs::read_to_string(out.join(format!("tail_{policy}_2.csv"))).unwrap();
+        let header: Vec<&str> = dump.lines().next().unwrap().split(',').collect();
+        let kind = header.iter().position(|&h| h == "kind").unwrap();
+        let kinds: Vec<&str> = dump
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').nth(kind).unwrap())
+            .collect();
+        assert_eq!(kinds.len(), inspectable, "{dump}");
+        let sure = kinds.iter().filter(|&&k| k == "confident_correct").count();
+        let coverage: f64 = row[3].parse().unwrap();
+        assert!(
+            (sure as f64 / inspectable as f64 - coverage).abs() < 1e-9,
+            "{policy}: {sure} of {inspectable} vs {coverage}"
+        );
+    }
 }
 
 #[test]

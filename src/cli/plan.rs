@@ -80,6 +80,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             map.classes()
         );
     }
+    // Surfels beyond the working range's incidence count in a view's gain as far as the model
+    // measured them and the map fuses them.
+    let rules = rules.crediting(
+        model.max_incidence_deg(),
+        map.config().rule.max_incidence_deg as f64,
+    );
     let (surfels, occluder): (_, Box<dyn surfmap::plan::Occluder>) = match &args.structure {
         Some(path) => {
             let scene = Scene::load(path)?;

@@ -15,6 +15,7 @@ use surfmap::plan::inspect::{self, InspectOptions, InspectWorld, Policy, StepRes
 use surfmap::plan::measure::{FusedBeliefCounter, FUSED_CONFIDENCE_EDGES};
 use surfmap::plan::plot::{self, Chart, Panel, Series};
 use surfmap::plan::reach::ArmReach;
+use surfmap::plan::tail;
 use surfmap::plan::{ObservationModel, Sensor};
 use surfmap::robot::RobotModel;
 use surfmap::sim::Scene;
@@ -80,6 +81,11 @@ pub struct InspectArgs {
     /// `confident` (expected number of surfels that become confident and correct at --confident).
     #[arg(long, default_value = "entropy")]
     pub gain: String,
+    /// Diagnose the tail after these views (comma separated): per policy and view, print which
+    /// inspectable surfels are not confident and correct and why, and write the per-surfel dump
+    /// OUT/tail_POLICY_VIEW.csv (`surfmap::plan::tail`).
+    #[arg(long, value_delimiter = ',')]
+    pub tail_at: Vec<usize>,
     /// The planner options shared with `surfmap plan`.
     #[command(flatten)]
     pub planner: PlannerArgs,
@@ -231,7 +237,22 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         bail!("--views must be at least 1");
     }
     let planner = &args.planner;
-    let rules = planner.rules()?;
+    // The map fuses pixels up to its fusion limit (75°): the measurement samples the surfels a
+    // view sees beyond the working range's incidence up to it, and the planner credits them as
+    // far as its observation model measured.
+    let fusion_limit = surfmap::map::MapConfig::default().rule.max_incidence_deg as f64;
+    let obs_model = match &args.measure_model {
+        Some(_) => None,
+        None => Some(ObservationModel::read(&planner.observation_model).with_context(|| {
+            "the planner needs a measured observation model: run `surfmap simulate inspect --measure-model datasets/observation_model.json`"
+        })?),
+    };
+    let rules = match &obs_model {
+        Some(m) => planner
+            .rules()?
+            .crediting(m.max_incidence_deg(), fusion_limit),
+        None => planner.rules()?.crediting(fusion_limit, fusion_limit),
+    };
     let layout = planner.pass_layout(&rules.range)?;
     let sources = planner.candidate_sources(CandidateSources {
         sweep: true,
@@ -379,10 +400,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         // 5 cm distance bins: one frame's evidence falls off fast beyond 0.6 m (the map's
         // range factor (0.6 / z)², `map::belief`).
         let distance_edges: Vec<f64> = (0..=10).map(|i| 0.5 + 0.05 * i as f64).collect();
+        // 10° bins, then the oblique ones the map still fuses beyond the working range.
+        let mut incidence_edges = vec![0.0, 10.0, 20.0, 30.0, 40.0, 45.0];
+        while incidence_edges[incidence_edges.len() - 1] + 10.0 <= rules.credit_max_incidence_deg {
+            incidence_edges.push(incidence_edges[incidence_edges.len() - 1] + 10.0);
+        }
         let mut counter = FusedBeliefCounter::new(
             classes.clone(),
             distance_edges,
-            vec![0.0, 10.0, 20.0, 30.0, 40.0, 45.0],
+            incidence_edges,
             FUSED_CONFIDENCE_EDGES.to_vec(),
         );
         world.measure_model(
@@ -419,32 +445,85 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
         return Ok(());
     }
-    let obs_model = ObservationModel::read(&planner.observation_model).with_context(|| {
-        "the planner needs a measured observation model: run `surfmap simulate inspect --measure-model datasets/observation_model.json`"
-    })?;
+    let obs_model = obs_model.expect("read above unless measuring");
     let mut runs = Vec::new();
     println!(
         "policy view accuracy  coverage  entropy  observed  exp. gain  travel  travel   time\n{:>6} {:>4} {:>8}  {:>8}  {:>7}  {:>8}  {:>9}  {:>6}  {:>6}",
         "", "", "%", "%", "bits", "%", "bits", "rad", "s"
     );
+    let mut tails: Vec<(Policy, usize, String)> = Vec::new();
+    let mut tail_error: Option<anyhow::Error> = None;
     for &policy in &policies {
-        let steps = world.run(policy, &classifier, &obs_model, &options, &mut |s| {
-            println!(
-                "{:6} {:4} {:8.2}  {:8.2}  {:7.3}  {:8.2}  {:>9}  {:6.2}  {:6.2}  {:4.0} s",
-                s.policy.name(),
-                s.view,
-                s.accuracy * 100.0,
-                s.confident_coverage * 100.0,
-                s.mean_entropy_bits,
-                s.observed * 100.0,
-                s.expected_gain_bits
-                    .map_or("-".to_string(), |g| format!("{g:.1}")),
-                s.travel_rad,
-                s.travel_s,
-                t0.elapsed().as_secs_f64()
-            );
-        })?;
+        let steps = world.run_with(
+            policy,
+            &classifier,
+            &obs_model,
+            &options,
+            &mut |s, state| {
+                if args.tail_at.contains(&s.view) {
+                    let diag = tail::diagnose(
+                        &world,
+                        state.map,
+                        state.flown,
+                        state.library,
+                        &obs_model,
+                        options.confident,
+                        fusion_limit,
+                    );
+                    let path = args
+                        .out
+                        .join(format!("tail_{}_{}.csv", policy.name(), s.view));
+                    if let Err(e) =
+                        surfmap::atomic::write_bytes(&path, tail::to_csv(&world, &diag).as_bytes())
+                    {
+                        tail_error.get_or_insert(e.into());
+                    }
+                    let split = tail::gain_split(
+                        &world,
+                        state.map,
+                        &diag,
+                        state.flown,
+                        state.library,
+                        &obs_model,
+                        10,
+                    );
+                    tails.push((
+                        policy,
+                        s.view,
+                        format!(
+                            "{}{}\n",
+                            tail::format_summary(&tail::summarise(&diag)),
+                            split.line()
+                        ),
+                    ));
+                }
+                println!(
+                    "{:6} {:4} {:8.2}  {:8.2}  {:7.3}  {:8.2}  {:>9}  {:6.2}  {:6.2}  {:4.0} s",
+                    s.policy.name(),
+                    s.view,
+                    s.accuracy * 100.0,
+                    s.confident_coverage * 100.0,
+                    s.mean_entropy_bits,
+                    s.observed * 100.0,
+                    s.expected_gain_bits
+                        .map_or("-".to_string(), |g| format!("{g:.1}")),
+                    s.travel_rad,
+                    s.travel_s,
+                    t0.elapsed().as_secs_f64()
+                );
+            },
+        )?;
         runs.push((policy, steps));
+    }
+    if let Some(e) = tail_error {
+        return Err(e.context("cannot write the tail dump"));
+    }
+    for (policy, view, table) in &tails {
+        println!(
+            "tail of {} after {view} views (OUT/tail_{}_{view}.csv):\n{table}",
+            policy.name(),
+            policy.name()
+        );
     }
     let mut summary = serde_json::Map::new();
     summary.insert(

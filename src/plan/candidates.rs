@@ -16,15 +16,27 @@ use super::reach::{Reachability, Reached};
 use super::rng::SplitMix64;
 use super::surfels::PlanSurfel;
 use super::view::{look_at, Sensor, SurfelInView};
-use super::visibility::{camera_is_clear, visible_surfels, Occluder, VisibilityRules};
+use super::visibility::{camera_is_clear, visible_split, Occluder, VisibilityRules};
 
 /// A feasible view and what it sees.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Candidate {
     /// The joints and their FK.
     pub reached: Reached,
-    /// The surfels seen from the FK pose.
+    /// The surfels seen from the FK pose within the working range.
     pub seen: Vec<SurfelInView>,
+    /// The surfels seen beyond the working range's incidence up to the credited limit
+    /// ([`VisibilityRules::credit_max_incidence_deg`]; empty when nothing oblique is credited):
+    /// the map fuses them, so they count in the view's expected gain, but nothing else (coverage,
+    /// aiming, `visible_surfels`) uses them.
+    pub oblique: Vec<SurfelInView>,
+}
+
+impl Candidate {
+    /// Every surfel credited to the view's gain: the seen ones, then the oblique ones.
+    pub fn credited(&self) -> impl Iterator<Item = &SurfelInView> {
+        self.seen.iter().chain(&self.oblique)
+    }
 }
 
 /// Why candidate poses were dropped (counts), for the planner's report.
@@ -291,11 +303,15 @@ pub fn feasible_view(
     if !camera_is_clear(&reached.camera_to_base, occ, rules) {
         return Err(Infeasible::Collision);
     }
-    let seen = visible_surfels(&reached.camera_to_base, surfels, sensor, occ, rules);
-    if seen.is_empty() {
+    let visible = visible_split(&reached.camera_to_base, surfels, sensor, occ, rules);
+    if visible.seen.is_empty() {
         return Err(Infeasible::SeesNothing);
     }
-    Ok(Candidate { reached, seen })
+    Ok(Candidate {
+        reached,
+        seen: visible.seen,
+        oblique: visible.oblique,
+    })
 }
 
 /// Keep the feasible poses: clear of the structure, reachable, seeing at least one surfel.

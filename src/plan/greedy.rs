@@ -4,7 +4,8 @@
 //! `score = gain / (1 + travel / view_time)`,
 //!
 //! where `gain` is the expected class-entropy reduction (bits, [`super::belief`]) summed over the
-//! surfels the candidate sees, through the confusion the observation model measured for each
+//! surfels the candidate sees (within the working range, and the oblique ones it is credited
+//! with, [`Candidate::credited`]), through the channel the observation model measured for each
 //! surfel's distance and incidence, `travel` the time of the move from the previous view and
 //! `view_time` the fixed time of a view, seconds ([`super::travel`]). After a
 //! pick, the surfels it sees carry its expected evidence, so a second view of the same surfels
@@ -76,8 +77,7 @@ pub fn candidate_gain(
     model: &ObservationModel,
 ) -> f64 {
     candidate
-        .seen
-        .iter()
+        .credited()
         .map(|v| {
             let c = model.channel(v.distance_m, v.incidence_deg);
             evidence[v.surfel].gain_of(&surfels[v.surfel].belief, c)
@@ -133,8 +133,7 @@ pub fn select_greedy(
     let seen: Vec<Vec<(u32, u16)>> = candidates
         .par_iter()
         .map(|c| {
-            c.seen
-                .iter()
+            c.credited()
                 .map(|v| {
                     (
                         v.surfel as u32,
@@ -292,6 +291,7 @@ mod tests {
                     light_incidence_deg: 10.0,
                 })
                 .collect(),
+            oblique: Vec::new(),
         }
     }
 

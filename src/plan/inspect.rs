@@ -182,6 +182,16 @@ pub struct StepResult {
     pub camera_position: [f64; 3],
 }
 
+/// The loop's state after a view (see [`InspectWorld::run_with`]).
+pub struct StepState<'a> {
+    /// The map after the view.
+    pub map: &'a SurfelMap,
+    /// Camera poses flown so far, in order (base frame).
+    pub flown: &'a [Isometry3<f64>],
+    /// The candidate library the policy had (NBV adds what its proposals learn).
+    pub library: &'a CandidateLibrary,
+}
+
 /// The scores of a map (see the module doc): (accuracy, confident coverage, mean entropy, observed).
 pub fn score(world: &InspectWorld, map: &SurfelMap, confident: f64) -> (f64, f64, f64, f64) {
     use rayon::prelude::*;
@@ -443,8 +453,8 @@ impl InspectWorld {
     }
 
     /// Measure the observation model: `frames` random feasible views, each fused alone into an
-    /// empty map; every inspectable surfel the view sees (by the planner's ray casts) is one
-    /// sample (distance, incidence, true class, and the map's posterior for it after that one
+    /// empty map; every inspectable surfel the view sees (by the planner's ray casts, including
+    /// the oblique ones the rules credit, [`Candidate::oblique`]) is one sample (distance, incidence, true class, and the map's posterior for it after that one
     /// frame, or none if the map has no surfel there).
     pub fn measure_model(
         &self,
@@ -468,7 +478,7 @@ impl InspectWorld {
                 options.seed.wrapping_mul(1000) + f as u64,
             )?;
             let mut local = counter.clone_empty();
-            for v in &c.seen {
+            for v in c.credited() {
                 if !self.inspectable[v.surfel] {
                     continue;
                 }
@@ -502,6 +512,19 @@ impl InspectWorld {
         model: &ObservationModel,
         options: &InspectOptions,
         progress: &mut dyn FnMut(&StepResult),
+    ) -> Result<Vec<StepResult>> {
+        self.run_with(policy, classifier, model, options, &mut |r, _| progress(r))
+    }
+
+    /// [`InspectWorld::run`], with the loop's state after each view handed to `progress` too
+    /// (the map, the views flown so far, the candidate library; e.g. for [`super::tail`]).
+    pub fn run_with(
+        &self,
+        policy: Policy,
+        classifier: &Classifier,
+        model: &ObservationModel,
+        options: &InspectOptions,
+        progress: &mut dyn FnMut(&StepResult, &StepState<'_>),
     ) -> Result<Vec<StepResult>> {
         let mut map = SurfelMap::new(options.map, self.scene.class_names().to_vec())?;
         let mut rng = SplitMix64::new(options.seed ^ 0x5a17);
@@ -620,7 +643,14 @@ impl InspectWorld {
                 travel_s,
                 camera_position: [t.x, t.y, t.z],
             };
-            progress(&r);
+            progress(
+                &r,
+                &StepState {
+                    map: &map,
+                    flown: &flown,
+                    library: &library,
+                },
+            );
             out.push(r);
             previous = Some(chosen.joints);
         }

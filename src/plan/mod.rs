@@ -29,6 +29,7 @@ pub mod reach;
 pub mod rng;
 pub mod surfels;
 pub mod sweep;
+pub mod tail;
 pub mod travel;
 pub mod view;
 pub mod visibility;

@@ -22,7 +22,11 @@
 //! It is stored as JSON (`datasets/observation_model.json`) together with the command that
 //! measured it and what one sample is; a bin with fewer than [`MIN_SAMPLES_PER_BIN`] samples
 //! falls back to the pooled counts of its distance row, then of the whole table. Outside the
-//! working range ([`WorkingRange`]) a view yields no observation.
+//! working range ([`WorkingRange`]) a view yields no observation, except that surfels seen beyond
+//! its incidence, up to the map's fusion limit (75°), are *credited* to the view when the model
+//! measured bins there (incidence edges beyond the range's 45°): the map fuses those pixels, so
+//! the planner predicts what they do the same way
+//! ([`super::visibility::VisibilityRules::credit_max_incidence_deg`]).
 
 use std::path::Path;
 
@@ -384,6 +388,25 @@ impl ObservationModel {
         self.fused
     }
 
+    /// The largest view incidence the table measured, degrees: the upper edge of the last
+    /// incidence column such that it and every column before it hold at least
+    /// [`MIN_SAMPLES_PER_BIN`] samples (over all distances); a column with fewer would be filled
+    /// by its rows' pooled counts, i.e. by the other incidences. The first edge when even the
+    /// first column is that sparse (an analytic model of one bin: its last edge).
+    pub fn max_incidence_deg(&self) -> f64 {
+        let ni = self.incidence_edges_deg.len() - 1;
+        let nd = self.distance_edges_m.len() - 1;
+        if self.samples.iter().all(|&n| n == 0) {
+            return self.incidence_edges_deg[ni];
+        }
+        let measured = (0..ni)
+            .take_while(|&i| {
+                (0..nd).map(|d| self.samples[d * ni + i]).sum::<u64>() >= MIN_SAMPLES_PER_BIN
+            })
+            .count();
+        self.incidence_edges_deg[measured]
+    }
+
     /// Class names.
     pub fn classes(&self) -> &[String] {
         &self.classes
@@ -535,6 +558,20 @@ mod tests {
         assert_eq!(fo.outcome_of(2, Some(&[0.3, 0.7])), 2);
         assert_eq!(fo.outcome_of(2, Some(&[0.02, 0.98])), 3);
         assert_eq!(fo.outcome_of(2, None), 4);
+    }
+
+    #[test]
+    fn measured_incidence_ends_at_the_first_sparse_column() {
+        // file(): column 0–30° holds 1996 samples, 30–60° only 40 (< 200): measured to 30°.
+        let m = ObservationModel::from_file(&file()).unwrap();
+        assert_eq!(m.max_incidence_deg(), 30.0);
+        let mut f = file();
+        f.counts[0][1] = vec![vec![100, 10], vec![10, 100]];
+        let m = ObservationModel::from_file(&f).unwrap();
+        assert_eq!(m.max_incidence_deg(), 60.0);
+        let u =
+            ObservationModel::uniform(vec!["a".into(), "b".into()], Confusion::symmetric(2, 0.9));
+        assert_eq!(u.max_incidence_deg(), 90.0);
     }
 
     #[test]

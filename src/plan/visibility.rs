@@ -124,6 +124,32 @@ pub struct VisibilityRules {
     pub check_shadow: bool,
     /// Radius of the camera body (a sphere at the optical centre), metres.
     pub camera_radius_m: f64,
+    /// Surfels a view sees beyond the working range's incidence, up to this angle (degrees),
+    /// are *credited* to the view's expected gain ([`Visible::oblique`]): the map fuses pixels
+    /// up to its fusion limit (`FusionRule::max_incidence_deg`, 75°), so a view changes their
+    /// belief too. Set it no larger than the observation model's measured incidence bins
+    /// ([`super::ObservationModel::max_incidence_deg`]); at `range.max_incidence_deg` or below
+    /// nothing oblique is credited. The views are still aimed and chosen within the range.
+    pub credit_max_incidence_deg: f64,
+}
+
+impl VisibilityRules {
+    /// True when surfels beyond the working range's incidence are credited.
+    pub fn credits_oblique(&self) -> bool {
+        self.credit_max_incidence_deg > self.range.max_incidence_deg
+    }
+
+    /// The rules crediting oblique surfels as far as both the observation model measured
+    /// (`model_max_incidence_deg`, [`super::ObservationModel::max_incidence_deg`]) and the map
+    /// fuses (`fusion_max_incidence_deg`), never below the working range's incidence.
+    pub fn crediting(self, model_max_incidence_deg: f64, fusion_max_incidence_deg: f64) -> Self {
+        VisibilityRules {
+            credit_max_incidence_deg: model_max_incidence_deg
+                .min(fusion_max_incidence_deg)
+                .max(self.range.max_incidence_deg),
+            ..self
+        }
+    }
 }
 
 impl Default for VisibilityRules {
@@ -133,6 +159,7 @@ impl Default for VisibilityRules {
             surface_tolerance_m: 0.01,
             check_shadow: true,
             camera_radius_m: 0.06,
+            credit_max_incidence_deg: WorkingRange::default().max_incidence_deg,
         }
     }
 }
@@ -165,6 +192,53 @@ pub fn visible_surfels(
     occ: &dyn Occluder,
     rules: &VisibilityRules,
 ) -> Vec<SurfelInView> {
+    visible_within(camera_to_base, surfels, sensor, occ, rules, &rules.range)
+}
+
+/// What a view sees: the surfels within the working range, and those seen beyond its incidence
+/// up to [`VisibilityRules::credit_max_incidence_deg`] (same distance, image, light, occlusion
+/// and shadow tests).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Visible {
+    /// Within the working range.
+    pub seen: Vec<SurfelInView>,
+    /// Beyond the working range's incidence, up to the credited limit.
+    pub oblique: Vec<SurfelInView>,
+}
+
+/// [`visible_surfels`], plus the oblique surfels credited by `rules` (see [`Visible`]); one
+/// pass over the surfels.
+pub fn visible_split(
+    camera_to_base: &Isometry3<f64>,
+    surfels: &[PlanSurfel],
+    sensor: &Sensor,
+    occ: &dyn Occluder,
+    rules: &VisibilityRules,
+) -> Visible {
+    if !rules.credits_oblique() {
+        return Visible {
+            seen: visible_surfels(camera_to_base, surfels, sensor, occ, rules),
+            oblique: Vec::new(),
+        };
+    }
+    let wide = WorkingRange {
+        max_incidence_deg: rules.credit_max_incidence_deg,
+        ..rules.range
+    };
+    let (seen, oblique) = visible_within(camera_to_base, surfels, sensor, occ, rules, &wide)
+        .into_iter()
+        .partition(|v| v.incidence_deg <= rules.range.max_incidence_deg);
+    Visible { seen, oblique }
+}
+
+fn visible_within(
+    camera_to_base: &Isometry3<f64>,
+    surfels: &[PlanSurfel],
+    sensor: &Sensor,
+    occ: &dyn Occluder,
+    rules: &VisibilityRules,
+    range: &WorkingRange,
+) -> Vec<SurfelInView> {
     let eye = Point3::from(camera_to_base.translation.vector);
     let light = camera_to_base.transform_point(&Point3::from(sensor.light.position_m));
     let tol = rules.surface_tolerance_m;
@@ -172,7 +246,7 @@ pub fn visible_surfels(
         .par_iter()
         .enumerate()
         .filter_map(|(i, s)| {
-            let v = surfel_in_view(camera_to_base, sensor, &rules.range, i, s)?;
+            let v = surfel_in_view(camera_to_base, sensor, range, i, s)?;
             if !clear_line(occ, &eye, &s.position, tol) {
                 return None;
             }
@@ -272,6 +346,63 @@ mod tests {
             visible_surfels(&pose, &surfels, &sensor(), &occ, &rules).len(),
             1
         );
+    }
+
+    #[test]
+    fn oblique_surfels_are_split_off_up_to_the_credited_limit() {
+        // Camera 0.21 m above a floor (normal +z) looking straight down; surfels at x = 0.03,
+        // 0.24 and 0.36 m are seen at incidence atan(x / 0.21) = 8.1°, 48.8° and 59.7°.
+        let pose = look_at(
+            &Point3::new(0.0, 0.0, 0.21),
+            &Point3::origin(),
+            &Vector3::y(),
+            0.0,
+        )
+        .unwrap();
+        let surfels: Vec<PlanSurfel> = [0.03, 0.24, 0.36]
+            .iter()
+            .map(|&x| PlanSurfel::unobserved(Point3::new(x, 0.0, 0.0), Vector3::z(), 4))
+            .collect();
+        let range = WorkingRange {
+            min_distance_m: 0.1,
+            max_distance_m: 1.5,
+            max_incidence_deg: 45.0,
+            max_light_incidence_deg: 89.0,
+        };
+        let mut rules = VisibilityRules {
+            range,
+            check_shadow: false,
+            ..Default::default()
+        };
+        let occ = NoOcclusion;
+        let s = Sensor {
+            camera: crate::frame::CameraIntrinsics::centred(1280, 1280, 200.0),
+            ..sensor()
+        };
+        assert!(!rules.credits_oblique());
+        assert!(!rules.crediting(45.0, 75.0).credits_oblique());
+        assert!(!rules.crediting(30.0, 75.0).credits_oblique());
+        assert_eq!(rules.crediting(75.0, 60.0).credit_max_incidence_deg, 60.0);
+        assert_eq!(rules.crediting(55.0, 75.0).credit_max_incidence_deg, 55.0);
+        let v = visible_split(&pose, &surfels, &s, &occ, &rules);
+        assert_eq!(v.seen.iter().map(|x| x.surfel).collect::<Vec<_>>(), vec![0]);
+        assert!(v.oblique.is_empty());
+        rules.credit_max_incidence_deg = 55.0;
+        let v = visible_split(&pose, &surfels, &s, &occ, &rules);
+        assert_eq!(v.seen.iter().map(|x| x.surfel).collect::<Vec<_>>(), vec![0]);
+        assert_eq!(
+            v.oblique.iter().map(|x| x.surfel).collect::<Vec<_>>(),
+            vec![1]
+        );
+        assert!((v.oblique[0].incidence_deg - (0.24f64 / 0.21).atan().to_degrees()).abs() < 1e-9);
+        rules.credit_max_incidence_deg = 75.0;
+        let v = visible_split(&pose, &surfels, &s, &occ, &rules);
+        assert_eq!(
+            v.oblique.iter().map(|x| x.surfel).collect::<Vec<_>>(),
+            vec![1, 2]
+        );
+        // The in-range list is what visible_surfels returns.
+        assert_eq!(v.seen, visible_surfels(&pose, &surfels, &s, &occ, &rules));
     }
 
     #[test]
