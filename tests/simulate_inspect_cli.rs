@@ -99,9 +99,9 @@ fn two_views_per_policy_are_scored_and_tabled() {
             .collect();
         assert_eq!(kinds.len(), inspectable, "{dump}");
         let sure = kinds.iter().filter(|&&k| k == "confident_correct").count();
-        let coverage: f64 = row[3].parse().unwrap();
+        let coverage: f64 = row[3].parse().unwrap(); // 5 decimals in inspect.csv
         assert!(
-            (sure as f64 / inspectable as f64 - coverage).abs() < 1e-9,
+            (sure as f64 / inspectable as f64 - coverage).abs() <= 5e-6,
             "{policy}: {sure} of {inspectable} vs {coverage}"
         );
     }
@@ -118,6 +118,7 @@ fn wrong_planner_options_are_one_line_errors_before_any_output() {
         ("--nbv-standoffs", "1.4"),
         ("--nbv-standoffs", "far"),
         ("--gain", "psychic"),
+        ("--single-frame-belief", "psychic"),
     ] {
         let dir = tempfile::tempdir().unwrap();
         let out = dir.path().join("inspect");

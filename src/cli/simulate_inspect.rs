@@ -81,6 +81,11 @@ pub struct InspectArgs {
     /// `confident` (expected number of surfels that become confident and correct at --confident).
     #[arg(long, default_value = "entropy")]
     pub gain: String,
+    /// NBV's belief of a surfel the map fused from one frame only: `map` (the map's posterior)
+    /// or `calibrated` (the share of the observation model's samples with the same outcome in
+    /// the same bin that were of each class: no more certain than one view's measured outcomes).
+    #[arg(long, default_value = "map")]
+    pub single_frame_belief: String,
     /// Diagnose the tail after these views (comma separated): per policy and view, print which
     /// inspectable surfels are not confident and correct and why, and write the per-surfel dump
     /// OUT/tail_POLICY_VIEW.csv (`surfmap::plan::tail`).
@@ -278,6 +283,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         },
         other => bail!("--gain '{other}' is not one of entropy, confident"),
     };
+    let calibrated_single_frame = match args.single_frame_belief.as_str() {
+        "map" => false,
+        "calibrated" => true,
+        other => bail!("--single-frame-belief '{other}' is not one of map, calibrated"),
+    };
     let scene = Scene::load(&args.structure)?;
     let robot = RobotModel::from_file(&args.robot)?;
     let chain = robot.chain(&args.camera_frame)?;
@@ -371,6 +381,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         aimed_proposals: sources.aimed,
         explore_fraction: planner.explore_fraction,
         gain,
+        calibrated_single_frame,
         ..Default::default()
     };
     if policies.contains(&Policy::Nbv) && args.measure_model.is_none() {

@@ -10,6 +10,7 @@
 use nalgebra::{Point3, Vector3};
 use rayon::prelude::*;
 
+use super::model::ObservationModel;
 use super::surfels::{PlanSurfel, PlanningSurfels};
 use crate::map::{SurfelMap, VoxelKey};
 
@@ -84,6 +85,46 @@ pub fn update_from_map(prior: &mut PlanningSurfels, map: &SurfelMap) -> usize {
         .sum()
 }
 
+/// [`update_from_map`], then every prior surfel whose map surfel fused exactly one frame gets
+/// the model's *calibrated* belief of that frame's outcome instead of the map's posterior
+/// ([`ObservationModel::calibrated_belief`] at the surfel's best distance and incidence in the
+/// map): the planner is then no more sure of a surfel settled by one view than the measured
+/// outcomes of such views justify, so a confidently wrong single view is still worth a second
+/// look. Returns (observed, calibrated) counts; with a label model nothing is calibrated.
+pub fn update_from_map_calibrated(
+    prior: &mut PlanningSurfels,
+    map: &SurfelMap,
+    model: &ObservationModel,
+) -> (usize, usize) {
+    let observed = update_from_map(prior, map);
+    let calibrated = prior
+        .surfels
+        .par_iter_mut()
+        .filter(|s| s.observed)
+        .map(|s| {
+            let Some(i) = matching_surfel(map, &s.position, &s.normal) else {
+                return 0;
+            };
+            let m = &map.surfels()[i];
+            if m.frames != 1 {
+                return 0;
+            }
+            let incidence = (m.best_cos_incidence as f64)
+                .clamp(-1.0, 1.0)
+                .acos()
+                .to_degrees();
+            match model.calibrated_belief(m.best_distance_m as f64, incidence, &s.belief) {
+                Some(b) => {
+                    s.belief = b.to_vec();
+                    1
+                }
+                None => 0,
+            }
+        })
+        .sum();
+    (observed, calibrated)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -95,6 +136,11 @@ mod tests {
 
     /// A 20 × 20 pixel frame of a plane 0.7 m in front of the camera, all class 1 at p = 0.9.
     fn one_frame_map() -> SurfelMap {
+        frames_map(1)
+    }
+
+    /// `n` such frames fused.
+    fn frames_map(n: usize) -> SurfelMap {
         let (w, h) = (20, 20);
         let mut points = Vec::new();
         let mut normals = Vec::new();
@@ -114,23 +160,78 @@ mod tests {
             post.data[2 * i + 1] = 0.9;
         }
         let rgb = RgbImage::new(w, h);
-        let id = FrameId::new("test", 0);
-        let obs = Observation {
-            id: &id,
-            camera_to_base: Isometry3::identity(),
-            points: &points,
-            normals: &normals,
-            posteriors: &post,
-            kd: None,
-            rgb: &rgb,
-            light: LightSource::at(0.0, 0.0, 0.0),
-            pixel_quality: None,
-        };
         let config = MapConfig::default();
         let mut map = SurfelMap::new(config, vec!["a".into(), "b".into()]).unwrap();
-        let rec = integrate(&obs, config.cell_size_m, 2, &config.rule).unwrap();
-        map.add_frame(rec).unwrap();
+        for f in 0..n {
+            let id = FrameId::new("test", f as i64);
+            let obs = Observation {
+                id: &id,
+                camera_to_base: Isometry3::identity(),
+                points: &points,
+                normals: &normals,
+                posteriors: &post,
+                kd: None,
+                rgb: &rgb,
+                light: LightSource::at(0.0, 0.0, 0.0),
+                pixel_quality: None,
+            };
+            let rec = integrate(&obs, config.cell_size_m, 2, &config.rule).unwrap();
+            map.add_frame(rec).unwrap();
+        }
         map
+    }
+
+    #[test]
+    fn a_surfel_of_one_frame_takes_the_calibrated_belief_of_its_outcome() {
+        use crate::plan::model::{FusedOutcomes, ObservationModelFile};
+        // One bin, levels [0, 0.9) and [0.9, 1]: outcomes a-unsure, a-sure, b-unsure, b-sure,
+        // not observed. Class a: 290 "a, sure", 10 "b, sure"; class b: 190 "b, sure".
+        let lb = [0.05f64.ln(), 0.95f64.ln()];
+        let la = [0.95f64.ln(), 0.05f64.ln()];
+        let mut sums = vec![vec![vec![vec![0.0; 2]; 5]; 1]; 1];
+        sums[0][0][1] = la.iter().map(|x| x * 290.0).collect();
+        sums[0][0][3] = lb.iter().map(|x| x * 200.0).collect();
+        let file = ObservationModelFile {
+            classes: vec!["a".into(), "b".into()],
+            incidence_edges_deg: vec![0.0, 90.0],
+            distance_edges_m: vec![0.4, 1.1],
+            counts: vec![vec![vec![vec![0, 290, 0, 10, 0], vec![0, 0, 0, 190, 0]]]],
+            fused: Some(FusedOutcomes {
+                confidence_edges: vec![0.0, 0.9, 1.0],
+                log_evidence_sums: sums,
+            }),
+            sample: "test".into(),
+            command: "hand-made".into(),
+        };
+        let model = ObservationModel::from_file(&file).unwrap();
+        let surfel = || PlanningSurfels {
+            surfels: vec![PlanSurfel::unobserved(
+                Point3::new(0.0, 0.0, 0.7),
+                -Vector3::z(),
+                2,
+            )],
+            cell_m: 0.01,
+        };
+        // The map after one frame says "b" with p > 0.9: outcome "b, sure", of which 10 of 200
+        // samples (plus pseudo-counts 10/300 for a and 1 for b) were class a.
+        let map = one_frame_map();
+        let mut prior = surfel();
+        assert_eq!(update_from_map_calibrated(&mut prior, &map, &model), (1, 1));
+        let pb = 191.0 / (191.0 + 10.0 + 10.0 / 300.0);
+        assert!(
+            (prior.surfels[0].belief[1] - pb).abs() < 1e-12,
+            "{:?}",
+            prior.surfels[0].belief
+        );
+        let mut plain = surfel();
+        update_from_map(&mut plain, &map);
+        assert!(plain.surfels[0].belief[1] > pb);
+        // After a second frame the map's own posterior is the belief again.
+        let map = frames_map(2);
+        let (mut prior, mut plain) = (surfel(), surfel());
+        assert_eq!(update_from_map_calibrated(&mut prior, &map, &model), (1, 0));
+        update_from_map(&mut plain, &map);
+        assert_eq!(prior.surfels[0].belief, plain.surfels[0].belief);
     }
 
     #[test]

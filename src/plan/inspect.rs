@@ -34,7 +34,7 @@ use super::candidates::{
     CandidateOptions, LibraryProposals,
 };
 use super::coverage::{cover_pass_views, feasible_pass_views, CoverageOptions, CoverageSweep};
-use super::from_map::{matching_surfel, update_from_map};
+use super::from_map::{matching_surfel, update_from_map, update_from_map_calibrated};
 use super::greedy::{select_greedy, GreedyOptions};
 use super::measure::FusedBeliefCounter;
 use super::model::ObservationModel;
@@ -136,6 +136,9 @@ pub struct InspectOptions {
     pub explore_fraction: f64,
     /// What NBV's gain measures.
     pub gain: GainKind,
+    /// NBV plans with the observation model's calibrated belief for surfels the map fused from
+    /// one frame only ([`update_from_map_calibrated`]) instead of the map's posterior.
+    pub calibrated_single_frame: bool,
     /// Map settings.
     pub map: MapConfig,
 }
@@ -152,6 +155,7 @@ impl Default for InspectOptions {
             aimed_proposals: true,
             explore_fraction: LibraryProposals::default().explore_fraction,
             gain: GainKind::Entropy,
+            calibrated_single_frame: false,
             map: MapConfig::default(),
         }
     }
@@ -555,7 +559,11 @@ impl InspectWorld {
                     None => break,
                 },
                 Policy::Nbv => {
-                    update_from_map(&mut planning, &map);
+                    if options.calibrated_single_frame {
+                        update_from_map_calibrated(&mut planning, &map, model);
+                    } else {
+                        update_from_map(&mut planning, &map);
+                    }
                     let proposal = CandidateOptions {
                         proposals: options.candidates,
                         seed: rng.next_u64(),

@@ -173,6 +173,11 @@ pub struct ObservationModel {
     samples: Vec<u64>,
     /// True when the outcomes are the fused belief after one frame.
     fused: bool,
+    /// Fused models: the confidence levels of the outcomes.
+    confidence_edges: Option<Vec<f64>>,
+    /// Fused models: `calibration[bin][o]` = `P(true class | outcome o)` in the bin, from the
+    /// counts (with the channel's pseudo-count): what one frame's outcome says about the class.
+    calibration: Vec<Vec<Vec<f64>>>,
 }
 
 /// Outcomes of a fused bin that no class returns this often are dropped (the rows renormalised):
@@ -294,13 +299,15 @@ impl ObservationModel {
             }
         }
         let outcome_n = |p: &Pool, o: usize| (0..k).map(|c| p.n[c * m + o]).sum::<f64>();
-        let channel = |src: &Pool| -> Channel {
+        let channel = |src: &Pool| -> (Channel, Vec<Vec<f64>>) {
             match &f.fused {
                 None => {
                     let rows: Vec<Vec<f64>> = (0..k)
                         .map(|c| (0..m).map(|o| src.n[c * m + o] + 1.0).collect())
                         .collect();
-                    Channel::bayes(&Confusion::from_rows(&rows).expect("non-negative counts"))
+                    let ch =
+                        Channel::bayes(&Confusion::from_rows(&rows).expect("non-negative counts"));
+                    (ch, Vec::new())
                 }
                 Some(_) => {
                     let evidence: Vec<Vec<f64>> = (0..m)
@@ -332,13 +339,23 @@ impl ObservationModel {
                                 .collect()
                         })
                         .collect();
-                    Channel::fused(&prob, &evidence)
+                    // P(c | o) ∝ n(c, o): the same counts and pseudo-counts, by column.
+                    let calib = (0..m)
+                        .map(|o| {
+                            let mut col: Vec<f64> = (0..k).map(|c| prob[c][o]).collect();
+                            super::belief::normalise(&mut col);
+                            col
+                        })
+                        .collect();
+                    let ch = Channel::fused(&prob, &evidence)
                         .expect("finite measured channel")
-                        .compact(MIN_OUTCOME_PROB)
+                        .compact(MIN_OUTCOME_PROB);
+                    (ch, calib)
                 }
             }
         };
         let mut bins = Vec::with_capacity(nd * ni);
+        let mut calibration = Vec::with_capacity(nd * ni);
         let mut samples = Vec::with_capacity(nd * ni);
         for (d, row) in rows.iter().enumerate() {
             for i in 0..ni {
@@ -351,7 +368,9 @@ impl ObservationModel {
                 } else {
                     &all
                 };
-                bins.push(channel(src));
+                let (ch, calib) = channel(src);
+                bins.push(ch);
+                calibration.push(calib);
             }
         }
         Ok(ObservationModel {
@@ -361,6 +380,8 @@ impl ObservationModel {
             bins,
             samples,
             fused: f.fused.is_some(),
+            confidence_edges: f.fused.as_ref().map(|fo| fo.confidence_edges.clone()),
+            calibration,
         })
     }
 
@@ -379,7 +400,37 @@ impl ObservationModel {
             bins: vec![channel.into()],
             samples: vec![0],
             fused: false,
+            confidence_edges: None,
+            calibration: Vec::new(),
         }
+    }
+
+    /// What one frame's outcome says about the class, measured (fused models only): for a
+    /// surfel the map fused from exactly one frame, seen at `distance_m` and `incidence_deg`,
+    /// with the map posterior `posterior`, the share of the model's samples of the same bin and
+    /// the same outcome (most probable class, confidence level) that were of each true class,
+    /// `P(c | o) ∝ n(c, o)` (with the channel's pseudo-count). Unlike the map's posterior it is no
+    /// more certain than the measured outcomes justify: a confident outcome that was wrong in 5 %
+    /// of the samples leaves 0.95 at most. `None` for a label model or a posterior of another
+    /// length.
+    pub fn calibrated_belief(
+        &self,
+        distance_m: f64,
+        incidence_deg: f64,
+        posterior: &[f64],
+    ) -> Option<&[f64]> {
+        let edges = self.confidence_edges.as_ref()?;
+        let k = self.classes.len();
+        if posterior.len() != k {
+            return None;
+        }
+        let fo = FusedOutcomes {
+            confidence_edges: edges.clone(),
+            log_evidence_sums: Vec::new(),
+        };
+        let o = fo.outcome_of(k, Some(posterior));
+        let b = self.bin_index(distance_m, incidence_deg);
+        self.calibration.get(b)?.get(o).map(Vec::as_slice)
     }
 
     /// True when the outcomes are the fused belief after one frame ([`FusedOutcomes`]), false
@@ -548,6 +599,27 @@ mod tests {
             serde_json::from_str(&serde_json::to_string(&f).unwrap()).unwrap();
         assert_eq!(back, f);
         assert!(!serde_json::to_string(&file()).unwrap().contains("fused"));
+    }
+
+    #[test]
+    fn calibrated_belief_of_one_frame_by_hand() {
+        let m = ObservationModel::from_file(&fused_file()).unwrap();
+        // Bin 0, outcome "a, sure" (map posterior 0.95, 0.05): class a 280 samples + pseudo-count
+        // 1 (all of a's table outcomes are "a, sure"), class b 20 + 20/120 → P(a) = 281 / 301.17.
+        let b = m.calibrated_belief(0.7, 10.0, &[0.95, 0.05]).unwrap();
+        let pa = 281.0 / (281.0 + 20.0 + 20.0 / 120.0);
+        assert!((b[0] - pa).abs() < 1e-12, "{b:?}");
+        assert!((b[0] + b[1] - 1.0).abs() < 1e-12);
+        // Outcome "b, unsure" (0.3, 0.7): only class b returned it: b gets 100 + 100/120 of
+        // 100 + 100/120 + 0 (class a's pseudo-count never went there).
+        let b = m.calibrated_belief(0.7, 10.0, &[0.3, 0.7]).unwrap();
+        assert!((b[1] - 1.0).abs() < 1e-12, "{b:?}");
+        // A label model has no calibration; a posterior of the wrong length neither.
+        assert!(ObservationModel::from_file(&file())
+            .unwrap()
+            .calibrated_belief(0.7, 10.0, &[0.95, 0.05])
+            .is_none());
+        assert!(m.calibrated_belief(0.7, 10.0, &[1.0]).is_none());
     }
 
     #[test]
