@@ -194,9 +194,39 @@ fn train_classify_round_trip_and_bad_input() {
         .sum();
     assert!(total > 0);
 
-    // exact mode gives the same labels
+    // exact mode gives the same posteriors within the lookup grid's bound (1e-3), the same
+    // unclassified pixels, and the same labels wherever the exact top two are not within 2e-3
     let out_exact = r.join("out_exact");
     ok(classify_args(&f, &model, &r.join("multi"), &out_exact).arg("--exact"));
+    let npy =
+        npyz::NpyFile::new(std::fs::File::open(out_exact.join("posterior.npy")).unwrap()).unwrap();
+    let exact: Vec<f32> = npy.into_vec().unwrap();
+    assert_eq!(exact.len(), data.len());
+    let lab_exact = image::open(out_exact.join("labels.png"))
+        .unwrap()
+        .to_luma8();
+    let mut compared = 0;
+    for (i, (e, g)) in exact.chunks(4).zip(data.chunks(4)).enumerate() {
+        assert_eq!(e[0].is_nan(), g[0].is_nan(), "pixel {i}");
+        if e[0].is_nan() {
+            continue;
+        }
+        for k in 0..4 {
+            assert!(
+                (e[k] - g[k]).abs() <= 1e-3,
+                "pixel {i} class {k}: {} vs {}",
+                e[k],
+                g[k]
+            );
+        }
+        let mut sorted = e.to_vec();
+        sorted.sort_by(|a, b| b.total_cmp(a));
+        if sorted[0] - sorted[1] > 2e-3 {
+            assert_eq!(lab_exact.as_raw()[i], lab.as_raw()[i], "pixel {i}");
+            compared += 1;
+        }
+    }
+    assert!(compared > 1000, "only {compared} pixels compared");
 
     // LIBSVM export → import gives the same model numbers
     let exported = r.join("kd.model");
