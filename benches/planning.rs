@@ -20,10 +20,19 @@ fn bench(c: &mut Criterion) {
         light: LightSource::at(0.0, -0.07, 0.0),
         border_px: 4.0,
     };
-    let rules = VisibilityRules::default();
     // The measured model the planner uses (the fused belief after one frame, 25 outcomes per
     // bin); `label` keeps the old comparison with a 4-outcome label confusion.
     let model = ObservationModel::read("datasets/observation_model.json".as_ref()).unwrap();
+    // As `surfmap plan` and `simulate inspect`: the surfels seen at 45° up to what the model
+    // measured (65°) are credited to a view's gain.
+    let rules = VisibilityRules::default().crediting(
+        model.max_incidence_deg(),
+        surfmap::map::MapConfig::default().rule.max_incidence_deg as f64,
+    );
+    eprintln!(
+        "oblique surfels credited up to {}°",
+        rules.credit_max_incidence_deg
+    );
     let label =
         ObservationModel::uniform(scene.class_names().to_vec(), Confusion::symmetric(4, 0.9));
     eprintln!(
