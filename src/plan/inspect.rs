@@ -3,7 +3,8 @@
 //! the map against the structure's true classes, and repeat.
 //!
 //! Policies: **nbv** takes, among its candidates, the view with the best expected information
-//! gain per joint travel ([`super::greedy`]); its candidates are fresh proposals at the current
+//! gain per joint travel ([`super::greedy`]; the gain includes the oblique surfels the rules
+//! credit, [`Candidate::oblique`]); its candidates are fresh proposals at the current
 //! map's uncertain and unseen surfels — most of them aimed at surfels some known feasible view
 //! sees and that are not yet confident, the tail of the inspection
 //! ([`CandidateLibrary::propose`]) — plus every feasible view of the sweep's laid-out passes

@@ -10,7 +10,11 @@
 //! yet confident surfels; [`greedy`] picks N of them by expected
 //! information gain ([`belief`]) through an observation model measured from data ([`model`]),
 //! with diminishing returns and a cost for the arm's travel time ([`travel`]); [`coverage`] plans a fixed inspection sweep
-//! of a structure from scratch (boustrophedon passes laid out by [`sweep`], chosen by set cover). Positions in metres in the robot base (URDF root) frame; camera
+//! of a structure from scratch (boustrophedon passes laid out by [`sweep`], chosen by set cover);
+//! [`tail`] diagnoses, after a closed-loop run, which surfels are not yet confident and correct
+//! and why. Views are aimed within the working range; the surfels a view sees beyond its
+//! incidence, which the map still fuses, are credited to its gain as the model measured them
+//! ([`visibility::VisibilityRules::credit_max_incidence_deg`]). Positions in metres in the robot base (URDF root) frame; camera
 //! poses are the ROS optical frame (x right, y down, z forward) in that frame.
 
 pub mod belief;
