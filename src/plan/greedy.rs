@@ -324,6 +324,36 @@ mod tests {
     }
 
     #[test]
+    fn oblique_surfels_count_in_the_gain_but_not_in_the_visible_count() {
+        // A perfect classifier: every unobserved surfel is worth 2 bits. View 0 sees surfels
+        // 0, 1, 2 in range; view 1 sees 3, 4 in range and 5, 6 obliquely (credited): 4 × 2 bits
+        // against 3 × 2 bits, so view 1 goes first, with 2 visible surfels.
+        let s = surfels(7);
+        let mut oblique = cand(&[3, 4], 0.0);
+        oblique.oblique = cand(&[5, 6], 0.0).seen;
+        oblique
+            .oblique
+            .iter_mut()
+            .for_each(|v| v.incidence_deg = 55.0);
+        let cands = vec![cand(&[0, 1, 2], 0.0), oblique];
+        let sel = select_greedy(
+            &cands,
+            &s,
+            &model(1.0),
+            &GreedyOptions {
+                views: 2,
+                ..Default::default()
+            },
+        );
+        assert_eq!(sel[0].candidate, 1);
+        assert!((sel[0].expected_gain_bits - 8.0).abs() < 1e-9);
+        assert_eq!(sel[0].visible_surfels, 2);
+        assert!((sel[1].expected_gain_bits - 6.0).abs() < 1e-9);
+        let planned = vec![PlannedOutcomes::none(); 7];
+        assert!((candidate_gain(&cands[1], &s, &planned, &model(1.0)) - 8.0).abs() < 1e-9);
+    }
+
+    #[test]
     fn repeated_views_have_diminishing_returns() {
         let s = surfels(4);
         let cands: Vec<Candidate> = (0..4).map(|_| cand(&[0, 1, 2, 3], 0.0)).collect();
