@@ -8,11 +8,11 @@
 use criterion::{criterion_group, Criterion};
 use nalgebra::Vector3;
 
-use surfmap::brdf::rng::SplitMix64;
 use surfmap::features::{FeatureImage, FeatureParams, SurfaceSampler, SurfaceSamples};
 use surfmap::frame::{CameraIntrinsics, DepthImage, RgbImage};
 use surfmap::reflectance::kd::kd_image_into;
 use surfmap::reflectance::KdParams;
+use surfmap::rng::SplitMix64;
 use surfmap::{Frame, LightSource};
 
 /// A deterministic noisy plane frame (SplitMix64 + Box–Muller noise).

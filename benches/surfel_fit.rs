@@ -8,9 +8,9 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::Vector3;
 use rayon::prelude::*;
 use surfmap::brdf::ashikhmin_shirley::{pixel_value, BrdfParams, TangentFrame};
-use surfmap::brdf::rng::SplitMix64;
 use surfmap::brdf::surfel::{fit_light_samples, SurfelFitOptions};
 use surfmap::brdf::LightSample;
+use surfmap::rng::SplitMix64;
 
 const SURFELS: usize = 30_000;
 const SAMPLES: usize = 16;

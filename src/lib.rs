@@ -24,6 +24,7 @@ pub mod npy;
 pub mod plan;
 pub mod reflectance;
 pub mod report;
+pub mod rng;
 pub mod robot;
 pub mod roughness;
 pub mod sim;

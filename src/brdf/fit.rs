@@ -16,7 +16,7 @@ use nalgebra::{Matrix4, SMatrix, SVector, Vector3, Vector4};
 use serde::{Deserialize, Serialize};
 
 use super::ashikhmin_shirley::{BrdfParams, SampleTerms, TangentFrame};
-use super::rng::SplitMix64;
+use crate::rng::SplitMix64;
 
 /// One observation of a surface point: light and view directions, the light's intensity and the
 /// measured linear pixel value (same scale as the model of [`super::ashikhmin_shirley`]).

@@ -8,8 +8,8 @@
 use rayon::prelude::*;
 
 use super::ashikhmin_shirley::BrdfParams;
-use super::rng::SplitMix64;
 use crate::error::{Error, Result};
+use crate::rng::SplitMix64;
 
 /// Settings of K-means.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -14,7 +14,6 @@ pub mod kmeans;
 pub mod outputs;
 pub mod photometric_stereo;
 pub mod point;
-pub mod rng;
 pub mod stack;
 pub mod surfel;
 #[cfg(test)]

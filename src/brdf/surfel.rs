@@ -427,7 +427,7 @@ pub fn torrance_sparrow_equivalent(k_s: f64, sigma_rad: f64) -> BrdfParams {
 mod tests {
     use super::*;
     use crate::brdf::ashikhmin_shirley::{pixel_value, BrdfParams};
-    use crate::brdf::rng::SplitMix64;
+    use crate::rng::SplitMix64;
 
     #[test]
     fn recovers_parameters_from_sweep_like_samples() {

@@ -8,8 +8,8 @@ use rayon::prelude::*;
 
 use super::cloud::is_valid_point;
 use super::plane::Plane;
-use crate::brdf::rng::SplitMix64;
 use crate::error::{Error, Result};
+use crate::rng::SplitMix64;
 
 /// Settings of [`fit_plane_ransac`].
 #[derive(Debug, Clone, Copy, PartialEq)]

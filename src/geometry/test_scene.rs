@@ -5,8 +5,8 @@
 
 use nalgebra::Vector3;
 
-use crate::brdf::rng::SplitMix64;
 use crate::frame::{CameraIntrinsics, DepthImage, Frame, RgbImage};
+use crate::rng::SplitMix64;
 
 /// Standard normal samples from SplitMix64 (the crate's [`SplitMix64`] stream) through
 /// Box–Muller.

@@ -13,10 +13,10 @@ use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
 use rayon::prelude::*;
 
 use super::reach::{Reachability, Reached};
-use super::rng::SplitMix64;
 use super::surfels::PlanSurfel;
 use super::view::{look_at, Sensor, SurfelInView};
 use super::visibility::{camera_is_clear, visible_split, Occluder, VisibilityRules};
+use crate::rng::SplitMix64;
 
 /// A feasible view and what it sees.
 #[derive(Debug, Clone, PartialEq)]

@@ -447,7 +447,7 @@ mod tests {
     fn lazy_selection_picks_what_the_plain_greedy_picks() {
         // 60 random views of 80 surfels at random joints; the plain greedy re-sums every
         // candidate's gain through `candidate_gain` after each pick.
-        let mut rng = crate::plan::rng::SplitMix64::new(7);
+        let mut rng = crate::rng::SplitMix64::new(7);
         let s = surfels(80);
         let cands: Vec<Candidate> = (0..60)
             .map(|_| {

@@ -41,7 +41,6 @@ use super::measure::FusedBeliefCounter;
 use super::model::ObservationModel;
 use super::prior::{occluder_of, prior_from_scene, PriorStructure};
 use super::reach::{ArmReach, JointValues, Reachability, Reached};
-use super::rng::SplitMix64;
 use super::sweep::SweepOptions;
 use super::travel::TravelCost;
 use super::view::Sensor;
@@ -50,6 +49,7 @@ use crate::classify::Classifier;
 use crate::error::{Error, Result};
 use crate::map::{integrate, FrameId, MapConfig, Observation, SurfelMap};
 use crate::reflectance::LightSource;
+use crate::rng::SplitMix64;
 use crate::sim::{render::RenderOptions, Scene};
 
 /// A view-choosing policy.

@@ -30,7 +30,6 @@ pub mod planner;
 pub mod plot;
 pub mod prior;
 pub mod reach;
-pub mod rng;
 pub mod surfels;
 pub mod sweep;
 pub mod tail;

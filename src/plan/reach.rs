@@ -296,7 +296,7 @@ mod tests {
         let bound = ReachBound::of(&chain).expect("a revolute chain");
         // UR5e: 0.425 + 0.3922 m of arm plus the wrist offsets (0.1333 m and 0.0997 m).
         assert!(bound.max_m > 0.9 && bound.max_m < 1.2, "{}", bound.max_m);
-        let mut rng = super::super::rng::SplitMix64::new(7);
+        let mut rng = crate::rng::SplitMix64::new(7);
         let mut tightest = f64::INFINITY;
         for _ in 0..2000 {
             let q: Vec<f64> = chain

@@ -6,7 +6,7 @@
 //! frame rate up, and the whole set when the view is still. Only the 3D view is decimated; the area
 //! table is computed from every surfel.
 
-use crate::brdf::rng::SplitMix64;
+use crate::rng::SplitMix64;
 
 /// Default upper bound on the number of surfels drawn in the 3D view.
 pub const DEFAULT_MAX_DISPLAY_POINTS: usize = 200_000;

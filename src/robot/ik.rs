@@ -11,8 +11,8 @@ use nalgebra::{DMatrix, DVector, Isometry3, Vector3, Vector6};
 
 use super::chain::Chain;
 use super::positions::JointPositions;
-use crate::brdf::rng::SplitMix64;
 use crate::error::{Error, Result};
+use crate::rng::SplitMix64;
 
 /// Settings of [`Chain::inverse`].
 #[derive(Debug, Clone, PartialEq)]

@@ -21,10 +21,10 @@ use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::brdf::ashikhmin_shirley::{pixel_value, BrdfParams, TangentFrame};
-use crate::brdf::rng::SplitMix64;
 use crate::brdf::stack::{write_png16, write_png_bytes, LightGeometry, LightsFile, StackLight};
 use crate::error::{Error, Result};
 use crate::frame::CameraIntrinsics;
+use crate::rng::SplitMix64;
 
 /// Region value of pixels that see no sample.
 pub const NO_REGION: u8 = 255;

@@ -1,7 +1,9 @@
-//! A small seeded pseudo-random generator (SplitMix64), the crate's one seeded stream: the fit's
-//! random starting points, the K-means++ seeding, the stack simulator's noise, RANSAC's samples,
-//! the IK's random restarts and the report's display decimation draw from it. Reproducible
-//! across runs and machines, no dependency.
+//! A small seeded pseudo-random generator (SplitMix64), the crate's one sequential seeded stream:
+//! the BRDF fit's random starting points, the K-means++ seeding, the stack simulator's noise,
+//! RANSAC's samples, the IK's random restarts, the report's display decimation, and the planner's
+//! candidate sampling and random policy draw from it. Reproducible across runs and machines, no
+//! dependency. (The image simulator draws per pixel from the counter-based hashes of
+//! [`crate::sim::rng`] instead, so a render does not depend on the thread schedule.)
 
 /// SplitMix64 (Steele, Lea & Flood 2014): 64-bit state, one multiply-xorshift chain per draw.
 #[derive(Debug, Clone)]
