@@ -289,24 +289,29 @@ impl From<Confusion> for Channel {
 /// class and the label; for a fused channel it is the expected entropy reduction of the *map's*
 /// belief (never below zero).
 pub fn expected_information_gain(belief: &[f64], channel: &Channel) -> f64 {
-    let k = belief.len();
     let h0 = entropy_bits(belief);
-    let mut post = [0.0f64; 16];
-    let mut heap;
-    let post: &mut [f64] = if k <= 16 {
-        &mut post[..k]
-    } else {
-        heap = vec![0.0; k];
-        &mut heap
-    };
-    let mut expected_h = 0.0;
-    for o in 0..channel.outcomes() {
-        let po = channel.posterior_into(belief, o, post);
-        if po > 0.0 {
-            expected_h += po * entropy_bits(post);
+    let expected_h = with_scratch(belief.len(), |post| {
+        let mut expected_h = 0.0;
+        for o in 0..channel.outcomes() {
+            let po = channel.posterior_into(belief, o, post);
+            if po > 0.0 {
+                expected_h += po * entropy_bits(post);
+            }
         }
-    }
+        expected_h
+    });
     (h0 - expected_h).max(0.0)
+}
+
+/// `f` run on a zeroed scratch belief of `k` classes, on the stack up to 16 classes (the gains
+/// run per surfel and outcome inside the planner's greedy loop: no allocation there).
+#[inline]
+fn with_scratch<R>(k: usize, f: impl FnOnce(&mut [f64]) -> R) -> R {
+    if k <= 16 {
+        f(&mut [0.0f64; 16][..k])
+    } else {
+        f(&mut vec![0.0; k])
+    }
 }
 
 /// What a view's gain on one surfel measures.
@@ -327,25 +332,19 @@ pub enum GainKind {
 /// `Σ_c b_c Σ_o P(o | c) [b'_o,c ≥ t] − Σ_c b_c [b_c ≥ t]`, where `b'_o` is the belief after
 /// outcome `o` and the true class `c` is drawn from the belief `b` (never below zero).
 pub fn expected_confident_gain(belief: &[f64], channel: &Channel, confident: f64) -> f64 {
-    let k = belief.len();
-    let mut post = [0.0f64; 16];
-    let mut heap;
-    let post: &mut [f64] = if k <= 16 {
-        &mut post[..k]
-    } else {
-        heap = vec![0.0; k];
-        &mut heap
-    };
     let now: f64 = belief.iter().filter(|&&b| b >= confident).sum();
-    let mut after = 0.0;
-    for o in 0..channel.outcomes() {
-        channel.posterior_into(belief, o, post);
-        for c in 0..k {
-            if post[c] >= confident {
-                after += belief[c] * channel.prob(c, o);
+    let after = with_scratch(belief.len(), |post| {
+        let mut after = 0.0;
+        for o in 0..channel.outcomes() {
+            channel.posterior_into(belief, o, post);
+            for (c, &p) in post.iter().enumerate() {
+                if p >= confident {
+                    after += belief[c] * channel.prob(c, o);
+                }
             }
         }
-    }
+        after
+    });
     (after - now).max(0.0)
 }
 
