@@ -22,7 +22,9 @@ fn bench(c: &mut Criterion) {
     };
     // The measured model the planner uses (the fused belief after one frame, 25 outcomes per
     // bin); `label` keeps the old comparison with a 4-outcome label confusion.
-    let model = ObservationModel::read("datasets/observation_model.json".as_ref()).unwrap();
+    // As the planner uses it by default (`--edge-channels pooled`).
+    let model =
+        ObservationModel::read_with("datasets/observation_model.json".as_ref(), false).unwrap();
     // As `surfmap plan` and `simulate inspect`: the surfels seen at 45° up to what the model
     // measured (65°) are credited to a view's gain.
     let rules = VisibilityRules::default().crediting(

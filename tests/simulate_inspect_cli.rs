@@ -119,6 +119,7 @@ fn wrong_planner_options_are_one_line_errors_before_any_output() {
         ("--nbv-standoffs", "far"),
         ("--gain", "psychic"),
         ("--single-frame-belief", "psychic"),
+        ("--edge-channels", "psychic"),
     ] {
         let dir = tempfile::tempdir().unwrap();
         let out = dir.path().join("inspect");
@@ -136,4 +137,54 @@ fn wrong_planner_options_are_one_line_errors_before_any_output() {
             out.display()
         );
     }
+}
+
+#[test]
+fn measuring_the_model_counts_edge_samples_apart() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("inspect");
+    let file = dir.path().join("observation_model.json");
+    let run = inspect(
+        &out,
+        &[
+            "--measure-model",
+            file.to_str().unwrap(),
+            "--measure-frames",
+            "3",
+        ],
+    );
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        run.status.success(),
+        "{}\n{stdout}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(stdout.contains("interior vs structure edge"), "{stdout}");
+    assert!(
+        stdout.contains("within the working range: interior"),
+        "{stdout}"
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+    // The edge samples are a part of all samples, counted in the same shape.
+    let flat = |v: &serde_json::Value| -> Vec<u64> {
+        fn walk(v: &serde_json::Value, out: &mut Vec<u64>) {
+            match v {
+                serde_json::Value::Array(a) => a.iter().for_each(|x| walk(x, out)),
+                x => out.push(x.as_u64().unwrap()),
+            }
+        }
+        let mut out = Vec::new();
+        walk(v, &mut out);
+        out
+    };
+    let all = flat(&json["counts"]);
+    let edge = flat(&json["edge"]["counts"]);
+    assert_eq!(all.len(), edge.len());
+    assert!(all.iter().zip(&edge).all(|(a, e)| e <= a));
+    let (n, ne) = (all.iter().sum::<u64>(), edge.iter().sum::<u64>());
+    assert!(ne > 0 && ne < n, "{ne} of {n} samples at an edge");
+    assert!(json["edge"]["rule"].as_str().unwrap().contains("face"));
+    let model = surfmap::plan::ObservationModel::read(&file).unwrap();
+    assert!(model.splits_edges());
 }

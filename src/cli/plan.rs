@@ -13,7 +13,7 @@ use surfmap::plan::prior::{occluder_of, prior_from_scene};
 use surfmap::plan::reach::ArmReach;
 use surfmap::plan::visibility::MeshOccluder;
 use surfmap::plan::{
-    output, CandidateLibrary, CandidateOptions, GreedyOptions, ObservationModel, Sensor, TravelCost,
+    output, CandidateLibrary, CandidateOptions, GreedyOptions, Sensor, TravelCost,
 };
 use surfmap::robot::RobotModel;
 use surfmap::sim::Scene;
@@ -71,7 +71,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(path) => CameraIntrinsics::read(path)?,
         None => CameraIntrinsics::centred(640, 480, 525.0),
     };
-    let model = ObservationModel::read(&p.observation_model)?;
+    let model = p.observation_model()?;
     if model.classes() != map.classes() {
         bail!(
             "{}: classes {:?} differ from the map's {:?}",
@@ -114,6 +114,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 );
             }
             let s = surfels_of_map(&map);
+            eprintln!(
+                "{}: {} map surfels, {} at an edge of their surface",
+                args.map.display(),
+                s.len(),
+                s.surfels.iter().filter(|x| x.edge).count()
+            );
             let occ = MeshOccluder::from_surfels(&s.surfels, map.config().cell_size_m)?;
             (s, Box::new(occ))
         }

@@ -20,6 +20,11 @@ pub struct PlannerArgs {
     /// The measured observation model.
     #[arg(long, default_value = "datasets/observation_model.json")]
     pub observation_model: PathBuf,
+    /// Channels of the surfels at an edge of the structure: `pooled` (one channel per bin for
+    /// every surfel) or `split` (the model's own edge and interior channels, if it counted edge
+    /// samples apart; measured worse in the closed loop, README "Edges measured apart").
+    #[arg(long, default_value = "pooled")]
+    pub edge_channels: String,
     /// Candidate views proposed (per planning step).
     #[arg(long, default_value_t = 500)]
     pub candidates: usize,
@@ -67,6 +72,27 @@ pub struct PlannerArgs {
     /// noise).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+}
+
+impl PlannerArgs {
+    /// True for `--edge-channels split`, false for `pooled`.
+    pub fn split_edges(&self) -> anyhow::Result<bool> {
+        match self.edge_channels.as_str() {
+            "pooled" => Ok(false),
+            "split" => Ok(true),
+            other => bail!("--edge-channels '{other}' is not one of pooled, split"),
+        }
+    }
+
+    /// The observation model of `--observation-model`, with its edge split used only for
+    /// `--edge-channels split`.
+    pub fn observation_model(&self) -> anyhow::Result<surfmap::plan::ObservationModel> {
+        let split = self.split_edges()?;
+        Ok(surfmap::plan::ObservationModel::read_with(
+            &self.observation_model,
+            split,
+        )?)
+    }
 }
 
 /// Where candidate views come from besides the entropy-weighted proposals.

@@ -12,7 +12,9 @@ use surfmap::classify::{Classifier, SurfaceModel};
 use surfmap::plan::belief::GainKind;
 use surfmap::plan::coverage::{CoverageOptions, CoverageSweep, SweepView};
 use surfmap::plan::inspect::{self, InspectOptions, InspectWorld, Policy, StepResult};
-use surfmap::plan::measure::{FusedBeliefCounter, FUSED_CONFIDENCE_EDGES};
+use surfmap::plan::measure::{
+    unobserved_by_bin, FusedBeliefCounter, UnobservedBin, FUSED_CONFIDENCE_EDGES,
+};
 use surfmap::plan::plot::{self, Chart, Panel, Series};
 use surfmap::plan::reach::ArmReach;
 use surfmap::plan::tail;
@@ -136,6 +138,49 @@ fn sweep_summary(sp: &CoverageSweep) -> String {
     out
 }
 
+/// The measured not-observed shares of edge and interior samples per bin, then pooled within
+/// the working range's incidence (`max_incidence_deg`) and beyond it.
+fn unobserved_summary(bins: &[UnobservedBin], max_incidence_deg: f64) -> String {
+    let pct = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{:.1} %", 100.0 * v));
+    let mut s = String::from(
+        "not observed (no map surfel) after one frame, interior vs structure edge:\n distance m   incidence °   interior n  not obs.   edge n  not obs.\n",
+    );
+    for b in bins {
+        s.push_str(&format!(
+            " {:.2}–{:.2}  {:>4.0}–{:<4.0}  {:>11}  {:>8}  {:>7}  {:>8}\n",
+            b.distance_m[0],
+            b.distance_m[1],
+            b.incidence_deg[0],
+            b.incidence_deg[1],
+            b.interior,
+            pct(b.interior_share()),
+            b.edge,
+            pct(b.edge_share()),
+        ));
+    }
+    for (name, inside) in [
+        ("within the working range", true),
+        ("beyond its incidence", false),
+    ] {
+        let sel = bins
+            .iter()
+            .filter(|b| (b.incidence_deg[1] <= max_incidence_deg + 1e-9) == inside);
+        let (mut n, mut nn, mut e, mut en) = (0u64, 0u64, 0u64, 0u64);
+        for b in sel {
+            n += b.interior;
+            nn += b.interior_unobserved;
+            e += b.edge;
+            en += b.edge_unobserved;
+        }
+        s.push_str(&format!(
+            " {name}: interior {nn} of {n} not observed ({}), edge {en} of {e} ({})\n",
+            pct((n > 0).then(|| nn as f64 / n as f64)),
+            pct((e > 0).then(|| en as f64 / e as f64)),
+        ));
+    }
+    s
+}
+
 fn write_table(
     out: &std::path::Path,
     steps: &[StepResult],
@@ -242,13 +287,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         bail!("--views must be at least 1");
     }
     let planner = &args.planner;
+    planner.split_edges()?;
     // The map fuses pixels up to its fusion limit (75°): the measurement samples the surfels a
     // view sees beyond the working range's incidence up to it, and the planner credits them as
     // far as its observation model measured.
     let fusion_limit = surfmap::map::MapConfig::default().rule.max_incidence_deg as f64;
     let obs_model = match &args.measure_model {
         Some(_) => None,
-        None => Some(ObservationModel::read(&planner.observation_model).with_context(|| {
+        None => Some(planner.observation_model().with_context(|| {
             "the planner needs a measured observation model: run `surfmap simulate inspect --measure-model datasets/observation_model.json`"
         })?),
     };
@@ -359,10 +405,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         planner.seed,
     )?;
     eprintln!(
-        "{}: {} surfels on a {} m grid, {} inspectable [{:.1} s]",
+        "{}: {} surfels on a {} m grid ({} at an edge of their face), {} inspectable [{:.1} s]",
         args.structure.display(),
         world.prior.surfels.len(),
         planner.cell,
+        world
+            .prior
+            .surfels
+            .surfels
+            .iter()
+            .filter(|s| s.edge)
+            .count(),
         world.inspectable_count(),
         t0.elapsed().as_secs_f64()
     );
@@ -443,11 +496,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let confident = counter.confident_accuracy();
         let total = counter.total();
         let file = counter.into_file(
-            "a structure surfel (grid of --cell) a feasible view sees (ray casts) after that one frame fused into an empty map: its map posterior (most probable class, confidence level, mean log-probabilities), or not observed",
+            "a structure surfel (grid of --cell) a feasible view sees (ray casts) after that one frame fused into an empty map: its map posterior (most probable class, confidence level, mean log-probabilities), or not observed; the samples of surfels at an edge of their face are also counted apart (edge)",
             &command,
         );
         ObservationModel::from_file(&file).map_err(|m| anyhow::anyhow!("measured model: {m}"))?;
         surfmap::atomic::write_json(path, &file)?;
+        if let Some(bins) = unobserved_by_bin(&file) {
+            print!(
+                "{}",
+                unobserved_summary(&bins, rules.range.max_incidence_deg)
+            );
+        }
         println!(
             "observation model: {total} samples, correct {:.2} %, confident (p ≥ 0.9) and correct {:.2} %, written to {}",
             accuracy * 100.0,

@@ -43,9 +43,11 @@ pub fn matching_surfel(map: &SurfelMap, p: &Point3<f64>, n: &Vector3<f64>) -> Op
     best.map(|(_, i)| i)
 }
 
-/// Planning surfels of the map alone: every map surfel, observed, with its fused posterior.
+/// Planning surfels of the map alone: every map surfel, observed, with its fused posterior, and
+/// at an edge when fewer than 8 map surfels of the same surface are its neighbours
+/// ([`super::edges::map_edges`]).
 pub fn surfels_of_map(map: &SurfelMap) -> PlanningSurfels {
-    let surfels = (0..map.len())
+    let mut surfels: Vec<PlanSurfel> = (0..map.len())
         .into_par_iter()
         .map(|i| {
             let s = &map.surfels()[i];
@@ -54,13 +56,16 @@ pub fn surfels_of_map(map: &SurfelMap) -> PlanningSurfels {
                 normal: s.normal(),
                 belief: map.posterior_vec(i),
                 observed: true,
+                edge: false,
             }
         })
         .collect();
-    PlanningSurfels {
-        surfels,
-        cell_m: map.config().cell_size_m,
+    let cell_m = map.config().cell_size_m;
+    let edges = super::edges::map_edges(&surfels, cell_m);
+    for (s, e) in surfels.iter_mut().zip(edges) {
+        s.edge = e;
     }
+    PlanningSurfels { surfels, cell_m }
 }
 
 /// Give every prior surfel the belief of its matching map surfel (observed), or a uniform belief
@@ -113,7 +118,7 @@ pub fn update_from_map_calibrated(
                 .clamp(-1.0, 1.0)
                 .acos()
                 .to_degrees();
-            match model.calibrated_belief(m.best_distance_m as f64, incidence, &s.belief) {
+            match model.calibrated_belief(m.best_distance_m as f64, incidence, s.edge, &s.belief) {
                 Some(b) => {
                     s.belief = b.to_vec();
                     1
@@ -200,6 +205,7 @@ mod tests {
                 confidence_edges: vec![0.0, 0.9, 1.0],
                 log_evidence_sums: sums,
             }),
+            edge: None,
             sample: "test".into(),
             command: "hand-made".into(),
         };
@@ -256,5 +262,19 @@ mod tests {
         let all = surfels_of_map(&map);
         assert_eq!(all.len(), map.len());
         assert!(all.surfels.iter().all(|s| s.observed));
+        // The 4 cm patch (pixels 2 mm apart from −2 to 1.8 cm) in 1 cm voxels: the surfel at
+        // its centre has neighbours all round on the plane, the corner ones have none beyond
+        // their corner.
+        let nearest = |x: f64, y: f64| {
+            let d = |s: &PlanSurfel| (s.position.x - x).hypot(s.position.y - y);
+            all.surfels
+                .iter()
+                .min_by(|a, b| d(a).total_cmp(&d(b)))
+                .unwrap()
+        };
+        assert!(!nearest(0.0, 0.0).edge);
+        for (x, y) in [(-0.02, -0.02), (-0.02, 0.02), (0.02, -0.02), (0.02, 0.02)] {
+            assert!(nearest(x, y).edge, "corner {x} {y}");
+        }
     }
 }

@@ -6,7 +6,8 @@
 //! where `gain` is the expected class-entropy reduction (bits, [`super::belief`]) summed over the
 //! surfels the candidate sees (within the working range, and the oblique ones it is credited
 //! with, [`Candidate::credited`]), through the channel the observation model measured for each
-//! surfel's distance and incidence, `travel` the time of the move from the previous view and
+//! surfel's distance and incidence (and, if the model measured them apart, whether the surfel
+//! lies at an edge of the structure, [`super::surfels::PlanSurfel::edge`]), `travel` the time of the move from the previous view and
 //! `view_time` the fixed time of a view, seconds ([`super::travel`]). After a
 //! pick, the surfels it sees carry its expected evidence, so a second view of the same surfels
 //! gains less (diminishing returns; a surfel that is certain gains nothing). The picks are the
@@ -79,7 +80,7 @@ pub fn candidate_gain(
     candidate
         .credited()
         .map(|v| {
-            let c = model.channel(v.distance_m, v.incidence_deg);
+            let c = model.channel(v.distance_m, v.incidence_deg, surfels[v.surfel].edge);
             evidence[v.surfel].gain_of(&surfels[v.surfel].belief, c)
         })
         .sum()
@@ -137,7 +138,8 @@ pub fn select_greedy(
                 .map(|v| {
                     (
                         v.surfel as u32,
-                        model.bin_index(v.distance_m, v.incidence_deg) as u16,
+                        model.bin_index(v.distance_m, v.incidence_deg, surfels[v.surfel].edge)
+                            as u16,
                     )
                 })
                 .collect()

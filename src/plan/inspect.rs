@@ -459,7 +459,8 @@ impl InspectWorld {
 
     /// Measure the observation model: `frames` random feasible views, each fused alone into an
     /// empty map; every inspectable surfel the view sees (by the planner's ray casts, including
-    /// the oblique ones the rules credit, [`Candidate::oblique`]) is one sample (distance, incidence, true class, and the map's posterior for it after that one
+    /// the oblique ones the rules credit, [`Candidate::oblique`]) is one sample (distance, incidence, whether it lies at an edge of its face
+    /// ([`super::surfels::PlanSurfel::edge`]), true class, and the map's posterior for it after that one
     /// frame, or none if the map has no surfel there).
     pub fn measure_model(
         &self,
@@ -493,6 +494,7 @@ impl InspectWorld {
                 local.add(
                     v.distance_m,
                     v.incidence_deg,
+                    s.edge,
                     self.prior.truth[v.surfel] as usize,
                     posterior.as_deref(),
                 );

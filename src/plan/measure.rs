@@ -6,9 +6,11 @@
 //! samples come from simulator frames rendered at known poses, classified by the single-view
 //! core and fused by the map (`surfmap simulate inspect --measure-model`), or from any labelled
 //! data; the counts become an [`ObservationModelFile`] stored with the command that measured
-//! them.
+//! them. The fused counter also counts apart the samples at an edge of the structure
+//! ([`super::edges`], [`EdgeSamples`]), and [`unobserved_by_bin`] compares how often edge and
+//! interior samples end with no map surfel.
 
-use super::model::{FusedOutcomes, ObservationModelFile};
+use super::model::{EdgeSamples, FusedOutcomes, ObservationModelFile};
 
 /// Label counts per (distance, incidence) bin.
 #[derive(Debug, Clone, PartialEq)]
@@ -118,6 +120,7 @@ impl ConfusionCounter {
             distance_edges_m: self.distance_edges_m,
             counts: self.counts,
             fused: None,
+            edge: None,
             sample: sample.to_string(),
             command: command.to_string(),
         }
@@ -128,6 +131,9 @@ impl ConfusionCounter {
 /// split at the confident threshold 0.9 and around it.
 pub const FUSED_CONFIDENCE_EDGES: [f64; 7] = [0.0, 0.6, 0.8, 0.9, 0.95, 0.98, 1.0];
 
+/// The edge rule a fused counter records in its file ([`EdgeSamples::rule`]).
+pub const EDGE_RULE: &str = "structure edge: fewer than 8 surfels of its own face within 1.5 grid cells (plan::edges::face_edges; map-only plans: plan::edges::map_edges)";
+
 /// Counts and log-evidence sums of the fused belief after one frame per (distance, incidence)
 /// bin (see the module doc and [`FusedOutcomes`]).
 #[derive(Debug, Clone, PartialEq)]
@@ -136,6 +142,8 @@ pub struct FusedBeliefCounter {
     outcomes: FusedOutcomes,
     /// `counts[d][i][c][o]`.
     counts: Vec<Vec<Vec<Vec<u64>>>>,
+    /// The part of `counts` and of the log-evidence sums that lay at an edge of the structure.
+    edge: EdgeSamples,
     samples: u64,
     right: u64,
     confident_right: u64,
@@ -161,10 +169,16 @@ impl FusedBeliefCounter {
             log_evidence_sums: vec![vec![vec![vec![0.0; k]; m]; ni]; nd],
             ..outcomes
         };
+        let counts = vec![vec![vec![vec![0; m]; k]; ni]; nd];
         FusedBeliefCounter {
             labels: ConfusionCounter::new(classes, distance_edges_m, incidence_edges_deg),
+            edge: EdgeSamples {
+                rule: EDGE_RULE.to_string(),
+                counts: counts.clone(),
+                log_evidence_sums: outcomes.log_evidence_sums.clone(),
+            },
             outcomes,
-            counts: vec![vec![vec![vec![0; m]; k]; ni]; nd],
+            counts,
             samples: 0,
             right: 0,
             confident_right: 0,
@@ -181,13 +195,15 @@ impl FusedBeliefCounter {
         )
     }
 
-    /// Count one sample: a surfel of class `truth` seen at `distance_m`, `incidence_deg`, whose
-    /// map posterior after the frame is `posterior` (`None`: the map has no surfel for it).
-    /// Samples outside the table's edges are counted apart and not used.
+    /// Count one sample: a surfel of class `truth` seen at `distance_m`, `incidence_deg`, at an
+    /// edge of the structure or not (`edge`), whose map posterior after the frame is `posterior`
+    /// (`None`: the map has no surfel for it). Samples outside the table's edges are counted
+    /// apart and not used.
     pub fn add(
         &mut self,
         distance_m: f64,
         incidence_deg: f64,
+        edge: bool,
         truth: usize,
         posterior: Option<&[f64]>,
     ) {
@@ -204,10 +220,17 @@ impl FusedBeliefCounter {
         }
         let o = self.outcomes.outcome_of(k, posterior);
         self.counts[d][i][truth][o] += 1;
+        if edge {
+            self.edge.counts[d][i][truth][o] += 1;
+        }
         self.samples += 1;
         if let Some(p) = posterior {
-            for (s, &x) in self.outcomes.log_evidence_sums[d][i][o].iter_mut().zip(p) {
-                *s += x.max(1e-300).ln();
+            for (kk, &x) in p.iter().enumerate() {
+                let l = x.max(1e-300).ln();
+                self.outcomes.log_evidence_sums[d][i][o][kk] += l;
+                if edge {
+                    self.edge.log_evidence_sums[d][i][o][kk] += l;
+                }
             }
             let best = crate::classify::argmax(p);
             if best == truth {
@@ -241,6 +264,36 @@ impl FusedBeliefCounter {
             .zip(
                 other
                     .outcomes
+                    .log_evidence_sums
+                    .iter()
+                    .flatten()
+                    .flatten()
+                    .flatten(),
+            )
+        {
+            *a += b;
+        }
+        for (a, b) in self
+            .edge
+            .counts
+            .iter_mut()
+            .flatten()
+            .flatten()
+            .flatten()
+            .zip(other.edge.counts.iter().flatten().flatten().flatten())
+        {
+            *a += b;
+        }
+        for (a, b) in self
+            .edge
+            .log_evidence_sums
+            .iter_mut()
+            .flatten()
+            .flatten()
+            .flatten()
+            .zip(
+                other
+                    .edge
                     .log_evidence_sums
                     .iter()
                     .flatten()
@@ -285,10 +338,77 @@ impl FusedBeliefCounter {
             distance_edges_m: self.labels.distance_edges_m,
             counts: self.counts,
             fused: Some(self.outcomes),
+            edge: Some(self.edge),
             sample: sample.to_string(),
             command: command.to_string(),
         }
     }
+}
+
+/// How often the samples of one (distance, incidence) bin ended with no map surfel, at an edge
+/// of the structure and inside it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct UnobservedBin {
+    /// Distance bin, metres (lower, upper edge).
+    pub distance_m: [f64; 2],
+    /// Incidence bin, degrees (lower, upper edge).
+    pub incidence_deg: [f64; 2],
+    /// Interior samples.
+    pub interior: u64,
+    /// Interior samples with no map surfel.
+    pub interior_unobserved: u64,
+    /// Edge samples.
+    pub edge: u64,
+    /// Edge samples with no map surfel.
+    pub edge_unobserved: u64,
+}
+
+impl UnobservedBin {
+    /// Share of the interior samples with no map surfel (`None` without samples).
+    pub fn interior_share(&self) -> Option<f64> {
+        (self.interior > 0).then(|| self.interior_unobserved as f64 / self.interior as f64)
+    }
+
+    /// Share of the edge samples with no map surfel (`None` without samples).
+    pub fn edge_share(&self) -> Option<f64> {
+        (self.edge > 0).then(|| self.edge_unobserved as f64 / self.edge as f64)
+    }
+}
+
+/// Per bin (distance-major), the not-observed counts of edge and interior samples of a fused
+/// model file that splits edges; `None` for a label model or a file without the split.
+pub fn unobserved_by_bin(file: &ObservationModelFile) -> Option<Vec<UnobservedBin>> {
+    let fo = file.fused.as_ref()?;
+    let e = file.edge.as_ref()?;
+    let none = fo.outcome_count(file.classes.len()) - 1;
+    let mut out = Vec::new();
+    for (d, dw) in file.distance_edges_m.windows(2).enumerate() {
+        for (i, iw) in file.incidence_edges_deg.windows(2).enumerate() {
+            let sum = |t: &[Vec<Vec<Vec<u64>>>], only_none: bool| -> u64 {
+                t[d][i]
+                    .iter()
+                    .map(|row| {
+                        if only_none {
+                            row[none]
+                        } else {
+                            row.iter().sum()
+                        }
+                    })
+                    .sum()
+            };
+            let (all, all_none) = (sum(&file.counts, false), sum(&file.counts, true));
+            let (edge, edge_none) = (sum(&e.counts, false), sum(&e.counts, true));
+            out.push(UnobservedBin {
+                distance_m: [dw[0], dw[1]],
+                incidence_deg: [iw[0], iw[1]],
+                interior: all - edge,
+                interior_unobserved: all_none - edge_none,
+                edge,
+                edge_unobserved: edge_none,
+            });
+        }
+    }
+    Some(out)
 }
 
 #[cfg(test)]
@@ -315,8 +435,8 @@ mod tests {
         assert_eq!(c.outside(), 2);
         assert!((c.accuracy() - 0.75).abs() < 1e-12);
         let m = ObservationModel::from_file(&c.into_file("test", "unit test")).unwrap();
-        assert!(m.channel(0.6, 10.0).prob(0, 0) > 0.99);
-        assert!(m.channel(0.9, 10.0).prob(0, 1) > 0.99);
+        assert!(m.channel(0.6, 10.0, false).prob(0, 0) > 0.99);
+        assert!(m.channel(0.9, 10.0, false).prob(0, 1) > 0.99);
     }
 
     #[test]
@@ -328,20 +448,20 @@ mod tests {
             vec![0.0, 0.9, 1.0],
         );
         for _ in 0..300 {
-            c.add(0.6, 10.0, 0, Some(&[0.96, 0.04])); // near: sure and right
-            c.add(0.9, 10.0, 0, Some(&[0.7, 0.3])); // far: right, unsure
-            c.add(0.9, 10.0, 1, None); // far: not observed
+            c.add(0.6, 10.0, false, 0, Some(&[0.96, 0.04])); // near: sure and right
+            c.add(0.9, 10.0, false, 0, Some(&[0.7, 0.3])); // far: right, unsure
+            c.add(0.9, 10.0, false, 1, None); // far: not observed
         }
-        c.add(1.5, 10.0, 0, Some(&[0.5, 0.5]));
+        c.add(1.5, 10.0, false, 0, Some(&[0.5, 0.5]));
         let mut d = c.clone_empty();
-        d.add(0.6, 10.0, 1, Some(&[0.2, 0.8]));
+        d.add(0.6, 10.0, false, 1, Some(&[0.2, 0.8]));
         c.absorb(&d);
         assert_eq!((c.total(), c.outside()), (901, 1));
         assert!((c.accuracy() - 601.0 / 901.0).abs() < 1e-12);
         assert!((c.confident_accuracy() - 300.0 / 901.0).abs() < 1e-12);
         let m = ObservationModel::from_file(&c.into_file("test", "unit test")).unwrap();
         // Near, class a: outcome 1 ("a, sure") with mean belief (0.96, 0.04).
-        let near = m.channel(0.6, 10.0);
+        let near = m.channel(0.6, 10.0, false);
         assert!(near.confident_alone(0, 0.9) > 0.99);
         assert!(near.confident_alone(1, 0.9) < 0.01);
         let sure = (0..near.outcomes())
@@ -349,7 +469,7 @@ mod tests {
             .unwrap();
         assert!((near.factors(sure)[1] - 0.04 / 0.96).abs() < 1e-9);
         // Far: class a stays unsure (right label, weak), class b is not observed.
-        let far = m.channel(0.9, 10.0);
+        let far = m.channel(0.9, 10.0, false);
         assert!(far.confident_alone(0, 0.9) < 0.01);
         let mut post = [0.0; 2];
         let likely = |c: usize| {
@@ -361,5 +481,58 @@ mod tests {
         assert!((post[0] - 0.7).abs() < 1e-9, "{post:?}");
         far.posterior_into(&[0.5, 0.5], likely(1), &mut post);
         assert!((post[0] - 0.5).abs() < 1e-12, "not observed: {post:?}");
+    }
+
+    #[test]
+    fn edge_samples_are_counted_apart_and_compared() {
+        let mut c = FusedBeliefCounter::new(
+            vec!["a".into(), "b".into()],
+            vec![0.5, 1.0],
+            vec![0.0, 45.0],
+            vec![0.0, 0.9, 1.0],
+        );
+        // Interior: 300 samples of class a left sure and right, 30 not observed.
+        for _ in 0..300 {
+            c.add(0.6, 10.0, false, 0, Some(&[0.96, 0.04]));
+        }
+        for _ in 0..30 {
+            c.add(0.6, 10.0, false, 0, None);
+        }
+        // Edge (counted in another counter and absorbed): class b, 100 sure, 150 not observed.
+        let mut d = c.clone_empty();
+        for _ in 0..100 {
+            d.add(0.6, 10.0, true, 1, Some(&[0.04, 0.96]));
+        }
+        for _ in 0..150 {
+            d.add(0.6, 10.0, true, 1, None);
+        }
+        c.absorb(&d);
+        let f = c.into_file("test", "unit test");
+        assert_eq!(f.edge.as_ref().unwrap().rule, EDGE_RULE);
+        let u = unobserved_by_bin(&f).unwrap();
+        assert_eq!(u.len(), 1);
+        let b = &u[0];
+        assert_eq!(
+            (b.interior, b.interior_unobserved, b.edge, b.edge_unobserved),
+            (330, 30, 250, 150)
+        );
+        assert!((b.edge_share().unwrap() - 0.6).abs() < 1e-12);
+        assert!((b.interior_share().unwrap() - 30.0 / 330.0).abs() < 1e-12);
+        let m = ObservationModel::from_file(&f).unwrap();
+        assert!(m.splits_edges());
+        // Edge, class b: (100 + 100/250) / 251 = 0.4 left confident; interior, class a:
+        // (300 + 300/330) / 331.
+        let edge = m.channel(0.6, 10.0, true);
+        assert!((edge.confident_alone(1, 0.9) - 0.4).abs() < 1e-12);
+        let inner = m.channel(0.6, 10.0, false);
+        let want = (300.0 + 300.0 / 330.0) / 331.0;
+        assert!((inner.confident_alone(0, 0.9) - want).abs() < 1e-12);
+        // A label counter's file has no split to compare.
+        let labels = ConfusionCounter::new(
+            vec!["a".into(), "b".into()],
+            vec![0.5, 1.0],
+            vec![0.0, 45.0],
+        );
+        assert!(unobserved_by_bin(&labels.into_file("test", "unit test")).is_none());
     }
 }

@@ -14,12 +14,15 @@
 //! [`tail`] diagnoses, after a closed-loop run, which surfels are not yet confident and correct
 //! and why. Views are aimed within the working range; the surfels a view sees beyond its
 //! incidence, which the map still fuses, are credited to its gain as the model measured them
-//! ([`visibility::VisibilityRules::credit_max_incidence_deg`]). Positions in metres in the robot base (URDF root) frame; camera
+//! ([`visibility::VisibilityRules::credit_max_incidence_deg`]); surfels at an edge of the
+//! structure ([`edges`]), where the map often makes no surfel, have their own measured channels
+//! when the model splits them. Positions in metres in the robot base (URDF root) frame; camera
 //! poses are the ROS optical frame (x right, y down, z forward) in that frame.
 
 pub mod belief;
 pub mod candidates;
 pub mod coverage;
+pub mod edges;
 pub mod from_map;
 pub mod greedy;
 pub mod inspect;

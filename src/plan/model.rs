@@ -27,6 +27,14 @@
 //! measured bins there (incidence edges beyond the range's 45°): the map fuses those pixels, so
 //! the planner predicts what they do the same way
 //! ([`super::visibility::VisibilityRules::credit_max_incidence_deg`]).
+//!
+//! A file may also count apart the samples that lay at an **edge** of the structure
+//! ([`EdgeSamples`], [`super::edges`]): the single-view core drops pixels at depth
+//! discontinuities, so there the map often makes no surfel although the view sees the point.
+//! Such a model holds two tables, interior (the file's counts minus the edge ones) and edge,
+//! each with its own fallbacks, and a surfel's channel is looked up by its edge flag
+//! ([`super::surfels::PlanSurfel::edge`]); a file without the split is one table for all surfels,
+//! as before.
 
 use std::path::Path;
 
@@ -110,10 +118,28 @@ pub struct ObservationModelFile {
     /// The outcomes are what the map holds after one frame (absent: labels).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fused: Option<FusedOutcomes>,
+    /// The samples among `counts` that lay at an edge of the structure (absent: not split).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub edge: Option<EdgeSamples>,
     /// What one sample is (e.g. "surfel after one frame", "pixel").
     pub sample: String,
     /// The command that measured it.
     pub command: String,
+}
+
+/// The part of a model file's samples that lay at an edge of the structure
+/// ([`super::edges`]); the interior samples are the file's minus these.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EdgeSamples {
+    /// How an edge surfel was told from an interior one.
+    pub rule: String,
+    /// `counts[d][i][c][o]` of the edge samples (the shape of the file's `counts`, each entry at
+    /// most the file's).
+    pub counts: Vec<Vec<Vec<Vec<u64>>>>,
+    /// Fused models: `log_evidence_sums[d][i][o][k]` of the edge samples (the shape of the
+    /// file's `fused.log_evidence_sums`); empty for a label model.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub log_evidence_sums: Vec<Vec<Vec<Vec<f64>>>>,
 }
 
 /// The outcomes of a *fused* model: one frame fused alone into an empty map leaves a surfel with
@@ -167,7 +193,9 @@ pub struct ObservationModel {
     classes: Vec<String>,
     incidence_edges_deg: Vec<f64>,
     distance_edges_m: Vec<f64>,
-    /// `bins[d * n_inc + i]`.
+    /// 1 (one table) or 2 (interior, then edge: [`EdgeSamples`]).
+    sites: usize,
+    /// `bins[site * n_dist * n_inc + d * n_inc + i]`.
     bins: Vec<Channel>,
     /// Samples per bin.
     samples: Vec<u64>,
@@ -254,7 +282,46 @@ impl ObservationModel {
                 ));
             }
         }
-        // Counts (and log-evidence sums) of a bin, of its distance row and of the whole table.
+        if let Some(e) = &f.edge {
+            let shape_ok = e.counts.len() == nd
+                && e.counts.iter().zip(&f.counts).all(|(er, r)| {
+                    er.len() == ni
+                        && er.iter().zip(r).all(|(em, mm)| {
+                            em.len() == k
+                                && em.iter().zip(mm).all(|(erow, row)| {
+                                    erow.len() == m && erow.iter().zip(row).all(|(a, b)| a <= b)
+                                })
+                        })
+                });
+            if !shape_ok {
+                return Err(format!(
+                    "edge.counts must be {nd} × {ni} × {k} × {m} counts, each at most the one in counts"
+                ));
+            }
+            let sums_ok = match &f.fused {
+                None => e.log_evidence_sums.is_empty(),
+                Some(_) => {
+                    e.log_evidence_sums.len() == nd
+                        && e.log_evidence_sums.iter().all(|r| {
+                            r.len() == ni
+                                && r.iter().all(|mm| {
+                                    mm.len() == m
+                                        && mm.iter().all(|u| {
+                                            u.len() == k && u.iter().all(|x| x.is_finite())
+                                        })
+                                })
+                        })
+                }
+            };
+            if !sums_ok {
+                return Err(format!(
+                    "edge.log_evidence_sums must be {nd} × {ni} × {m} outcomes × {k} finite numbers for a fused model, absent for a label model"
+                ));
+            }
+        }
+        let sites = if f.edge.is_some() { 2 } else { 1 };
+        // Counts (and log-evidence sums) of a bin, of its distance row and of the whole table,
+        // per site: site 0 = all samples (no split) or the interior ones, site 1 = the edge ones.
         #[derive(Clone)]
         struct Pool {
             n: Vec<f64>,
@@ -266,11 +333,16 @@ impl ObservationModel {
             u: vec![0.0; m * k],
             total: 0,
         };
-        let bin_pool = |d: usize, i: usize| {
+        let bin_pool = |site: usize, d: usize, i: usize| {
             let mut p = zero();
             for c in 0..k {
                 for o in 0..m {
-                    let x = f.counts[d][i][c][o];
+                    let all = f.counts[d][i][c][o];
+                    let x = match (&f.edge, site) {
+                        (None, _) => all,
+                        (Some(e), 0) => all - e.counts[d][i][c][o],
+                        (Some(e), _) => e.counts[d][i][c][o],
+                    };
                     p.n[c * m + o] = x as f64;
                     p.total += x;
                 }
@@ -278,7 +350,12 @@ impl ObservationModel {
             if let Some(fo) = &f.fused {
                 for o in 0..m {
                     for kk in 0..k {
-                        p.u[o * k + kk] = fo.log_evidence_sums[d][i][o][kk];
+                        let all = fo.log_evidence_sums[d][i][o][kk];
+                        p.u[o * k + kk] = match (&f.edge, site) {
+                            (None, _) => all,
+                            (Some(e), 0) => all - e.log_evidence_sums[d][i][o][kk],
+                            (Some(e), _) => e.log_evidence_sums[d][i][o][kk],
+                        };
                     }
                 }
             }
@@ -289,17 +366,8 @@ impl ObservationModel {
             a.u.iter_mut().zip(&b.u).for_each(|(x, y)| *x += y);
             a.total += b.total;
         };
-        let mut all = zero();
-        let mut rows = vec![zero(); nd];
-        for (d, row) in rows.iter_mut().enumerate() {
-            for i in 0..ni {
-                let p = bin_pool(d, i);
-                add(row, &p);
-                add(&mut all, &p);
-            }
-        }
         let outcome_n = |p: &Pool, o: usize| (0..k).map(|c| p.n[c * m + o]).sum::<f64>();
-        let channel = |src: &Pool| -> (Channel, Vec<Vec<f64>>) {
+        let channel = |src: &Pool, all: &Pool| -> (Channel, Vec<Vec<f64>>) {
             match &f.fused {
                 None => {
                     let rows: Vec<Vec<f64>> = (0..k)
@@ -315,7 +383,7 @@ impl ObservationModel {
                             let (p, n) = if outcome_n(src, o) > 0.0 {
                                 (src, outcome_n(src, o))
                             } else {
-                                (&all, outcome_n(&all, o))
+                                (all, outcome_n(all, o))
                             };
                             if n > 0.0 {
                                 (0..k).map(|kk| p.u[o * k + kk] / n).collect()
@@ -354,29 +422,41 @@ impl ObservationModel {
                 }
             }
         };
-        let mut bins = Vec::with_capacity(nd * ni);
-        let mut calibration = Vec::with_capacity(nd * ni);
-        let mut samples = Vec::with_capacity(nd * ni);
-        for (d, row) in rows.iter().enumerate() {
-            for i in 0..ni {
-                let p = bin_pool(d, i);
-                samples.push(p.total);
-                let src = if p.total >= MIN_SAMPLES_PER_BIN {
-                    &p
-                } else if row.total >= MIN_SAMPLES_PER_BIN {
-                    row
-                } else {
-                    &all
-                };
-                let (ch, calib) = channel(src);
-                bins.push(ch);
-                calibration.push(calib);
+        let mut bins = Vec::with_capacity(sites * nd * ni);
+        let mut calibration = Vec::with_capacity(sites * nd * ni);
+        let mut samples = Vec::with_capacity(sites * nd * ni);
+        for site in 0..sites {
+            let mut all = zero();
+            let mut rows = vec![zero(); nd];
+            for (d, row) in rows.iter_mut().enumerate() {
+                for i in 0..ni {
+                    let p = bin_pool(site, d, i);
+                    add(row, &p);
+                    add(&mut all, &p);
+                }
+            }
+            for (d, row) in rows.iter().enumerate() {
+                for i in 0..ni {
+                    let p = bin_pool(site, d, i);
+                    samples.push(p.total);
+                    let src = if p.total >= MIN_SAMPLES_PER_BIN {
+                        &p
+                    } else if row.total >= MIN_SAMPLES_PER_BIN {
+                        row
+                    } else {
+                        &all
+                    };
+                    let (ch, calib) = channel(src, &all);
+                    bins.push(ch);
+                    calibration.push(calib);
+                }
             }
         }
         Ok(ObservationModel {
             classes: f.classes.clone(),
             incidence_edges_deg: inc.clone(),
             distance_edges_m: dist.clone(),
+            sites,
             bins,
             samples,
             fused: f.fused.is_some(),
@@ -385,9 +465,22 @@ impl ObservationModel {
         })
     }
 
-    /// Read a model written by `surfmap plan measure-model` (or any file of the same format).
+    /// Read a model written by `surfmap simulate inspect --measure-model` (or any file of the
+    /// same format), with its edge split if it has one.
     pub fn read(path: &Path) -> Result<Self> {
-        let f: ObservationModelFile = crate::atomic::read_json(path)?;
+        ObservationModel::read_with(path, true)
+    }
+
+    /// [`ObservationModel::read`]; unless `split_edges`, the file's edge split is checked and
+    /// then dropped: one table of all samples, the edge flag of a lookup ignored (as for a file
+    /// without the split).
+    pub fn read_with(path: &Path, split_edges: bool) -> Result<Self> {
+        let mut f: ObservationModelFile = crate::atomic::read_json(path)?;
+        let model = ObservationModel::from_file(&f).map_err(|m| Error::invalid_file(path, m))?;
+        if split_edges || f.edge.is_none() {
+            return Ok(model);
+        }
+        f.edge = None;
         ObservationModel::from_file(&f).map_err(|m| Error::invalid_file(path, m))
     }
 
@@ -397,6 +490,7 @@ impl ObservationModel {
             classes,
             incidence_edges_deg: vec![0.0, 90.0],
             distance_edges_m: vec![0.0, 100.0],
+            sites: 1,
             bins: vec![channel.into()],
             samples: vec![0],
             fused: false,
@@ -406,7 +500,8 @@ impl ObservationModel {
     }
 
     /// What one frame's outcome says about the class, measured (fused models only): for a
-    /// surfel the map fused from exactly one frame, seen at `distance_m` and `incidence_deg`,
+    /// surfel the map fused from exactly one frame, seen at `distance_m` and `incidence_deg`
+    /// (`edge`: at an edge of the structure, see [`ObservationModel::bin_index`]),
     /// with the map posterior `posterior`, the share of the model's samples of the same bin and
     /// the same outcome (most probable class, confidence level) that were of each true class,
     /// `P(c | o) ∝ n(c, o)` (with the channel's pseudo-count). Unlike the map's posterior it is no
@@ -417,6 +512,7 @@ impl ObservationModel {
         &self,
         distance_m: f64,
         incidence_deg: f64,
+        edge: bool,
         posterior: &[f64],
     ) -> Option<&[f64]> {
         let edges = self.confidence_edges.as_ref()?;
@@ -429,7 +525,7 @@ impl ObservationModel {
             log_evidence_sums: Vec::new(),
         };
         let o = fo.outcome_of(k, Some(posterior));
-        let b = self.bin_index(distance_m, incidence_deg);
+        let b = self.bin_index(distance_m, incidence_deg, edge);
         self.calibration.get(b)?.get(o).map(Vec::as_slice)
     }
 
@@ -439,9 +535,15 @@ impl ObservationModel {
         self.fused
     }
 
+    /// True when the model measured edge and interior surfels apart ([`EdgeSamples`]); else the
+    /// edge flag of a lookup is ignored.
+    pub fn splits_edges(&self) -> bool {
+        self.sites == 2
+    }
+
     /// The largest view incidence the table measured, degrees: the upper edge of the last
     /// incidence column such that it and every column before it hold at least
-    /// [`MIN_SAMPLES_PER_BIN`] samples (over all distances); a column with fewer would be filled
+    /// [`MIN_SAMPLES_PER_BIN`] samples (over all distances, edge and interior together); a column with fewer would be filled
     /// by its rows' pooled counts, i.e. by the other incidences. The first edge when even the
     /// first column is that sparse (an analytic model of one bin: its last edge).
     pub fn max_incidence_deg(&self) -> f64 {
@@ -452,7 +554,10 @@ impl ObservationModel {
         }
         let measured = (0..ni)
             .take_while(|&i| {
-                (0..nd).map(|d| self.samples[d * ni + i]).sum::<u64>() >= MIN_SAMPLES_PER_BIN
+                (0..self.sites * nd)
+                    .map(|sd| self.samples[sd * ni + i])
+                    .sum::<u64>()
+                    >= MIN_SAMPLES_PER_BIN
             })
             .count();
         self.incidence_edges_deg[measured]
@@ -463,19 +568,25 @@ impl ObservationModel {
         &self.classes
     }
 
-    /// The channel for a surfel seen at `distance_m` and `incidence_deg` (values outside the
-    /// table use its nearest bin; the working range decides whether there is an observation).
-    pub fn channel(&self, distance_m: f64, incidence_deg: f64) -> &Channel {
-        let d = bin_of(&self.distance_edges_m, distance_m);
-        let i = bin_of(&self.incidence_edges_deg, incidence_deg);
-        &self.bins[d * (self.incidence_edges_deg.len() - 1) + i]
+    /// The channel for a surfel seen at `distance_m` and `incidence_deg`, at an edge of the
+    /// structure or not (`edge`, used when the model [splits edges](Self::splits_edges)); values
+    /// outside the table use its nearest bin; the working range decides whether there is an
+    /// observation.
+    pub fn channel(&self, distance_m: f64, incidence_deg: f64, edge: bool) -> &Channel {
+        &self.bins[self.bin_index(distance_m, incidence_deg, edge)]
     }
 
-    /// Index of the bin for (`distance_m`, `incidence_deg`), for callers that cache per bin.
-    pub fn bin_index(&self, distance_m: f64, incidence_deg: f64) -> usize {
+    /// Index of the bin for (`distance_m`, `incidence_deg`, `edge`), for callers that cache per
+    /// bin.
+    pub fn bin_index(&self, distance_m: f64, incidence_deg: f64, edge: bool) -> usize {
         let d = bin_of(&self.distance_edges_m, distance_m);
         let i = bin_of(&self.incidence_edges_deg, incidence_deg);
-        d * (self.incidence_edges_deg.len() - 1) + i
+        let (nd, ni) = (
+            self.distance_edges_m.len() - 1,
+            self.incidence_edges_deg.len() - 1,
+        );
+        let site = usize::from(edge && self.sites == 2);
+        site * nd * ni + d * ni + i
     }
 
     /// The channel of bin `index` (see [`ObservationModel::bin_index`]).
@@ -518,6 +629,7 @@ mod tests {
                 vec![vec![10, 10], vec![10, 10]],
             ]],
             fused: None,
+            edge: None,
             sample: "test".into(),
             command: "hand-made".into(),
         }
@@ -526,14 +638,14 @@ mod tests {
     #[test]
     fn well_sampled_bin_uses_its_counts_smoothed() {
         let m = ObservationModel::from_file(&file()).unwrap();
-        let c = m.channel(0.7, 10.0);
+        let c = m.channel(0.7, 10.0, false);
         assert!((c.prob(0, 0) - 899.0 / 1000.0).abs() < 1e-12);
     }
 
     #[test]
     fn sparse_bin_borrows_its_row() {
         let m = ObservationModel::from_file(&file()).unwrap();
-        let c = m.channel(0.7, 50.0);
+        let c = m.channel(0.7, 50.0, false);
         // pooled row: [[908, 110], ...] + 1 → 909 / 1020
         assert!((c.prob(0, 0) - 909.0 / 1020.0).abs() < 1e-12);
         assert_eq!(m.samples(1), 40);
@@ -561,6 +673,7 @@ mod tests {
                 confidence_edges: vec![0.0, 0.9, 1.0],
                 log_evidence_sums: sums,
             }),
+            edge: None,
             sample: "test".into(),
             command: "hand-made".into(),
         }
@@ -570,7 +683,7 @@ mod tests {
     fn fused_bins_carry_the_mean_belief_and_a_spread_pseudo_count() {
         let m = ObservationModel::from_file(&fused_file()).unwrap();
         assert!(m.is_fused());
-        let c = m.channel(0.7, 10.0);
+        let c = m.channel(0.7, 10.0, false);
         // Only "a, sure" and "b, unsure" were ever seen; the other outcomes are dropped.
         assert_eq!(c.outcomes(), 2);
         // Outcome "a, sure" leaves (0.95, 0.05): factors (1, 0.05/0.95).
@@ -580,7 +693,7 @@ mod tests {
         assert!((c.prob(0, 0) - 1.0).abs() < 1e-12);
         assert!((c.prob(1, 0) - (20.0 + 20.0 / 120.0) / 121.0).abs() < 1e-12);
         // The sparse bin borrows its (pooled) row, 410 samples.
-        let c1 = m.channel(0.7, 50.0);
+        let c1 = m.channel(0.7, 50.0, false);
         assert!((c1.prob(1, 1) - (100.0 + 100.0 / 120.0) / 121.0).abs() < 1e-12);
         assert_eq!(m.samples(1), 10);
         let mut bad = fused_file();
@@ -606,20 +719,101 @@ mod tests {
         let m = ObservationModel::from_file(&fused_file()).unwrap();
         // Bin 0, outcome "a, sure" (map posterior 0.95, 0.05): class a 280 samples + pseudo-count
         // 1 (all of a's table outcomes are "a, sure"), class b 20 + 20/120 → P(a) = 281 / 301.17.
-        let b = m.calibrated_belief(0.7, 10.0, &[0.95, 0.05]).unwrap();
+        let b = m
+            .calibrated_belief(0.7, 10.0, false, &[0.95, 0.05])
+            .unwrap();
         let pa = 281.0 / (281.0 + 20.0 + 20.0 / 120.0);
         assert!((b[0] - pa).abs() < 1e-12, "{b:?}");
         assert!((b[0] + b[1] - 1.0).abs() < 1e-12);
         // Outcome "b, unsure" (0.3, 0.7): only class b returned it: b gets 100 + 100/120 of
         // 100 + 100/120 + 0 (class a's pseudo-count never went there).
-        let b = m.calibrated_belief(0.7, 10.0, &[0.3, 0.7]).unwrap();
+        let b = m.calibrated_belief(0.7, 10.0, false, &[0.3, 0.7]).unwrap();
         assert!((b[1] - 1.0).abs() < 1e-12, "{b:?}");
         // A label model has no calibration; a posterior of the wrong length neither.
         assert!(ObservationModel::from_file(&file())
             .unwrap()
-            .calibrated_belief(0.7, 10.0, &[0.95, 0.05])
+            .calibrated_belief(0.7, 10.0, false, &[0.95, 0.05])
             .is_none());
-        assert!(m.calibrated_belief(0.7, 10.0, &[1.0]).is_none());
+        assert!(m.calibrated_belief(0.7, 10.0, false, &[1.0]).is_none());
+    }
+
+    /// One bin, 2 classes, levels [0, 0.9) and [0.9, 1] (outcomes a-unsure, a-sure, b-unsure,
+    /// b-sure, not observed). All samples: class a 300 "a, sure" + 100 not observed, class b
+    /// 300 "b, sure" + 100 not observed; of them at an edge: a 50 "a, sure" + 100 not observed,
+    /// b 50 "b, sure" + 100 not observed (so every not-observed sample was at an edge).
+    fn edge_file() -> ObservationModelFile {
+        let (la, lb) = ([0.95f64.ln(), 0.05f64.ln()], [0.05f64.ln(), 0.95f64.ln()]);
+        let sums = |na: f64, nb: f64| {
+            let mut u = vec![vec![vec![vec![0.0; 2]; 5]; 1]; 1];
+            u[0][0][1] = la.iter().map(|x| x * na).collect();
+            u[0][0][3] = lb.iter().map(|x| x * nb).collect();
+            u
+        };
+        ObservationModelFile {
+            classes: vec!["a".into(), "b".into()],
+            incidence_edges_deg: vec![0.0, 90.0],
+            distance_edges_m: vec![0.4, 1.1],
+            counts: vec![vec![vec![vec![0, 300, 0, 0, 100], vec![0, 0, 0, 300, 100]]]],
+            fused: Some(FusedOutcomes {
+                confidence_edges: vec![0.0, 0.9, 1.0],
+                log_evidence_sums: sums(300.0, 300.0),
+            }),
+            edge: Some(EdgeSamples {
+                rule: "hand-made".into(),
+                counts: vec![vec![vec![vec![0, 50, 0, 0, 100], vec![0, 0, 0, 50, 100]]]],
+                log_evidence_sums: sums(50.0, 50.0),
+            }),
+            sample: "test".into(),
+            command: "hand-made".into(),
+        }
+    }
+
+    #[test]
+    fn edge_and_interior_samples_make_their_own_channels() {
+        let m = ObservationModel::from_file(&edge_file()).unwrap();
+        assert!(m.splits_edges());
+        assert_eq!(m.bin_count(), 2);
+        assert_eq!((m.samples(0), m.samples(1)), (500, 300));
+        // Interior: class a 250 "a, sure" of 250, never unobserved: one view settles it.
+        let inner = m.channel(0.7, 10.0, false);
+        assert!((inner.confident_alone(0, 0.9) - 1.0).abs() < 1e-12);
+        // Edge: class a 50 "a, sure" + 100 not observed, pseudo-count 1 spread the same way:
+        // (50 + 50/150) / 151 = 1/3 confident, 2/3 not observed.
+        let edge = m.channel(0.7, 10.0, true);
+        assert!((edge.confident_alone(0, 0.9) - 1.0 / 3.0).abs() < 1e-12);
+        assert!((edge.confident_alone(1, 0.9) - 1.0 / 3.0).abs() < 1e-12);
+        // Expected gain from a uniform belief: interior 1 − H(0.95, 0.05), edge a third of it.
+        let h = crate::plan::belief::entropy_bits(&[0.95, 0.05]);
+        let g = |c: &Channel| crate::plan::belief::expected_information_gain(&[0.5, 0.5], c);
+        assert!((g(inner) - (1.0 - h)).abs() < 1e-9, "{}", g(inner));
+        assert!((g(edge) - (1.0 - h) / 3.0).abs() < 1e-9, "{}", g(edge));
+        // The same file without the split is one table, whatever the flag: (300 + 300/400) / 401.
+        let mut old = edge_file();
+        old.edge = None;
+        let json = serde_json::to_string(&old).unwrap();
+        assert!(!json.contains("\"edge\""));
+        let m = ObservationModel::from_file(&serde_json::from_str(&json).unwrap()).unwrap();
+        assert!(!m.splits_edges());
+        assert_eq!(m.bin_count(), 1);
+        for e in [false, true] {
+            assert_eq!(m.bin_index(0.7, 10.0, e), 0);
+            assert!((m.channel(0.7, 10.0, e).confident_alone(0, 0.9) - 0.75).abs() < 1e-12);
+        }
+        // A file with the split round-trips; edge counts above the totals are refused.
+        let f = edge_file();
+        let back: ObservationModelFile =
+            serde_json::from_str(&serde_json::to_string(&f).unwrap()).unwrap();
+        assert_eq!(back, f);
+        let mut bad = edge_file();
+        bad.edge.as_mut().unwrap().counts[0][0][0][4] = 101;
+        assert!(ObservationModel::from_file(&bad)
+            .unwrap_err()
+            .contains("edge.counts"));
+        let mut bad = edge_file();
+        bad.edge.as_mut().unwrap().log_evidence_sums.clear();
+        assert!(ObservationModel::from_file(&bad)
+            .unwrap_err()
+            .contains("edge.log_evidence_sums"));
     }
 
     #[test]

@@ -3,7 +3,8 @@
 //! the faces' outward normals, base frame = the scene's world frame), each sample with its true
 //! class from the face's layout. Until the map observes them these surfels are unobserved with a
 //! uniform belief, so the planner is drawn to the parts of the structure not yet seen; the true
-//! classes are used only to score a closed-loop run, never by the planner.
+//! classes are used only to score a closed-loop run, never by the planner. Each surfel knows
+//! whether it lies at an edge of its face ([`super::edges::face_edges`]), from the geometry alone.
 
 use nalgebra::Point3;
 
@@ -49,6 +50,10 @@ pub fn prior_from_scene(scene: &Scene, cell_m: f64) -> Result<PriorStructure> {
             }
         }
     }
+    let edges = super::edges::face_edges(&surfels, &face, cell_m);
+    for (s, e) in surfels.iter_mut().zip(edges) {
+        s.edge = e;
+    }
     Ok(PriorStructure {
         surfels: PlanningSurfels { surfels, cell_m },
         truth,
@@ -87,6 +92,8 @@ mod tests {
         assert!((s0.position - Point3::new(0.005, 0.005, 0.0)).norm() < 1e-12);
         let rusted = p.truth.iter().filter(|&&c| c == 2).count();
         assert_eq!(rusted, 25);
+        // 10 × 5 grid: the 8 × 3 inside are interior, the 26 on the border are edges.
+        assert_eq!(p.surfels.surfels.iter().filter(|s| s.edge).count(), 26);
         assert!(prior_from_scene(&scene, 0.0).is_err());
     }
 }

@@ -18,16 +18,20 @@ pub struct PlanSurfel {
     pub belief: Vec<f64>,
     /// True once the map holds at least one observation of it.
     pub observed: bool,
+    /// At an edge of its surface ([`super::edges`]): the observation model's channel is looked
+    /// up by it when the model measured edges apart ([`super::model::EdgeSamples`]).
+    pub edge: bool,
 }
 
 impl PlanSurfel {
-    /// An unobserved surfel with a uniform belief over `classes` classes.
+    /// An unobserved interior surfel with a uniform belief over `classes` classes.
     pub fn unobserved(position: Point3<f64>, normal: Vector3<f64>, classes: usize) -> Self {
         PlanSurfel {
             position,
             normal: normal.normalize(),
             belief: vec![1.0 / classes as f64; classes],
             observed: false,
+            edge: false,
         }
     }
 

@@ -169,7 +169,7 @@ pub fn diagnose(
                 lib_unflown[v.surfel] += 1;
                 let t = world.prior.truth[v.surfel] as usize;
                 let a = model
-                    .channel(v.distance_m, v.incidence_deg)
+                    .channel(v.distance_m, v.incidence_deg, surfels[v.surfel].edge)
                     .confident_alone(t, confident);
                 best_alone[v.surfel] = best_alone[v.surfel].max(a);
             }
@@ -248,6 +248,9 @@ pub struct GainSplit {
     pub mean_gain_bits: f64,
     /// Mean gain per kind, bits, in [`TailKind::ALL`] order.
     pub by_kind_bits: [f64; 5],
+    /// Mean gain on the surfels at an edge of the structure ([`super::surfels::PlanSurfel::edge`]),
+    /// bits.
+    pub edge_bits: f64,
 }
 
 /// The [`GainSplit`] of the `top` best unflown library views for the diagnosis `diag` of the
@@ -274,7 +277,7 @@ pub fn gain_split(
             None => vec![1.0 / k as f64; k],
         })
         .collect();
-    let mut per_view: Vec<(f64, [f64; 5])> = library
+    let mut per_view: Vec<(f64, [f64; 5], f64)> = library
         .views
         .par_iter()
         .filter(|c| {
@@ -285,24 +288,28 @@ pub fn gain_split(
         .map(|c| {
             let mut split = [0.0; 5];
             let mut total = 0.0;
+            let mut edge = 0.0;
             for v in &c.seen {
                 let g = super::belief::expected_information_gain(
                     &belief[v.surfel],
-                    model.channel(v.distance_m, v.incidence_deg),
+                    model.channel(v.distance_m, v.incidence_deg, surfels[v.surfel].edge),
                 );
                 total += g;
+                if surfels[v.surfel].edge {
+                    edge += g;
+                }
                 if let Some(kd) = kind[v.surfel] {
                     split[TailKind::ALL.iter().position(|&x| x == kd).unwrap_or(0)] += g;
                 }
             }
-            (total, split)
+            (total, split, edge)
         })
         .collect();
     per_view.sort_by(|a, b| b.0.total_cmp(&a.0));
     per_view.truncate(top);
     let n = per_view.len().max(1) as f64;
     let mut by_kind_bits = [0.0; 5];
-    for (_, s) in &per_view {
+    for (_, s, _) in &per_view {
         for (a, b) in by_kind_bits.iter_mut().zip(s) {
             *a += b / n;
         }
@@ -311,6 +318,7 @@ pub fn gain_split(
         views: per_view.len(),
         mean_gain_bits: per_view.iter().map(|x| x.0).sum::<f64>() / n,
         by_kind_bits,
+        edge_bits: per_view.iter().map(|x| x.2).sum::<f64>() / n,
     }
 }
 
@@ -323,10 +331,11 @@ impl GainSplit {
             .map(|(k, g)| format!("{} {g:.1}", k.name()))
             .collect();
         format!(
-            "best {} unflown library views: mean expected gain {:.1} bits, from {}",
+            "best {} unflown library views: mean expected gain {:.1} bits, from {}; {:.1} bits at structure edges",
             self.views,
             self.mean_gain_bits,
-            parts.join(", ")
+            parts.join(", "),
+            self.edge_bits
         )
     }
 }
