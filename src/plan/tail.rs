@@ -110,7 +110,8 @@ pub struct TailSurfel {
     pub flown_best_incidence_deg: Option<f64>,
     /// A grid neighbour within 1.5 cells has another true class.
     pub class_boundary: bool,
-    /// Fewer than 8 grid neighbours of its own face within 1.5 cells.
+    /// Fewer than 8 grid neighbours of its own face within 1.5 cells
+    /// ([`super::surfels::PlanSurfel::edge`], by [`super::edges::face_edges`]).
     pub structure_edge: bool,
     /// Feasible library views that see it within the working range.
     pub library_views: u32,
@@ -183,20 +184,13 @@ pub fn diagnose(
         .map(|i| {
             let s = &surfels[i];
             let truth = world.prior.truth[i];
-            let face = world.prior.face[i];
-            let (mut same_face, mut boundary) = (0usize, false);
             let r2 = (1.5 * cell) * (1.5 * cell);
-            for (j, o) in surfels.iter().enumerate() {
-                if j == i || (o.position - s.position).norm_squared() > r2 {
-                    continue;
-                }
-                if world.prior.face[j] == face {
-                    same_face += 1;
-                }
-                if world.prior.truth[j] != truth && o.normal.dot(&s.normal) > 0.5 {
-                    boundary = true;
-                }
-            }
+            let boundary = surfels.iter().enumerate().any(|(j, o)| {
+                j != i
+                    && (o.position - s.position).norm_squared() <= r2
+                    && world.prior.truth[j] != truth
+                    && o.normal.dot(&s.normal) > 0.5
+            });
             let m = matching_surfel(map, &s.position, &s.normal);
             let post = m.map(|m| map.posterior_vec(m));
             let kind = TailKind::of(post.as_deref(), truth as usize, confident);
@@ -227,7 +221,7 @@ pub fn diagnose(
                 flown_oblique: oblique[i],
                 flown_best_incidence_deg: best_inc[i].is_finite().then_some(best_inc[i]),
                 class_boundary: boundary,
-                structure_edge: same_face < 8,
+                structure_edge: s.edge,
                 library_views: lib_views[i],
                 library_unflown: lib_unflown[i],
                 best_confident_alone: best_alone[i],
