@@ -12,6 +12,20 @@
 
 use super::model::{EdgeSamples, FusedOutcomes, ObservationModelFile};
 
+/// Add table `b` to table `a` element by element (the 4-level count and log-sum tables of the
+/// counters: distance × incidence × class × outcome or channel; same shapes).
+fn add_tables<T: Copy + std::ops::AddAssign>(a: &mut [Vec<Vec<Vec<T>>>], b: &[Vec<Vec<Vec<T>>>]) {
+    for (a, b) in a
+        .iter_mut()
+        .flatten()
+        .flatten()
+        .flatten()
+        .zip(b.iter().flatten().flatten().flatten())
+    {
+        *a += *b;
+    }
+}
+
 /// Label counts per (distance, incidence) bin.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ConfusionCounter {
@@ -78,16 +92,7 @@ impl ConfusionCounter {
 
     /// Add the counts of another counter with the same classes and edges.
     pub fn absorb(&mut self, other: &ConfusionCounter) {
-        for (a, b) in self
-            .counts
-            .iter_mut()
-            .flatten()
-            .flatten()
-            .flatten()
-            .zip(other.counts.iter().flatten().flatten().flatten())
-        {
-            *a += b;
-        }
+        add_tables(&mut self.counts, &other.counts);
         self.outside += other.outside;
     }
 
@@ -244,65 +249,16 @@ impl FusedBeliefCounter {
 
     /// Add the counts of another counter with the same classes, edges and levels.
     pub fn absorb(&mut self, other: &FusedBeliefCounter) {
-        for (a, b) in self
-            .counts
-            .iter_mut()
-            .flatten()
-            .flatten()
-            .flatten()
-            .zip(other.counts.iter().flatten().flatten().flatten())
-        {
-            *a += b;
-        }
-        for (a, b) in self
-            .outcomes
-            .log_evidence_sums
-            .iter_mut()
-            .flatten()
-            .flatten()
-            .flatten()
-            .zip(
-                other
-                    .outcomes
-                    .log_evidence_sums
-                    .iter()
-                    .flatten()
-                    .flatten()
-                    .flatten(),
-            )
-        {
-            *a += b;
-        }
-        for (a, b) in self
-            .edge
-            .counts
-            .iter_mut()
-            .flatten()
-            .flatten()
-            .flatten()
-            .zip(other.edge.counts.iter().flatten().flatten().flatten())
-        {
-            *a += b;
-        }
-        for (a, b) in self
-            .edge
-            .log_evidence_sums
-            .iter_mut()
-            .flatten()
-            .flatten()
-            .flatten()
-            .zip(
-                other
-                    .edge
-                    .log_evidence_sums
-                    .iter()
-                    .flatten()
-                    .flatten()
-                    .flatten(),
-            )
-        {
-            *a += b;
-        }
+        add_tables(&mut self.counts, &other.counts);
+        add_tables(
+            &mut self.outcomes.log_evidence_sums,
+            &other.outcomes.log_evidence_sums,
+        );
+        add_tables(&mut self.edge.counts, &other.edge.counts);
+        add_tables(
+            &mut self.edge.log_evidence_sums,
+            &other.edge.log_evidence_sums,
+        );
         self.samples += other.samples;
         self.right += other.right;
         self.confident_right += other.confident_right;
