@@ -41,7 +41,8 @@ fn bucket(p: &Point3<f64>, size: f64) -> [i64; 3] {
 
 /// For every surfel, the number of other surfels within `EDGE_RADIUS_CELLS · cell_m` for which
 /// `same(i, j)` holds (buckets of the radius, so only the 27 around a surfel are searched).
-fn neighbour_counts(
+/// Also the class-boundary test of [`super::tail`].
+pub(crate) fn neighbour_counts(
     surfels: &[PlanSurfel],
     cell_m: f64,
     same: impl Fn(usize, usize) -> bool + Sync,

@@ -21,6 +21,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use super::candidates::CandidateLibrary;
+use super::edges::neighbour_counts;
 use super::from_map::matching_surfel;
 use super::inspect::{same_view, InspectWorld};
 use super::model::{ObservationModel, WorkingRange};
@@ -178,19 +179,17 @@ pub fn diagnose(
     }
     let cell = world.prior.surfels.cell_m;
     let k = map.class_count();
+    let truths = &world.prior.truth;
+    let other_class_neighbours = neighbour_counts(surfels, cell, |i, j| {
+        truths[j] != truths[i] && surfels[j].normal.dot(&surfels[i].normal) > 0.5
+    });
     (0..n)
         .into_par_iter()
         .filter(|&i| world.inspectable[i])
         .map(|i| {
             let s = &surfels[i];
             let truth = world.prior.truth[i];
-            let r2 = (1.5 * cell) * (1.5 * cell);
-            let boundary = surfels.iter().enumerate().any(|(j, o)| {
-                j != i
-                    && (o.position - s.position).norm_squared() <= r2
-                    && world.prior.truth[j] != truth
-                    && o.normal.dot(&s.normal) > 0.5
-            });
+            let boundary = other_class_neighbours[i] > 0;
             let m = matching_surfel(map, &s.position, &s.normal);
             let post = m.map(|m| map.posterior_vec(m));
             let kind = TailKind::of(post.as_deref(), truth as usize, confident);
