@@ -18,9 +18,10 @@ use std::time::{Duration, Instant};
 use common::Xorshift64;
 use nalgebra::{Isometry3, Point3};
 use surfmap::map::{
-    Contribution, FrameId, FrameRecord, FrameStats, MapConfig, ReflectanceSample, RunInfo,
+    Contribution, ContributionValues, FrameId, FrameRecord, FrameStats, MapConfig, RunInfo,
     SurfelMap, VoxelKey,
 };
+use surfmap::LightSource;
 
 const CLASSES: [&str; 4] = ["painted", "timber", "rusted", "blasted"];
 
@@ -148,6 +149,7 @@ fn synthetic_map(n: usize, frames: usize) -> SurfelMap {
         let mut rec = FrameRecord {
             id: FrameId::new(run, 1_000_000_000 * f as i64),
             camera_to_base: Isometry3::identity(),
+            light: LightSource::at(0.0, 0.0, 0.0),
             stats: FrameStats {
                 pixels_total: 307_200,
                 pixels_classified: 300_000,
@@ -163,23 +165,22 @@ fn synthetic_map(n: usize, frames: usize) -> SurfelMap {
             }
             let share = seen_by.iter().filter(|&&b| b).count() as f64;
             rec.keys.push(s.key);
-            rec.contributions.push(Contribution {
+            let values = ContributionValues {
                 weight: 1.0,
                 pixels: 4,
-                position: s.centre.map(|x| x as f32),
-                normal: s.normal,
+                position_m: s.centre,
+                normal: s.normal.map(f64::from),
                 kd: s.kd,
                 kd_weight: 1.0,
                 best_cos_incidence: 0.9,
                 best_distance_m: 0.6,
-                sample: ReflectanceSample::new(
-                    [0.0, 0.0, -1.0],
-                    [0.0, 0.0, -1.0],
-                    0.6,
-                    s.kd,
-                    s.key ^ f as u64,
-                ),
-            });
+                intensity: s.kd,
+            };
+            rec.contributions.push(Contribution::quantise(
+                &values,
+                VoxelKey::unpack(s.key),
+                cell,
+            ));
             rec.log_likelihood
                 .extend(s.posteriors.iter().map(|p| (p.ln() / share) as f32));
         }

@@ -4,42 +4,69 @@
 //!
 //! ```text
 //! magic    8 bytes  "SURFMAP\x1a"
-//! version  u32      FORMAT_VERSION (2)
+//! version  u32      FORMAT_VERSION (3)
 //! length   u64      payload bytes
 //! payload  ...      config, sample encoding, classes, runs (JSON), frames
 //! crc32    u32      CRC-32 (IEEE) of the payload
 //! ```
 //!
-//! Config: cell size f64, max samples u32, fusion rule 4 f32. Sample encoding (version 2): the
-//! intensity step f32 ([`INTENSITY_SCALE`], 1/65535), checked on read. Frame: source (u32
-//! length, then UTF-8), stamp i64, pose (translation xyz, quaternion ijkw: 7 f64), stats (3 u32),
-//! n u32, n keys u64, n contributions (weight f32, pixels u32, position, normal, K_d 3 f32 each,
-//! K_d weight, best cosine, best distance f32; then the reflectance sample: hash u64, light and
-//! view directions octahedral 2 i16 each, intensities 3 u16, light distance f16 bits u16, 24
-//! bytes, see [`ReflectanceSample`]), n × classes log-likelihoods f32.
+//! Config: cell size f64, max samples u32, fusion rule 4 f32. Sample encoding (since version 2):
+//! the intensity step f32 ([`INTENSITY_SCALE`], 1/65535), checked on read. Classes: u32 count,
+//! then each name (u32 length, UTF-8). Runs: JSON (u32 length). Frames: u32 count, then per
+//! frame: source (u32 length, then UTF-8), stamp i64, pose (translation xyz, quaternion ijkw: 7
+//! f64), light position in the camera optical frame (3 f64), stats (3 u32), n u32, n keys u64, n
+//! contributions of 38 bytes each (the compact [`Contribution`], see
+//! [`contribution`](super::contribution) for each field's encoding, range and error):
 //!
-//! Version 1 (until 2026-12-12) stored the sample as 10 f32 (light direction, view direction,
-//! light distance, intensities) and the hash. Such files are still read: each sample is
-//! quantised exactly as integration now quantises it, so a version-1 map reads as the map the
-//! same frames give when fused with this version (beliefs, geometry and counts unchanged, the
-//! samples within their quantisation), and writing it again stores version 2. Any other version
-//! is an error.
+//! ```text
+//! weight f32 · pixels u32 · position offset 3 i16 · normal octahedral 2 i16 · normal length u16 ·
+//! K_d 3 f16 · K_d share u16 · incidence √(1 − cos) u16 · best distance f16 · intensities 3 u16
+//! ```
+//!
+//! then n × classes log-likelihoods f32. The reflectance samples are not stored: they follow from
+//! the contributions, the pose and the light ([`super::SampleOrigin`]).
+//!
+//! Older versions are still read, and writing such a map again stores version 3:
+//! - Version 2 (until 2026-12-12, commit 2fce33c) stored each contribution as f32 fields (weight,
+//!   pixels u32, position, normal, K_d 3 f32 each, K_d weight, best cosine, best distance; 56
+//!   bytes) followed by its reflectance sample (hash u64, light and view directions octahedral 2
+//!   i16 each, intensities 3 u16, light distance f16 bits; 24 bytes), and no light position.
+//! - Version 1 (until 2026-12-12, commit 44eaaa7) stored the sample as 10 f32 (light direction,
+//!   view direction, light distance, intensities) and the hash, and no intensity step.
+//!
+//! Their contributions are quantised exactly as integration now quantises them
+//! ([`Contribution::quantise`]), so such a map reads as the map the same frames give when fused
+//! with this version: beliefs and counts unchanged (the log-likelihoods and weights are the same
+//! f32), geometry and K_d within the quantisation. The light position, which they did not store,
+//! is the mean over the frame's contributions of `centroid + light distance × light direction`
+//! (mapped into the optical frame), and the samples are made from it as for version 3 (their
+//! selection hashes were already `sample_hash(frame, key)`; the stored ones are not needed). Any
+//! other version is an error.
 
 use std::path::Path;
 
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 
+use nalgebra::{Point3, Vector3};
+
+use super::contribution::{Contribution, ContributionValues};
 use super::record::{FrameId, FrameRecord, FrameStats};
-use super::surfel::{Contribution, ReflectanceSample, INTENSITY_SCALE};
+use super::surfel::{ReflectanceSample, VoxelKey, INTENSITY_SCALE};
 use super::{FusionRule, MapConfig, RunInfo, SurfelMap};
 use crate::error::{Error, Result};
+use crate::reflectance::LightSource;
 
 /// The first eight bytes of every map file.
 pub const MAGIC: &[u8; 8] = b"SURFMAP\x1a";
-/// The format version this build writes (it also reads [`FORMAT_VERSION_V1`]).
-pub const FORMAT_VERSION: u32 = 2;
-/// The previous format version, read and upgraded (samples as f32).
+/// The format version this build writes (it also reads [`FORMAT_VERSION_V2`] and
+/// [`FORMAT_VERSION_V1`]).
+pub const FORMAT_VERSION: u32 = 3;
+/// The previous format version, read and upgraded (contributions as f32, samples stored).
+pub const FORMAT_VERSION_V2: u32 = 2;
+/// The first format version, read and upgraded (contributions and samples as f32).
 pub const FORMAT_VERSION_V1: u32 = 1;
+/// Bytes of one contribution in a version-3 file.
+pub const CONTRIBUTION_BYTES: usize = 38;
 const HEADER: usize = 8 + 4 + 8;
 
 impl SurfelMap {
@@ -74,10 +101,10 @@ impl SurfelMap {
             ));
         }
         let version = u32::from_le_bytes(bytes[8..12].try_into().unwrap());
-        if version != FORMAT_VERSION && version != FORMAT_VERSION_V1 {
+        if !(FORMAT_VERSION_V1..=FORMAT_VERSION).contains(&version) {
             return Err(format!(
                 "map format version {version}, but this surfmap reads versions \
-                 {FORMAT_VERSION_V1} and {FORMAT_VERSION}; fuse the logs again with this version"
+                 {FORMAT_VERSION_V1} to {FORMAT_VERSION}; fuse the logs again with this version"
             ));
         }
         let len = u64::from_le_bytes(bytes[12..20].try_into().unwrap());
@@ -131,6 +158,10 @@ impl SurfelMap {
             for v in [t.x, t.y, t.z, q.x, q.y, q.z, q.w] {
                 w.f64(v);
             }
+            let l = f.light.position_m;
+            for v in [l.x, l.y, l.z] {
+                w.f64(v);
+            }
             w.u32(f.stats.pixels_total);
             w.u32(f.stats.pixels_classified);
             w.u32(f.stats.pixels_fused);
@@ -139,23 +170,23 @@ impl SurfelMap {
                 w.u64(k);
             }
             for c in &f.contributions {
+                let at = w.0.len();
                 w.f32(c.weight);
                 w.u32(c.pixels);
-                w.f32s(&c.position);
-                w.f32s(&c.normal);
-                w.f32s(&c.kd);
-                w.f32(c.kd_weight);
-                w.f32(c.best_cos_incidence);
-                w.f32(c.best_distance_m);
-                let s = &c.sample;
-                w.u64(s.hash);
-                for v in s.light_oct.iter().chain(&s.view_oct) {
+                for v in c.position_q.iter().chain(&c.normal_oct) {
                     w.0.extend_from_slice(&v.to_le_bytes());
                 }
-                for v in s.intensity_q {
+                w.u16(c.normal_length_q);
+                for v in c.kd_f16 {
                     w.u16(v);
                 }
-                w.u16(s.light_distance_f16);
+                w.u16(c.kd_share_q);
+                w.u16(c.incidence_q);
+                w.u16(c.distance_f16);
+                for v in c.intensity_q {
+                    w.u16(v);
+                }
+                debug_assert_eq!(w.0.len() - at, CONTRIBUTION_BYTES);
             }
             for &l in &f.log_likelihood {
                 w.f32(l);
@@ -180,7 +211,7 @@ fn decode_payload(b: &[u8], version: u32) -> std::result::Result<SurfelMap, Stri
     config
         .validate()
         .map_err(|m| format!("invalid configuration: {m}"))?;
-    if version >= 2 {
+    if version >= FORMAT_VERSION_V2 {
         let scale = r.f32()?;
         if scale != INTENSITY_SCALE {
             return Err(format!(
@@ -189,8 +220,12 @@ fn decode_payload(b: &[u8], version: u32) -> std::result::Result<SurfelMap, Stri
             ));
         }
     }
-    // bytes per surfel of a frame: key, contribution, sample
-    let per_surfel = 8 + 56 + if version == FORMAT_VERSION_V1 { 48 } else { 24 };
+    // bytes per surfel of a frame: key, contribution (and sample)
+    let per_surfel = 8 + match version {
+        FORMAT_VERSION_V1 => 56 + 48,
+        FORMAT_VERSION_V2 => 56 + 24,
+        _ => CONTRIBUTION_BYTES,
+    };
     let k = r.u32()? as usize;
     if k == 0 || k > 255 {
         return Err(format!("invalid class count {k}"));
@@ -225,6 +260,15 @@ fn decode_payload(b: &[u8], version: u32) -> std::result::Result<SurfelMap, Stri
             Translation3::new(v[0], v[1], v[2]),
             UnitQuaternion::new_unchecked(q),
         );
+        let stored_light = if version == FORMAT_VERSION {
+            let l = [r.f64()?, r.f64()?, r.f64()?];
+            if !l.iter().all(|x| x.is_finite()) {
+                return Err(format!("frame {fi}: non-finite light position"));
+            }
+            Some(LightSource::at(l[0], l[1], l[2]))
+        } else {
+            None
+        };
         let stats = FrameStats {
             pixels_total: r.u32()?,
             pixels_classified: r.u32()?,
@@ -242,45 +286,17 @@ fn decode_payload(b: &[u8], version: u32) -> std::result::Result<SurfelMap, Stri
         for _ in 0..n {
             keys.push(r.u64()?);
         }
-        let mut contributions = Vec::with_capacity(n);
-        for _ in 0..n {
-            let c = Contribution {
-                weight: r.f32()?,
-                pixels: r.u32()?,
-                position: r.f32x3()?,
-                normal: r.f32x3()?,
-                kd: r.f32x3()?,
-                kd_weight: r.f32()?,
-                best_cos_incidence: r.f32()?,
-                best_distance_m: r.f32()?,
-                sample: if version == FORMAT_VERSION_V1 {
-                    let light_dir = r.f32x3()?;
-                    let view_dir = r.f32x3()?;
-                    let light_distance_m = r.f32()?;
-                    let intensity = r.f32x3()?;
-                    let hash = r.u64()?;
-                    ReflectanceSample::new(light_dir, view_dir, light_distance_m, intensity, hash)
-                } else {
-                    ReflectanceSample {
-                        hash: r.u64()?,
-                        light_oct: [r.i16()?, r.i16()?],
-                        view_oct: [r.i16()?, r.i16()?],
-                        intensity_q: [r.u16()?, r.u16()?, r.u16()?],
-                        light_distance_f16: r.u16()?,
-                    }
-                },
-            };
-            let distance = c.sample.light_distance_m();
-            if !(c.weight.is_finite()
-                && c.weight >= 0.0
-                && c.position.iter().all(|x| x.is_finite())
-                && distance.is_finite()
-                && distance >= 0.0)
-            {
-                return Err(format!("frame {fi}: invalid surfel contribution"));
-            }
-            contributions.push(c);
-        }
+        let (contributions, light) = match stored_light {
+            Some(light) => (read_contributions(&mut r, n, fi)?, light),
+            None => read_old_contributions(
+                &mut r,
+                version,
+                &keys,
+                config.cell_size_m,
+                &camera_to_base,
+                fi,
+            )?,
+        };
         let mut log_likelihood = Vec::with_capacity(n * k);
         for _ in 0..n * k {
             let l = r.f32()?;
@@ -292,6 +308,7 @@ fn decode_payload(b: &[u8], version: u32) -> std::result::Result<SurfelMap, Stri
         let record = FrameRecord {
             id: FrameId::new(source, stamp_ns),
             camera_to_base,
+            light,
             stats,
             keys,
             contributions,
@@ -307,6 +324,105 @@ fn decode_payload(b: &[u8], version: u32) -> std::result::Result<SurfelMap, Stri
         ));
     }
     Ok(map)
+}
+
+/// `n` version-3 contributions.
+fn read_contributions(
+    r: &mut In<'_>,
+    n: usize,
+    fi: usize,
+) -> std::result::Result<Vec<Contribution>, String> {
+    let mut out = Vec::with_capacity(n);
+    for _ in 0..n {
+        let c = Contribution {
+            weight: r.f32()?,
+            pixels: r.u32()?,
+            position_q: [r.i16()?, r.i16()?, r.i16()?],
+            normal_oct: [r.i16()?, r.i16()?],
+            normal_length_q: r.u16()?,
+            kd_f16: [r.u16()?, r.u16()?, r.u16()?],
+            kd_share_q: r.u16()?,
+            incidence_q: r.u16()?,
+            distance_f16: r.u16()?,
+            intensity_q: [r.u16()?, r.u16()?, r.u16()?],
+        };
+        if !c.is_valid() {
+            return Err(format!("frame {fi}: invalid surfel contribution"));
+        }
+        out.push(c);
+    }
+    Ok(out)
+}
+
+/// `n` contributions of a version-1 or version-2 file, quantised as integration quantises them,
+/// and the frame's light estimated from their samples (see the module documentation).
+fn read_old_contributions(
+    r: &mut In<'_>,
+    version: u32,
+    keys: &[u64],
+    cell_size_m: f64,
+    camera_to_base: &Isometry3<f64>,
+    fi: usize,
+) -> std::result::Result<(Vec<Contribution>, LightSource), String> {
+    let mut out = Vec::with_capacity(keys.len());
+    let mut light_sum = Vector3::zeros();
+    for &key in keys {
+        let (weight, pixels) = (r.f32()?, r.u32()?);
+        let (position, normal, kd) = (r.f32x3()?, r.f32x3()?, r.f32x3()?);
+        let (kd_weight, best_cos_incidence, best_distance_m) = (r.f32()?, r.f32()?, r.f32()?);
+        let sample = if version == FORMAT_VERSION_V1 {
+            let light_dir = r.f32x3()?;
+            let view_dir = r.f32x3()?;
+            let light_distance_m = r.f32()?;
+            let intensity = r.f32x3()?;
+            let hash = r.u64()?;
+            ReflectanceSample::new(light_dir, view_dir, light_distance_m, intensity, hash)
+        } else {
+            ReflectanceSample {
+                hash: r.u64()?,
+                light_oct: [r.i16()?, r.i16()?],
+                view_oct: [r.i16()?, r.i16()?],
+                intensity_q: [r.u16()?, r.u16()?, r.u16()?],
+                light_distance_f16: r.u16()?,
+            }
+        };
+        let distance = sample.light_distance_m();
+        if !(weight.is_finite()
+            && weight >= 0.0
+            && position.iter().all(|x| x.is_finite())
+            && normal.iter().all(|x| x.is_finite())
+            && kd.iter().all(|x| x.is_finite())
+            && kd_weight.is_finite()
+            && distance.is_finite()
+            && distance >= 0.0)
+        {
+            return Err(format!("frame {fi}: invalid surfel contribution"));
+        }
+        let p = position.map(f64::from);
+        let d = sample.light_dir();
+        for a in 0..3 {
+            light_sum[a] += p[a] + distance as f64 * d[a] as f64;
+        }
+        let values = ContributionValues {
+            weight,
+            pixels,
+            position_m: p,
+            normal: normal.map(f64::from),
+            kd,
+            kd_weight,
+            best_cos_incidence,
+            best_distance_m,
+            intensity: sample.intensity(),
+        };
+        out.push(Contribution::quantise(
+            &values,
+            VoxelKey::unpack(key),
+            cell_size_m,
+        ));
+    }
+    let light_base = Point3::from(light_sum / keys.len().max(1) as f64);
+    let light = camera_to_base.inverse() * light_base;
+    Ok((out, LightSource::at(light.x, light.y, light.z)))
 }
 
 struct Out(Vec<u8>);
@@ -329,11 +445,6 @@ impl Out {
     }
     fn f64(&mut self, v: f64) {
         self.0.extend_from_slice(&v.to_le_bytes());
-    }
-    fn f32s(&mut self, v: &[f32]) {
-        for &x in v {
-            self.f32(x);
-        }
     }
     fn str(&mut self, s: &str) {
         self.u32(s.len() as u32);

@@ -15,8 +15,9 @@ use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
 use rayon::prelude::*;
 
 use super::belief::FusionRule;
+use super::contribution::{Contribution, ContributionValues};
 use super::record::{FrameId, FrameRecord, FrameStats};
-use super::surfel::{mix64, Contribution, ReflectanceSample, VoxelKey};
+use super::surfel::{mix64, VoxelKey};
 use super::KeyMap;
 use crate::classify::PosteriorImage;
 use crate::error::{Error, Result};
@@ -321,9 +322,6 @@ pub fn integrate(
     starts.push(entries.len());
 
     // 3. Combine each voxel's block sums in block order and finish its contribution (parallel).
-    let camera_origin = Point3::from(trans);
-    let light_base = t * Point3::from(obs.light.position_m);
-    let frame_hash = obs.id.hash64();
     let mut log_likelihood = vec![0f32; runs * k];
     let contributions: Vec<Contribution> = log_likelihood
         .par_chunks_mut(k.max(1))
@@ -347,17 +345,7 @@ pub fn integrate(
                     *a += x;
                 }
             }
-            finish_voxel(
-                &sums,
-                acc,
-                ll,
-                rule,
-                &rot,
-                &trans,
-                &camera_origin,
-                &light_base,
-                frame_hash,
-            )
+            finish_voxel(&sums, acc, ll, rule, &rot, &trans, cell_size_m)
         })
         .collect();
     let keys = starts[..runs].iter().map(|&s| entries[s].0).collect();
@@ -365,6 +353,7 @@ pub fn integrate(
     Ok(FrameRecord {
         id: obs.id.clone(),
         camera_to_base: obs.camera_to_base,
+        light: obs.light,
         stats: FrameStats {
             pixels_total: n as u32,
             pixels_classified: classified,
@@ -396,9 +385,7 @@ fn finish_voxel(
     rule: &FusionRule,
     rot: &nalgebra::Matrix3<f64>,
     trans: &Vector3<f64>,
-    camera_origin: &Point3<f64>,
-    light_base: &Point3<f64>,
-    frame_hash: u64,
+    cell_size_m: f64,
 ) -> Contribution {
     let n = sums.pixels as usize;
     let scale = rule.effective_count(n) / n as f64;
@@ -406,21 +393,14 @@ fn finish_voxel(
         *l = (scale * a) as f32;
     }
     let qsum = sums.qsum;
-    let centroid = Point3::from(rot * (Vector3::from(sums.pos) / qsum) + trans);
+    let centroid = rot * (Vector3::from(sums.pos) / qsum) + trans;
     let mean_n = rot * (Vector3::from(sums.nrm) / qsum);
-    let to_light = light_base - centroid;
-    let light_distance = to_light.norm();
-    let to_cam = camera_origin - centroid;
-    let unit = |v: Vector3<f64>| {
-        let l = v.norm().max(1e-12);
-        [(v.x / l) as f32, (v.y / l) as f32, (v.z / l) as f32]
-    };
     let nf = n as f64;
-    Contribution {
+    let values = ContributionValues {
         weight: (scale * qsum) as f32,
         pixels: sums.pixels,
-        position: [centroid.x as f32, centroid.y as f32, centroid.z as f32],
-        normal: [mean_n.x as f32, mean_n.y as f32, mean_n.z as f32],
+        position_m: [centroid.x, centroid.y, centroid.z],
+        normal: [mean_n.x, mean_n.y, mean_n.z],
         kd: if sums.kd_q > 0.0 {
             [
                 (sums.kd[0] / sums.kd_q) as f32,
@@ -433,18 +413,14 @@ fn finish_voxel(
         kd_weight: (scale * sums.kd_q) as f32,
         best_cos_incidence: sums.best_cos,
         best_distance_m: sums.best_dist,
-        sample: ReflectanceSample::new(
-            unit(to_light),
-            unit(to_cam),
-            light_distance as f32,
-            [
-                (sums.rgb[0] as f64 / nf / 255.0) as f32,
-                (sums.rgb[1] as f64 / nf / 255.0) as f32,
-                (sums.rgb[2] as f64 / nf / 255.0) as f32,
-            ],
-            sample_hash(frame_hash, sums.key),
-        ),
-    }
+        intensity: [
+            (sums.rgb[0] as f64 / nf / 255.0) as f32,
+            (sums.rgb[1] as f64 / nf / 255.0) as f32,
+            (sums.rgb[2] as f64 / nf / 255.0) as f32,
+        ],
+    };
+    // the one quantisation of the frame's contribution: everything downstream adds these values
+    Contribution::quantise(&values, VoxelKey::unpack(sums.key), cell_size_m)
 }
 
 /// The selection hash of the sample of frame `frame_hash` in voxel `key`.

@@ -15,6 +15,7 @@
 //! ```
 
 pub mod belief;
+pub mod contribution;
 pub mod evaluate;
 pub mod file;
 pub mod fuse;
@@ -28,15 +29,17 @@ pub mod synthetic;
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::hash::{BuildHasherDefault, Hasher};
 
-use nalgebra::{Isometry3, Point3, Vector3};
+use nalgebra::{Isometry3, Vector3};
 use serde::{Deserialize, Serialize};
 
 pub use belief::FusionRule;
+pub use contribution::{Contribution, ContributionValues};
 pub use integrate::{integrate, Association, Observation};
-pub use record::{FrameId, FrameRecord, FrameStats};
-pub use surfel::{Contribution, ReflectanceSample, Surfel, VoxelKey};
+pub use record::{FrameId, FrameRecord, FrameStats, SampleOrigin};
+pub use surfel::{ReflectanceSample, Surfel, VoxelKey};
 
 use crate::error::{Error, Result};
+use surfel::{decode_octahedral, encode_octahedral};
 
 /// Structural parameters of a map.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -342,6 +345,8 @@ impl SurfelMap {
             )));
         }
         let max_samples = self.config.max_samples as usize;
+        let cell = self.config.cell_size_m;
+        let origin = record.sample_origin();
         for (j, (&key, c)) in record.keys.iter().zip(&record.contributions).enumerate() {
             let i = match self.index.get(&key) {
                 Some(&i) => i as usize,
@@ -354,8 +359,13 @@ impl SurfelMap {
                 }
             };
             let s = &mut self.surfels[i];
-            s.accumulate(c, 1.0);
-            s.absorb_extremes(c, max_samples);
+            s.accumulate(c, cell, 1.0);
+            s.absorb_extremes(
+                c,
+                origin.hash(key),
+                || origin.sample(key, c, cell),
+                max_samples,
+            );
             for (l, &d) in self.log_belief[i * k..(i + 1) * k]
                 .iter_mut()
                 .zip(&record.log_likelihood[j * k..(j + 1) * k])
@@ -394,6 +404,7 @@ impl SurfelMap {
 
     fn subtract(&mut self, gone: &[FrameRecord]) {
         let k = self.classes.len();
+        let cell = self.config.cell_size_m;
         let mut touched: Vec<u64> = Vec::new();
         for record in gone {
             for (j, (&key, c)) in record.keys.iter().zip(&record.contributions).enumerate() {
@@ -401,7 +412,7 @@ impl SurfelMap {
                     continue;
                 };
                 let i = i as usize;
-                self.surfels[i].accumulate(c, -1.0);
+                self.surfels[i].accumulate(c, cell, -1.0);
                 for (l, &d) in self.log_belief[i * k..(i + 1) * k]
                     .iter_mut()
                     .zip(&record.log_likelihood[j * k..(j + 1) * k])
@@ -414,6 +425,7 @@ impl SurfelMap {
         touched.sort_unstable();
         touched.dedup();
         let max_samples = self.config.max_samples as usize;
+        let origins: Vec<SampleOrigin> = self.frames.iter().map(|f| f.sample_origin()).collect();
         let mut dead = Vec::new();
         for &key in &touched {
             let i = self.index[&key] as usize;
@@ -423,9 +435,14 @@ impl SurfelMap {
             }
             // Recompute the non-additive parts from the frames that remain.
             self.surfels[i].clear_extremes();
-            for f in &self.frames {
+            for (f, origin) in self.frames.iter().zip(&origins) {
                 if let Some((c, _)) = f.find(key) {
-                    self.surfels[i].absorb_extremes(c, max_samples);
+                    self.surfels[i].absorb_extremes(
+                        c,
+                        origin.hash(key),
+                        || origin.sample(key, c, cell),
+                        max_samples,
+                    );
                 }
             }
             // A belief whose frames are gone except rounding: snap tiny residues.
@@ -476,7 +493,11 @@ impl SurfelMap {
     }
 }
 
-/// The record of a frame moved to a corrected pose (see [`SurfelMap::reintegrate_frame`]).
+/// The record of a frame moved to a corrected pose (see [`SurfelMap::reintegrate_frame`]): each
+/// contribution's centroid and normal direction move rigidly and are quantised again in the voxel
+/// the centroid lands in; the other fields (weight, counts, K_d, the best incidence and distance,
+/// intensities) do not change under a rigid motion and are kept as they are. The light moves with
+/// the camera, so the samples follow from the new pose.
 pub fn move_record(
     old: &FrameRecord,
     camera_to_base: Isometry3<f64>,
@@ -488,26 +509,19 @@ pub fn move_record(
         let r = delta.rotation * Vector3::new(v[0] as f64, v[1] as f64, v[2] as f64);
         [r.x as f32, r.y as f32, r.z as f32]
     };
-    let frame_hash = old.id.hash64();
     let mut moved: Vec<(u64, Contribution, Vec<f32>)> = old
         .contributions
         .iter()
+        .zip(&old.keys)
         .enumerate()
-        .filter_map(|(j, c)| {
-            let p = delta
-                * Point3::new(
-                    c.position[0] as f64,
-                    c.position[1] as f64,
-                    c.position[2] as f64,
-                );
-            let key = VoxelKey::of(&p, cell_size_m)?.pack();
+        .filter_map(|(j, (c, &old_key))| {
+            let p = delta * c.position_m(VoxelKey::unpack(old_key), cell_size_m);
+            let key = VoxelKey::of(&p, cell_size_m)?;
             let mut c = *c;
-            c.position = [p.x as f32, p.y as f32, p.z as f32];
-            c.normal = rot(c.normal);
-            c.sample = c.sample.rotated(rot);
-            c.sample.hash = integrate::sample_hash(frame_hash, key);
+            c.set_position(&p, key, cell_size_m);
+            c.normal_oct = encode_octahedral(rot(decode_octahedral(c.normal_oct)));
             Some((
-                key,
+                key.pack(),
                 c,
                 old.log_likelihood[j * classes..(j + 1) * classes].to_vec(),
             ))
@@ -520,7 +534,7 @@ pub fn move_record(
     for (key, c, ll) in moved {
         if keys.last() == Some(&key) {
             let a = contributions.last_mut().unwrap();
-            *a = combine(a, &c);
+            *a = combine(a, &c, VoxelKey::unpack(key), cell_size_m);
             let n = log_likelihood.len();
             for (l, d) in log_likelihood[n - classes..].iter_mut().zip(ll) {
                 *l += d;
@@ -534,6 +548,7 @@ pub fn move_record(
     FrameRecord {
         id: old.id.clone(),
         camera_to_base,
+        light: old.light,
         stats: old.stats,
         keys,
         contributions,
@@ -541,31 +556,43 @@ pub fn move_record(
     }
 }
 
-/// Two contributions of one frame to one voxel as one.
-fn combine(a: &Contribution, b: &Contribution) -> Contribution {
-    let w = a.weight + b.weight;
-    let mean = |x: [f32; 3], wx: f32, y: [f32; 3], wy: f32| -> [f32; 3] {
-        let s = (wx + wy).max(f32::MIN_POSITIVE);
+/// Two contributions of one frame to voxel `key` as one: weighted means of the additive parts
+/// quantised again, the better of the extremes (their codes are monotone), and the first one's
+/// intensities (both have the same sample hash, that of the frame and the voxel, and the first
+/// one was always kept).
+fn combine(a: &Contribution, b: &Contribution, key: VoxelKey, cell_size_m: f64) -> Contribution {
+    let (va, vb) = (a.values(key, cell_size_m), b.values(key, cell_size_m));
+    let (wa, wb) = (a.weight as f64, b.weight as f64);
+    let mean = |x: [f64; 3], wx: f64, y: [f64; 3], wy: f64| -> [f64; 3] {
+        let s = (wx + wy).max(f64::MIN_POSITIVE);
         [
             (x[0] * wx + y[0] * wy) / s,
             (x[1] * wx + y[1] * wy) / s,
             (x[2] * wx + y[2] * wy) / s,
         ]
     };
-    Contribution {
-        weight: w,
+    let (ka, kb) = (va.kd_weight as f64, vb.kd_weight as f64);
+    let kd = mean(va.kd.map(f64::from), ka, vb.kd.map(f64::from), kb);
+    let values = ContributionValues {
+        weight: a.weight + b.weight,
         pixels: a.pixels + b.pixels,
-        position: mean(a.position, a.weight, b.position, b.weight),
-        normal: mean(a.normal, a.weight, b.normal, b.weight),
-        kd: mean(a.kd, a.kd_weight, b.kd, b.kd_weight),
-        kd_weight: a.kd_weight + b.kd_weight,
-        best_cos_incidence: a.best_cos_incidence.max(b.best_cos_incidence),
-        best_distance_m: a.best_distance_m.min(b.best_distance_m),
-        sample: if a.sample.hash <= b.sample.hash {
-            a.sample
+        position_m: mean(va.position_m, wa, vb.position_m, wb),
+        normal: mean(va.normal, wa, vb.normal, wb),
+        kd: kd.map(|x| x as f32),
+        kd_weight: va.kd_weight + vb.kd_weight,
+        best_cos_incidence: va.best_cos_incidence,
+        best_distance_m: va.best_distance_m,
+        intensity: va.intensity,
+    };
+    Contribution {
+        incidence_q: a.incidence_q.min(b.incidence_q),
+        distance_f16: if vb.best_distance_m < va.best_distance_m {
+            b.distance_f16
         } else {
-            b.sample
+            a.distance_f16
         },
+        intensity_q: a.intensity_q,
+        ..Contribution::quantise(&values, key, cell_size_m)
     }
 }
 

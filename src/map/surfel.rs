@@ -1,4 +1,4 @@
-//! One surfel of the map and one frame's contribution to it. A surfel is the surface inside one
+//! One surfel of the map (a frame's contribution to it: [`super::contribution`]). A surfel is the surface inside one
 //! voxel of the hash grid (cell edge `cell_size_m`, URDF root frame, metres): running position
 //! and normal kept as weighted sums and finalised on read (so they do not depend on the order of
 //! the frames), observation count and weight, the best incidence and distance seen, the mean
@@ -6,6 +6,8 @@
 //! per-surfel BRDF fit (paper 2) chosen order-independently (the samples with the smallest hash).
 
 use nalgebra::{Point3, Vector3};
+
+use super::contribution::Contribution;
 
 /// Integer coordinates of a voxel of the hash grid: `round(p / cell)` per axis, i.e. voxel `i`
 /// spans `[(i − ½) c, (i + ½) c)`. Voxels are centred on the multiples of the cell size so that
@@ -129,6 +131,17 @@ pub fn encode_octahedral(v: [f32; 3]) -> [i16; 2] {
     [q(x), q(y)]
 }
 
+/// The intensities of quantised intensity codes (`u16::MAX` = saturated = 1).
+pub(crate) fn intensity_values(q: [u16; 3]) -> [f32; 3] {
+    q.map(|q| {
+        if q == u16::MAX {
+            1.0
+        } else {
+            q as f32 / 65535.0
+        }
+    })
+}
+
 /// Inverse of [`encode_octahedral`]: a unit vector.
 pub fn decode_octahedral(e: [i16; 2]) -> [f32; 3] {
     let (mut x, mut y) = (e[0] as f32 / 32767.0, e[1] as f32 / 32767.0);
@@ -141,7 +154,7 @@ pub fn decode_octahedral(e: [i16; 2]) -> [f32; 3] {
     [x / l, y / l, z / l]
 }
 
-fn quantise_intensity(c: f32) -> u16 {
+pub(crate) fn quantise_intensity(c: f32) -> u16 {
     if c >= 1.0 {
         u16::MAX // saturated: only an exact 1 (or above) maps here
     } else if c > 0.0 {
@@ -171,6 +184,21 @@ impl ReflectanceSample {
         }
     }
 
+    /// A sample whose intensities are already quantised (`intensity_q` in steps of
+    /// [`INTENSITY_SCALE`], as a frame contribution stores them).
+    pub(crate) fn with_intensity_codes(
+        light_dir: [f32; 3],
+        view_dir: [f32; 3],
+        light_distance_m: f32,
+        intensity_q: [u16; 3],
+        hash: u64,
+    ) -> Self {
+        ReflectanceSample {
+            intensity_q,
+            ..Self::new(light_dir, view_dir, light_distance_m, [0.0; 3], hash)
+        }
+    }
+
     /// Unit vector from the surfel towards the light.
     pub fn light_dir(&self) -> [f32; 3] {
         decode_octahedral(self.light_oct)
@@ -185,13 +213,7 @@ impl ReflectanceSample {
     }
     /// Linear intensity per colour channel (R, G, B) in [0, 1] (1 = saturated).
     pub fn intensity(&self) -> [f32; 3] {
-        self.intensity_q.map(|q| {
-            if q == u16::MAX {
-                1.0
-            } else {
-                q as f32 / 65535.0
-            }
-        })
+        intensity_values(self.intensity_q)
     }
     /// The same sample with both directions rotated by `rotate` (re-quantised), e.g. after a
     /// pose correction.
@@ -202,30 +224,6 @@ impl ReflectanceSample {
             ..*self
         }
     }
-}
-
-/// What one frame adds to one surfel (additive parts as weighted means with their weight; the
-/// class log-likelihood row is stored beside it in the frame record).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Contribution {
-    /// Observation weight `W_f = (n_eff/n) Σ q_i` (see `belief`).
-    pub weight: f32,
-    /// Number of pixels of the frame inside the surfel.
-    pub pixels: u32,
-    /// Quality-weighted mean position, root frame, metres.
-    pub position: [f32; 3],
-    /// Quality-weighted mean of the unit normals (not renormalised), root frame.
-    pub normal: [f32; 3],
-    /// Weighted mean K_d per channel over the pixels where it is defined (0 when none).
-    pub kd: [f32; 3],
-    /// Weight of the K_d mean (0 when no pixel had K_d).
-    pub kd_weight: f32,
-    /// Largest cosine of the incidence angle (view ray vs. normal) among the pixels.
-    pub best_cos_incidence: f32,
-    /// Smallest camera distance among the pixels, metres.
-    pub best_distance_m: f32,
-    /// The frame's reflectance sample of the surfel.
-    pub sample: ReflectanceSample,
 }
 
 /// The fused state of one surfel (without its class belief, which the map keeps in a flat array).
@@ -308,9 +306,14 @@ impl Surfel {
             .to_degrees()
     }
 
-    /// Add (`sign` = 1) or remove (`sign` = −1) the additive parts of a contribution.
-    pub(crate) fn accumulate(&mut self, c: &Contribution, sign: f64) {
+    /// Add (`sign` = 1) or remove (`sign` = −1) the additive parts of a contribution to this
+    /// surfel's voxel (cells of `cell_size_m`).
+    pub(crate) fn accumulate(&mut self, c: &Contribution, cell_size_m: f64, sign: f64) {
         let w = c.weight as f64;
+        let p = c.position_m(self.key, cell_size_m);
+        let n = c.normal();
+        let kd = c.kd();
+        let kd_weight = c.kd_weight() as f64;
         self.weight += sign * w;
         if sign > 0.0 {
             self.pixels += c.pixels as u64;
@@ -320,18 +323,25 @@ impl Surfel {
             self.frames -= 1;
         }
         for a in 0..3 {
-            self.position_wsum[a] += sign * w * c.position[a] as f64;
-            self.normal_wsum[a] += sign * w * c.normal[a] as f64;
-            self.kd_wsum[a] += sign * c.kd_weight as f64 * c.kd[a] as f64;
+            self.position_wsum[a] += sign * w * p[a];
+            self.normal_wsum[a] += sign * w * n[a] as f64;
+            self.kd_wsum[a] += sign * kd_weight * kd[a] as f64;
         }
-        self.kd_weight += sign * c.kd_weight as f64;
+        self.kd_weight += sign * kd_weight;
     }
 
-    /// Fold the order-independent extremes and the sample of a contribution in.
-    pub(crate) fn absorb_extremes(&mut self, c: &Contribution, max_samples: usize) {
-        self.best_cos_incidence = self.best_cos_incidence.max(c.best_cos_incidence);
-        self.best_distance_m = self.best_distance_m.min(c.best_distance_m);
-        insert_sample(&mut self.samples, c.sample, max_samples);
+    /// Fold the order-independent extremes and the sample of a contribution in: the sample of
+    /// selection hash `hash`, made by `sample` only if the surfel keeps it.
+    pub(crate) fn absorb_extremes(
+        &mut self,
+        c: &Contribution,
+        hash: u64,
+        sample: impl FnOnce() -> ReflectanceSample,
+        max_samples: usize,
+    ) {
+        self.best_cos_incidence = self.best_cos_incidence.max(c.best_cos_incidence());
+        self.best_distance_m = self.best_distance_m.min(c.best_distance_m());
+        insert_sample_with(&mut self.samples, hash, sample, max_samples);
     }
 
     /// Reset the extremes and samples (before recomputing them from the remaining frames).
@@ -345,16 +355,28 @@ impl Surfel {
 /// Insert `s` into `samples` (sorted by hash, at most `max` long), keeping the smallest hashes.
 /// The result is the same whatever order the samples arrive in.
 pub fn insert_sample(samples: &mut Vec<ReflectanceSample>, s: ReflectanceSample, max: usize) {
+    insert_sample_with(samples, s.hash, || s, max)
+}
+
+/// [`insert_sample`] of the sample of selection hash `hash`, made by `make` only if it is kept.
+pub fn insert_sample_with(
+    samples: &mut Vec<ReflectanceSample>,
+    hash: u64,
+    make: impl FnOnce() -> ReflectanceSample,
+    max: usize,
+) {
     if max == 0 {
         return;
     }
-    let pos = samples.partition_point(|x| x.hash < s.hash);
+    let pos = samples.partition_point(|x| x.hash < hash);
     if pos >= max {
         return;
     }
-    if samples.get(pos).is_some_and(|x| x.hash == s.hash) {
+    if samples.get(pos).is_some_and(|x| x.hash == hash) {
         return;
     }
+    let s = make();
+    debug_assert_eq!(s.hash, hash);
     if samples.len() >= max {
         // drop the largest first, so the vector never grows past `max` (no doubling to 2·max)
         samples.truncate(max - 1);
@@ -484,22 +506,28 @@ mod tests {
 
     #[test]
     fn accumulate_then_remove_restores() {
-        let c = Contribution {
-            weight: 0.5,
-            pixels: 10,
-            position: [1.0, 2.0, 3.0],
-            normal: [0.0, 0.0, 1.0],
-            kd: [0.1, 0.2, 0.3],
-            kd_weight: 0.5,
-            best_cos_incidence: 0.9,
-            best_distance_m: 0.7,
-            sample: sample(1),
-        };
-        let mut s = Surfel::empty(VoxelKey { x: 0, y: 0, z: 0 });
-        s.accumulate(&c, 1.0);
+        let key = VoxelKey { x: 1, y: 2, z: 3 };
+        let c = Contribution::quantise(
+            &crate::map::contribution::ContributionValues {
+                weight: 0.5,
+                pixels: 10,
+                position_m: [1.0, 2.0, 3.0],
+                normal: [0.0, 0.0, 1.0],
+                kd: [0.1, 0.2, 0.3],
+                kd_weight: 0.5,
+                best_cos_incidence: 0.9,
+                best_distance_m: 0.7,
+                intensity: [0.5; 3],
+            },
+            key,
+            1.0,
+        );
+        let mut s = Surfel::empty(key);
+        s.accumulate(&c, 1.0, 1.0);
         assert!((s.position() - Point3::new(1.0, 2.0, 3.0)).norm() < 1e-6);
-        assert!((s.mean_kd().unwrap()[2] - 0.3).abs() < 1e-6);
-        s.accumulate(&c, -1.0);
+        // the K_d mean is the f16 of 0.3 (relative error ≤ 2⁻¹¹)
+        assert!((s.mean_kd().unwrap()[2] - 0.3).abs() < 0.3 / 2048.0);
+        s.accumulate(&c, 1.0, -1.0);
         assert_eq!(s.frames, 0);
         assert_eq!(s.pixels, 0);
         assert!(s.weight.abs() < 1e-12);

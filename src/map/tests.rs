@@ -278,12 +278,14 @@ fn file_round_trip_and_bad_files() {
     c[100] ^= 0x40;
     let e = SurfelMap::decode(&c).unwrap_err();
     assert!(e.contains("checksum"), "{e}");
-    // another version (this build writes 2 and also reads 1)
-    let mut v = bytes.clone();
-    v[8..12].copy_from_slice(&3u32.to_le_bytes());
-    let e = SurfelMap::decode(&v).unwrap_err();
-    assert!(e.contains("version 3"), "{e}");
-    assert!(e.contains("reads versions 1 and 2"), "{e}");
+    // another version (this build writes 3 and also reads 1 and 2)
+    for other in [0u32, 4, 0xffff_ffff] {
+        let mut v = bytes.clone();
+        v[8..12].copy_from_slice(&other.to_le_bytes());
+        let e = SurfelMap::decode(&v).unwrap_err();
+        assert!(e.contains(&format!("version {other},")), "{e}");
+        assert!(e.contains("reads versions 1 to 3"), "{e}");
+    }
     // foreign
     let e = SurfelMap::decode(b"ply\nformat ascii 1.0\n").unwrap_err();
     assert!(e.contains("magic"), "{e}");
