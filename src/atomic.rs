@@ -16,9 +16,7 @@ where
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
     };
-    let mut tmp = tempfile::Builder::new()
-        .prefix(".surfmap-")
-        .suffix(".tmp")
+    let mut tmp = temp_builder(".tmp")
         .tempfile_in(dir)
         .map_err(|e| Error::io(path, e))?;
     {
@@ -29,6 +27,20 @@ where
     tmp.as_file().sync_all().map_err(|e| Error::io(path, e))?;
     tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
     Ok(())
+}
+
+/// A temporary-file builder for an output that will be renamed into place: named `.surfmap-*`
+/// with `suffix`, and on Unix created with mode 0666 less the umask, as a plain `File::create`
+/// would be (tempfile's own default, 0600, would leave every output readable by its owner only).
+pub(crate) fn temp_builder(suffix: &str) -> tempfile::Builder<'static, '_> {
+    let mut b = tempfile::Builder::new();
+    b.prefix(".surfmap-").suffix(suffix);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        b.permissions(std::fs::Permissions::from_mode(0o666));
+    }
+    b
 }
 
 /// Write `bytes` to `path` atomically.
@@ -67,5 +79,18 @@ mod tests {
         // no temporary file is left behind
         let n = std::fs::read_dir(dir.path()).unwrap().count();
         assert_eq!(n, 1);
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn outputs_get_the_mode_a_plain_create_gives() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().unwrap();
+        let plain = dir.path().join("plain.txt");
+        std::fs::write(&plain, b"x").unwrap();
+        let ours = dir.path().join("ours.txt");
+        write_bytes(&ours, b"x").unwrap();
+        let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode(&ours), mode(&plain));
     }
 }

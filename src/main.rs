@@ -3,7 +3,8 @@
 
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand};
+use clap::error::ErrorKind;
+use clap::{CommandFactory, Parser, Subcommand};
 
 mod cli;
 
@@ -83,8 +84,23 @@ enum LogCommand {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
-    let result = match cli.command {
+    cli::stdout_failure::install_hook();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => return usage_error(e),
+    };
+    match std::panic::catch_unwind(|| dispatch(cli.command)) {
+        Ok(code) => code,
+        Err(payload) => match cli::stdout_failure::exit_code(payload.as_ref()) {
+            Some(code) => code,
+            None => std::panic::resume_unwind(payload),
+        },
+    }
+}
+
+/// Run the command; an error becomes one line on stderr and exit status 2.
+fn dispatch(command: Command) -> ExitCode {
+    let result = match command {
         Command::Demo(a) => cli::demo::run(a),
         Command::Calibrate(a) => cli::calibrate::run(a),
         Command::Features(a) => cli::features::run(a),
@@ -112,6 +128,30 @@ fn main() -> ExitCode {
         Err(e) => {
             let msg = format!("{e:#}").replace('\n', " ");
             eprintln!("surfmap: error: {msg}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// A command line clap could not parse: help and version as clap prints them, any other error
+/// as one line on stderr with exit status 2.
+fn usage_error(e: clap::Error) -> ExitCode {
+    match e.kind() {
+        ErrorKind::DisplayHelp | ErrorKind::DisplayVersion => {
+            let _ = e.print();
+            ExitCode::SUCCESS
+        }
+        ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
+            let _ = e.print();
+            ExitCode::from(2)
+        }
+        _ => {
+            let args: Vec<String> = std::env::args().collect();
+            let command = cli::usage::command_path(&Cli::command(), &args);
+            eprintln!(
+                "surfmap: error: {}",
+                cli::usage::one_line(&e.render().to_string(), &command)
+            );
             ExitCode::from(2)
         }
     }

@@ -68,18 +68,7 @@ fn check_frame(frame: &Frame, light: Option<&LightSource>, classifier: &Classifi
             model.feature
         )));
     }
-    if let Some([w, h]) = model.image_size {
-        if model.feature == FeatureKind::Kd
-            && (frame.width(), frame.height()) != (w as usize, h as usize)
-        {
-            return Err(Error::Model(format!(
-                "the model was trained on {w}x{h} frames but this frame is {}x{}; K_d depends on the camera and light calibration, so retrain for this camera",
-                frame.width(),
-                frame.height()
-            )));
-        }
-    }
-    Ok(())
+    model.check_frame_size(frame.width(), frame.height())
 }
 
 /// Analyse one frame with the default feature parameters and the lookup grid: points, normals,

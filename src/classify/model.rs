@@ -120,11 +120,39 @@ struct ModelFile {
 }
 
 impl SurfaceModel {
+    /// Check that frames of `width`×`height` pixels can be classified: a K_d model only
+    /// classifies frames of the camera it was trained with (K_d depends on the camera and the
+    /// light calibration).
+    pub fn check_frame_size(&self, width: usize, height: usize) -> Result<()> {
+        if let Some([w, h]) = self.image_size {
+            if self.feature == FeatureKind::Kd && (width, height) != (w as usize, h as usize) {
+                return Err(Error::Model(format!(
+                    "the model was trained on {w}x{h} frames but this frame is {width}x{height}; K_d depends on the camera and light calibration, so retrain for this camera"
+                )));
+            }
+        }
+        Ok(())
+    }
+
     /// Check that the SVM is a probabilistic C-SVC over exactly these classes and features.
     pub fn validate(&self) -> std::result::Result<(), String> {
         let k = self.classes.len();
         if k < 2 {
             return Err(format!("a model needs at least two classes, has {k}"));
+        }
+        for (i, c) in self.classes.iter().enumerate() {
+            if c.trim().is_empty() {
+                return Err(format!("class {i} has an empty name"));
+            }
+            if self.classes[..i].contains(c) {
+                return Err(format!("class '{c}' is named twice"));
+            }
+        }
+        if self.feature == FeatureKind::Normal {
+            return Err(
+                "feature 'normal' is not a surface-type feature (a model classifies kd, rgb or ab)"
+                    .into(),
+            );
         }
         let svm = &self.svm;
         if svm.param.svm_type != SvmType::CSvc {

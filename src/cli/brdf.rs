@@ -99,6 +99,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             anyhow::bail!("--working-distance-m {w} must be a positive number");
         }
     }
+    for (name, v) in [
+        ("--shadow-threshold", args.shadow_threshold),
+        ("--mask-threshold", args.mask_threshold),
+    ] {
+        if !(v.is_finite() && (0.0..1.0).contains(&v)) {
+            anyhow::bail!("{name} {v} must be in [0, 1) (full scale 1)");
+        }
+    }
+    if args.out.is_file() {
+        anyhow::bail!(
+            "{}: cannot write --out: it is a file, not a folder",
+            args.out.display()
+        );
+    }
     let channel = match args.channel {
         ChannelArg::Luminance => Channel::Luminance,
         ChannelArg::Red => Channel::Red,
@@ -154,7 +168,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         None => None,
     };
     let report = BrdfReport::new(&stack, &fit, &opts, &classes, seconds, comparison);
+    let folder = super::outputs::OutputFolder::create(&args.out, "--out")?;
     write_outputs(&args.out, &fit, &classes, &report)?;
+    folder.keep();
     println!(
         "fitted {} of {} selected pixels ({} lights) in {:.2} s; median RMS error {:.2e}, \
          repeatability {:.2}; wrote {}",

@@ -51,6 +51,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             args.plane_threshold_mm
         );
     }
+    if args.diffuse_threshold > args.saturation_threshold {
+        anyhow::bail!(
+            "--diffuse-threshold {} must not be above --saturation-threshold {} (a highlight pixel would count as diffuse)",
+            args.diffuse_threshold,
+            args.saturation_threshold
+        );
+    }
+    let frame_files = super::outputs::frame_files(&args.frame);
+    let inputs: Vec<super::outputs::Named> = frame_files
+        .iter()
+        .map(|p| ("--frame", Some(p.as_path())))
+        .collect();
+    super::outputs::check(&[("--out", Some(&args.out))], &inputs)?;
     let mut params = CalibrationParams {
         saturation_threshold: args.saturation_threshold,
         diffuse_threshold: args.diffuse_threshold,

@@ -38,6 +38,28 @@ pub struct Args {
 
 /// Run the command.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    let written =
+        ["labels.png", "classes.png", "posterior.npy", "report.json"].map(|f| args.out.join(f));
+    let frame_files = super::outputs::frame_files(&args.frame);
+    let mut inputs: Vec<super::outputs::Named> = frame_files
+        .iter()
+        .map(|p| ("--frame", Some(p.as_path())))
+        .collect();
+    inputs.push(("--model", Some(&args.model)));
+    inputs.push(("--light", args.light.as_deref()));
+    if args.out.is_file() {
+        anyhow::bail!(
+            "{}: cannot write --out: it is a file, not a folder",
+            args.out.display()
+        );
+    }
+    let outputs: Vec<super::outputs::Named> = written
+        .iter()
+        .map(|p| ("--out", Some(p.as_path())))
+        .collect();
+    if args.out.is_dir() {
+        super::outputs::check(&outputs, &inputs)?;
+    }
     let model = SurfaceModel::read(&args.model)?;
     if let Some(kind) = args.features {
         anyhow::ensure!(
@@ -68,8 +90,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let elapsed = t0.elapsed().as_secs_f64() * 1e3;
     let labels = palette::label_image(&view.posteriors);
     let picture = palette::class_picture(&labels, &palette::class_colours(&classes));
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    let folder = super::outputs::OutputFolder::create(&args.out, "--out")?;
     labels.write_png(&args.out.join("labels.png"))?;
     picture.write_png(&args.out.join("classes.png"))?;
     let p = &view.posteriors;
@@ -103,5 +124,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             None => println!("no labelled pixel was classified"),
         }
     }
+    folder.keep();
     Ok(())
 }

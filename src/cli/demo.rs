@@ -45,12 +45,31 @@ fn step<A: clap::Args>(
     run: fn(A) -> anyhow::Result<()>,
 ) -> anyhow::Result<()> {
     println!("\n== {title}\n$ surfmap {name} {}", argv.join(" "));
-    let parsed = Step::<A>::try_parse_from(argv)
-        .map_err(|e| anyhow::anyhow!("demo step '{name}': {}", e.to_string().trim()))?;
+    let parsed = Step::<A>::try_parse_from(argv).map_err(|e| {
+        let line = super::usage::one_line(&e.render().to_string(), &format!("surfmap {name}"));
+        anyhow::anyhow!("demo step '{name}': {line}")
+    })?;
     let t = Instant::now();
     run(parsed.args).with_context(|| format!("demo step 'surfmap {name}'"))?;
     println!("   ({name}: {:.1} s)", t.elapsed().as_secs_f64());
     Ok(())
+}
+
+/// The file that marks a folder as the demo's output, which a later demo may clear.
+const DEMO_MARKER: &str = ".surfmap-demo";
+
+/// Whether `dir` may be cleared by the demo: empty, marked as its output, or an output of a
+/// demo from before the marker (its log and map are there).
+fn is_demo_folder(dir: &Path) -> bool {
+    if !dir.is_dir() {
+        return false;
+    }
+    let empty = std::fs::read_dir(dir).is_ok_and(|mut d| d.next().is_none());
+    empty
+        || dir.join(DEMO_MARKER).is_file()
+        || ["sweep.mcap", "bridge.surfmap", "light.json"]
+            .iter()
+            .all(|f| dir.join(f).is_file())
 }
 
 fn s(p: &Path) -> String {
@@ -67,11 +86,31 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             );
         }
     }
+    args.features
+        .parse::<surfmap::features::FeatureKind>()
+        .ok()
+        .filter(|k| *k != surfmap::features::FeatureKind::Normal)
+        .with_context(|| {
+            format!(
+                "--features '{}' is not a surface-type feature (kd, rgb or ab)",
+                args.features
+            )
+        })?;
     let out = &args.out;
     if out.exists() {
+        if !is_demo_folder(out) {
+            anyhow::bail!(
+                "{}: --out exists and is not an earlier demo's output (no {DEMO_MARKER}); give a new or empty folder, the demo replaces its content",
+                out.display()
+            );
+        }
         std::fs::remove_dir_all(out).with_context(|| format!("{}: cannot clear", out.display()))?;
     }
     std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create", out.display()))?;
+    surfmap::atomic::write_bytes(
+        &out.join(DEMO_MARKER),
+        b"written by `surfmap demo`, which replaces this folder's content when run again\n",
+    )?;
     let total = Instant::now();
     let classes = "painted,timber,rusted,blasted";
     let light = out.join("light.json");

@@ -38,6 +38,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             bail!("--coverage-step-m {s} must be at least 0.0001");
         }
     }
+    super::outputs::check(
+        &[("--json", args.json.as_deref())],
+        &[("--map", Some(&args.map)), ("--truth", Some(&args.truth))],
+    )?;
     let map = SurfelMap::read(&args.map)?;
     let scene = Scene::load(&args.truth)?;
     let options = EvaluationOptions {

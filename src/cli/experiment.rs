@@ -39,6 +39,23 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let t0 = Instant::now();
     anyhow::ensure!(args.stride > 0, "--stride must be at least 1");
+    anyhow::ensure!(
+        (1..=16384).contains(&args.width) && (1..=16384).contains(&args.height),
+        "--width/--height {}x{} must be 1–16384 pixels a side",
+        args.width,
+        args.height
+    );
+    for (name, v) in [("--c", args.c), ("--gamma", args.gamma)] {
+        if let Some(v) = v {
+            anyhow::ensure!(v.is_finite() && v > 0.0, "{name} {v} must be positive");
+        }
+    }
+    if let Some(out) = args.out.as_ref().filter(|o| o.is_file()) {
+        anyhow::bail!(
+            "{}: cannot write --out: it is a file, not a folder",
+            out.display()
+        );
+    }
     let options = ExperimentOptions {
         width: args.width,
         height: args.height,

@@ -7,7 +7,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::bail;
+use anyhow::{bail, Context};
 use surfmap::brdf::surfel::{LightScale, SurfelFitOptions};
 use surfmap::export::{picture, ply, surfel_table, AreaReport, BrdfReport, BrdfSettings, MapBrdf};
 use surfmap::map::SurfelMap;
@@ -144,11 +144,39 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .csv
         .clone()
         .or_else(|| args.report.as_ref().map(|p| p.with_extension("csv")));
-    super::outputs::check_folders(&[
+    if args.pictures.is_some() {
+        picture::check_width(args.picture_width).context("--picture-width")?;
+    }
+    let pictures: Vec<PathBuf> = match &args.pictures {
+        Some(dir) if dir.is_file() => bail!(
+            "{}: cannot write --pictures: it is a file, not a folder",
+            dir.display()
+        ),
+        Some(dir) => picture::file_names().iter().map(|f| dir.join(f)).collect(),
+        None => Vec::new(),
+    };
+    let mut outputs = vec![
         ("--ply", args.ply.as_deref()),
         ("--report", args.report.as_deref()),
-        ("--csv", csv.as_deref()),
-    ])?;
+        (
+            if args.csv.is_some() {
+                "--csv"
+            } else {
+                "--report's CSV"
+            },
+            csv.as_deref(),
+        ),
+    ];
+    if args.pictures.as_ref().is_some_and(|d| d.is_dir()) {
+        outputs.extend(pictures.iter().map(|p| ("--pictures", Some(p.as_path()))));
+    }
+    super::outputs::check(
+        &outputs,
+        &[
+            ("--map", Some(&args.map)),
+            ("--light", args.brdf.light.as_deref()),
+        ],
+    )?;
     let settings = args.brdf.settings()?;
     let map = SurfelMap::read(&args.map)?;
     let rows = surfel_table(&map);
@@ -187,6 +215,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         println!("{}", p.display());
     }
     if let Some(dir) = &args.pictures {
+        let folder = super::outputs::OutputFolder::create(dir, "--pictures")?;
         let files = picture::write_all(
             dir,
             &rows,
@@ -194,6 +223,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             map.config().cell_size_m,
             args.picture_width,
         )?;
+        folder.keep();
         println!("{}: {} pictures", dir.display(), files.len());
     }
     println!(

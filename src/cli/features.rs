@@ -70,6 +70,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "--kind kd needs --light light.json (the light position from `surfmap calibrate`)"
         );
     }
+    let frame_files = super::outputs::frame_files(&args.frame);
+    let mut inputs: Vec<super::outputs::Named> = frame_files
+        .iter()
+        .map(|p| ("--frame", Some(p.as_path())))
+        .collect();
+    inputs.push(("--light", args.light.as_deref()));
+    super::outputs::check(&[("--out", Some(&args.out))], &inputs)?;
     let light = match (&args.light, args.kind.needs_light()) {
         (Some(p), true) => Some(LightSource::read(p)?),
         _ => None,

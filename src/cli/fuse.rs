@@ -96,10 +96,36 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             args.depth_tolerance_ms
         );
     }
-    super::outputs::check_folders(&[
-        ("--out", Some(&args.out)),
-        ("--stats", args.stats.as_deref()),
-    ])?;
+    if !(args.max_joint_speed.is_finite() && args.max_joint_speed >= 0.0) {
+        bail!(
+            "--max-joint-speed {} must be ≥ 0 (rad/s)",
+            args.max_joint_speed
+        );
+    }
+    if args
+        .run_name
+        .as_deref()
+        .is_some_and(|n| n.trim().is_empty())
+    {
+        bail!("--run-name must not be empty (it names the run in the map, e.g. for `merge --drop-log`)");
+    }
+    // --out may be --into (the map is read whole, then replaced whole); nothing else.
+    super::outputs::check(
+        &[
+            ("--out", Some(&args.out)),
+            ("--stats", args.stats.as_deref()),
+        ],
+        &[
+            ("--log", Some(&args.log)),
+            ("--robot", Some(&args.robot)),
+            ("--model", Some(&args.model)),
+            ("--light", Some(&args.light)),
+        ],
+    )?;
+    super::outputs::check(
+        &[("--stats", args.stats.as_deref())],
+        &[("--into", args.into.as_deref())],
+    )?;
     let robot = RobotModel::from_file(&args.robot)?;
     if !robot.has_link(&args.camera_frame) {
         bail!(
@@ -153,6 +179,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             max_joint_speed: args.max_joint_speed,
             world_frame: args.world_frame.clone().unwrap_or_else(|| "world".into()),
             base_frame: args.world_frame.as_ref().and(root),
+            require_base_pose: args.world_frame.is_some(),
             ..SyncOptions::default()
         },
         run_name: args.run_name.clone(),

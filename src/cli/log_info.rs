@@ -79,6 +79,7 @@ impl LogArgs {
             joints: None,
             world_frame: self.world_frame.clone(),
             base_frame: None,
+            require_base_pose: false,
         })
     }
 }

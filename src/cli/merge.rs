@@ -26,6 +26,7 @@ pub struct Args {
 
 /// Run the command.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    // --out may be one of the maps: the merge reads them all before it replaces that one whole.
     super::outputs::check_folders(&[("--out", Some(&args.out))])?;
     let mut merged: Option<SurfelMap> = None;
     for path in &args.maps {

@@ -23,4 +23,6 @@ pub mod simulate_frame;
 pub mod simulate_inspect;
 pub mod simulate_stack;
 pub mod simulate_sweep;
+pub mod stdout_failure;
 pub mod train;
+pub mod usage;

@@ -57,6 +57,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         bail!("--views must be at least 1");
     }
     let p = &args.planner;
+    super::outputs::check(
+        &[("--out", Some(&args.out))],
+        &[
+            ("--map", Some(&args.map)),
+            ("--robot", Some(&args.robot)),
+            ("--structure", args.structure.as_deref()),
+            ("--camera", args.camera.as_deref()),
+            ("--light", p.light.as_deref()),
+            ("--observation-model", Some(&p.observation_model)),
+        ],
+    )?;
     let rules = p.rules()?;
     let sources = p.candidate_sources(CandidateSources::default())?;
     let layout = p.pass_layout(&rules.range)?;

@@ -136,6 +136,9 @@ impl PlannerArgs {
         if !(self.confident > 0.0 && self.confident < 1.0) {
             bail!("--confident {} must be between 0 and 1", self.confident);
         }
+        if self.candidates == 0 {
+            bail!("--candidates must be at least 1");
+        }
         Ok(VisibilityRules {
             range: self.working_range()?,
             ..Default::default()

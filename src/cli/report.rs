@@ -5,7 +5,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::bail;
+use anyhow::{bail, Context};
 use surfmap::map::SurfelMap;
 use surfmap::report::{self, MapReportOptions};
 
@@ -66,6 +66,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if args.max_points == 0 {
         bail!("--max-points must be at least 1");
     }
+    if args.picture_width > 0 {
+        surfmap::export::picture::check_width(args.picture_width).context("--picture-width")?;
+    }
+    super::outputs::check(
+        &[("--out", Some(&args.out))],
+        &[
+            ("--map", Some(&args.map)),
+            ("--views", args.views.as_deref()),
+            ("--light", args.brdf.light.as_deref()),
+        ],
+    )?;
     let brdf = args.brdf.settings()?;
     let t = std::time::Instant::now();
     let map = SurfelMap::read(&args.map)?;

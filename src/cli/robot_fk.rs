@@ -27,6 +27,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let chain = robot
         .chain(&args.link)
         .with_context(|| args.robot.display().to_string())?;
+    let q = chain
+        .variable_vector(&joints)
+        .with_context(|| format!("{} --joints", args.robot.display()))?;
+    for ((name, v), (lo, hi)) in chain.variable_names().iter().zip(&q).zip(chain.limits()) {
+        if v < lo || v > hi {
+            anyhow::bail!(
+                "{} --joints: joint '{name}' = {v} is outside its limits [{lo}, {hi}]",
+                args.robot.display()
+            );
+        }
+    }
     let link_to_root = chain
         .forward(&joints)
         .with_context(|| format!("{} --joints", args.robot.display()))?;

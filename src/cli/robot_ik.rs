@@ -54,6 +54,17 @@ fn numbers<const N: usize>(text: &str, flag: &str) -> anyhow::Result<[f64; N]> {
 
 /// Run the command.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    if args.seeds == 0 {
+        bail!("--seeds must be at least 1");
+    }
+    for (name, v) in [
+        ("--position-tolerance", args.position_tolerance),
+        ("--rotation-tolerance", args.rotation_tolerance),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            bail!("{name} {v} must be a positive number");
+        }
+    }
     let robot = RobotModel::from_file(&args.robot)?;
     let chain = robot
         .chain(&args.link)
@@ -75,7 +86,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .transpose()
         .context("--seed")?;
     let options = IkOptions {
-        seeds: args.seeds.max(1),
+        seeds: args.seeds,
         position_tolerance_m: args.position_tolerance,
         rotation_tolerance_rad: args.rotation_tolerance,
         ..IkOptions::default()

@@ -58,6 +58,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             args.spacing_um
         );
     }
+    super::outputs::check(
+        &[("--out", args.out.as_deref())],
+        &[("--height", Some(&args.height))],
+    )?;
     let map = HeightMap::read(&args.height, args.height_unit.to_um())?;
     let r =
         roughness(&map, args.spacing_um).with_context(|| format!("{}", args.height.display()))?;

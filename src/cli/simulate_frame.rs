@@ -93,6 +93,27 @@ fn parse_triple(s: &str) -> Result<[f64; 3], String> {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let args = *args.inner;
     let t0 = Instant::now();
+    if args.out.is_file() {
+        anyhow::bail!(
+            "{}: cannot write --out: it is a file, not a folder",
+            args.out.display()
+        );
+    }
+    if args.out.is_dir() {
+        let written = [
+            "rgb.png",
+            "depth.png",
+            "camera.json",
+            "labels.png",
+            "truth.json",
+        ]
+        .map(|f| args.out.join(f));
+        let outputs: Vec<(&str, Option<&std::path::Path>)> = written
+            .iter()
+            .map(|p| ("--out", Some(p.as_path())))
+            .collect();
+        super::outputs::check(&outputs, &[("--scene", Some(&args.scene))])?;
+    }
     let mut scene = Scene::load(&args.scene)?;
     if let Some(name) = &args.material {
         let id = scene.class_id(name).with_context(|| {
@@ -151,8 +172,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     options.shadows = !args.no_shadows;
     let out = sim::render(&scene, &camera, &pose, &light, &options);
     let truth = FrameTruth::new(&scene, &out.frame, &out.truth);
+    let folder = super::outputs::OutputFolder::create(&args.out, "--out")?;
     out.frame.write(&args.out)?;
     truth.write(&args.out.join("truth.json"))?;
+    folder.keep();
     let with_depth = out.frame.depth.data.iter().filter(|&&z| z > 0.0).count();
     let saturated = out
         .frame

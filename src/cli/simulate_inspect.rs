@@ -286,7 +286,44 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if args.views == 0 {
         bail!("--views must be at least 1");
     }
+    if !(args.target > 0.0 && args.target <= 1.0) {
+        bail!(
+            "--target {} must be a coverage share in (0, 1]",
+            args.target
+        );
+    }
+    if args.pool == 0 {
+        bail!("--pool must be at least 1");
+    }
+    if args.sweep_layers == 0 {
+        bail!("--sweep-layers must be at least 1");
+    }
+    if args.measure_model.is_some() && args.measure_frames == 0 {
+        bail!("--measure-frames must be at least 1");
+    }
+    if let Some(v) = args.tail_at.iter().find(|&&v| v == 0 || v > args.views) {
+        bail!(
+            "--tail-at {v}: the views are numbered 1–{} (--views)",
+            args.views
+        );
+    }
+    if args.out.is_file() {
+        bail!(
+            "{}: cannot write --out: it is a file, not a folder",
+            args.out.display()
+        );
+    }
     let planner = &args.planner;
+    super::outputs::check(
+        &[("--measure-model", args.measure_model.as_deref())],
+        &[
+            ("--structure", Some(&args.structure)),
+            ("--robot", Some(&args.robot)),
+            ("--model", args.model.as_deref()),
+            ("--training-scene", Some(&args.training_scene)),
+            ("--light", planner.light.as_deref()),
+        ],
+    )?;
     planner.split_edges()?;
     // The map fuses pixels up to its fusion limit (75°): the measurement samples the surfels a
     // view sees beyond the working range's incidence up to it, and the planner credits them as
@@ -353,10 +390,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         border_px: 4.0,
     };
     let classes = scene.class_names().to_vec();
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create {}", args.out.display()))?;
-    let model = match &args.model {
-        Some(p) => SurfaceModel::read(p)?,
+    let model_file = args.model.as_deref().map(SurfaceModel::read).transpose()?;
+    if let (Some(m), Some(p)) = (&model_file, &args.model) {
+        m.check_frame_size(camera.width as usize, camera.height as usize)
+            .with_context(|| p.display().to_string())?;
+    }
+    let folder = super::outputs::OutputFolder::create(&args.out, "--out")?;
+    let model = match model_file {
+        Some(m) => m,
         None => {
             eprintln!(
                 "training the K_d classifier on {} (500 mm, 0°) ...",
@@ -390,7 +431,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let classifier = Classifier::new(model);
     let sweep_options = CoverageOptions {
         layout,
-        layers: args.sweep_layers.max(1),
+        layers: args.sweep_layers,
         ..Default::default()
     };
     let mut world = InspectWorld::new(
@@ -513,6 +554,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             confident * 100.0,
             path.display()
         );
+        folder.keep();
         return Ok(());
     }
     let obs_model = obs_model.expect("read above unless measuring");
@@ -641,5 +683,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.out.display(),
         t0.elapsed().as_secs_f64()
     );
+    folder.keep();
     Ok(())
 }

@@ -67,6 +67,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             anyhow::bail!("{name} {v} must be a positive number");
         }
     }
+    for (name, v) in [
+        ("--noise-relative", args.noise_relative),
+        ("--noise-absolute", args.noise_absolute),
+    ] {
+        if !(v.is_finite() && v >= 0.0) {
+            anyhow::bail!("{name} {v} must be 0 or a positive σ");
+        }
+    }
     if !(args.curvature_radius_mm.is_finite() && args.curvature_radius_mm >= 0.0) {
         anyhow::bail!("--curvature-radius-mm must be 0 (flat) or positive");
     }
@@ -79,8 +87,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .then_some(args.curvature_radius_mm * 1e-3),
         regions: args.regions,
         intensity: args.intensity,
-        noise_relative: args.noise_relative.max(0.0),
-        noise_absolute: args.noise_absolute.max(0.0),
+        noise_relative: args.noise_relative,
+        noise_absolute: args.noise_absolute,
         bit_depth: args.bit_depth,
         rgb: args.rgb,
         near_field: args.near_field,
@@ -89,7 +97,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ..StackSimConfig::default()
     };
     let stack = render_stack(&cfg)?;
+    let folder = super::outputs::OutputFolder::create(&args.out, "--out")?;
     write_stack(&args.out, &cfg, &stack)?;
+    folder.keep();
     println!(
         "wrote {} light images ({}x{}, {} regions) and truth to {}",
         stack.images.len(),

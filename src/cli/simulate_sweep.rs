@@ -108,6 +108,60 @@ pub struct SweepArgs {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let a = *args.inner;
     let started = Instant::now();
+    let truth_path = a
+        .truth
+        .clone()
+        .unwrap_or_else(|| a.out.with_extension("truth.json"));
+    let truth_flag = if a.truth.is_some() {
+        "--truth"
+    } else {
+        "the truth sidecar"
+    };
+    let inputs = [
+        ("--robot", Some(a.robot.as_path())),
+        ("--structure", Some(a.structure.as_path())),
+    ];
+    for (flag, path) in [("--out", &a.out), (truth_flag, &truth_path)] {
+        if path.is_dir() {
+            anyhow::bail!("{}: cannot write {flag}: it is a folder", path.display());
+        }
+    }
+    if a.out
+        .parent()
+        .is_none_or(|d| d.as_os_str().is_empty() || d.is_dir())
+    {
+        super::outputs::check(&[("--out", Some(&a.out))], &inputs)?;
+    }
+    if truth_path
+        .parent()
+        .is_none_or(|d| d.as_os_str().is_empty() || d.is_dir())
+    {
+        super::outputs::check(
+            &[("--out", Some(&a.out)), (truth_flag, Some(&truth_path))],
+            &inputs,
+        )?;
+    }
+    if a.columns == 0 || a.rows == 0 {
+        anyhow::bail!("--columns and --rows must be at least 1");
+    }
+    if !(a.span_m.is_finite() && a.span_m >= 0.0) {
+        anyhow::bail!("--span-m {} must be 0 or a positive length", a.span_m);
+    }
+    if a.distances_m.is_empty() || a.tilts_deg.is_empty() {
+        anyhow::bail!("--distances-m and --tilts-deg need at least one value each");
+    }
+    for &t in &a.tilts_deg {
+        if !(t.is_finite() && t.abs() <= 89.0) {
+            anyhow::bail!("--tilts-deg: {t}° must be within ±89°");
+        }
+    }
+    if !(a.exposure.is_finite() && a.exposure > 0.0) {
+        anyhow::bail!("--exposure {} must be positive", a.exposure);
+    }
+    surfmap::sim::render::check_render_size(&CameraIntrinsics::centred(
+        a.width, a.height, a.focal_px,
+    ))
+    .context("--width/--height/--focal-px")?;
     let robot = RobotModel::from_file(&a.robot)?;
     let scene = Scene::load(&a.structure)?;
     if a.base_pose.len() != 6 || !a.base_pose.iter().all(|v| v.is_finite()) {
@@ -161,15 +215,21 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         light_link: (a.light_link != "none").then(|| a.light_link.clone()),
         ..SweepOptions::default()
     };
-    if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| dir.display().to_string())?;
+    let mut folders = Vec::new();
+    for path in [&a.out, &truth_path] {
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            folders.push(super::outputs::OutputFolder::create(dir, "--out")?);
+        }
     }
     let truth = simulate_sweep(&scene, &a.structure, &robot, &a.robot, &a.out, &options)?;
-    let truth_path = a
-        .truth
-        .clone()
-        .unwrap_or_else(|| a.out.with_extension("truth.json"));
-    surfmap::atomic::write_json(&truth_path, &truth)?;
+    if let Err(e) = surfmap::atomic::write_json(&truth_path, &truth) {
+        // the log without its truth is half an output
+        let _ = std::fs::remove_file(&a.out);
+        return Err(e.into());
+    }
+    folders
+        .into_iter()
+        .for_each(super::outputs::OutputFolder::keep);
     let span = truth.frames.last().map(|f| f.stamp_ns).unwrap_or(0)
         - truth.frames.first().map(|f| f.stamp_ns).unwrap_or(0);
     println!(

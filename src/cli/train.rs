@@ -112,6 +112,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if matches!(args.features, FeatureKind::Normal) {
         bail!("--features normal is not a surface-type feature; use kd, rgb or ab");
     }
+    check_paths(&args)?;
     let model = match &args.libsvm_model {
         Some(path) => {
             let text = std::fs::read_to_string(path)
@@ -147,6 +148,36 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The outputs must be new files, none of them an input (a frame's file, the light, the LIBSVM
+/// model), and their folders must exist: checked before any training.
+fn check_paths(args: &Args) -> anyhow::Result<()> {
+    let dirs: Vec<PathBuf> = args
+        .train
+        .iter()
+        .map(|a| match a.rsplit_once(':') {
+            Some((dir, name)) if !Path::new(a).is_dir() && !name.contains('/') => dir.into(),
+            _ => PathBuf::from(a),
+        })
+        .collect();
+    let files: Vec<PathBuf> = dirs
+        .iter()
+        .flat_map(|d| super::outputs::frame_files(d))
+        .collect();
+    let mut inputs: Vec<super::outputs::Named> = files
+        .iter()
+        .map(|p| ("--train", Some(p.as_path())))
+        .collect();
+    inputs.push(("--light", args.light.as_deref()));
+    inputs.push(("--libsvm-model", args.libsvm_model.as_deref()));
+    super::outputs::check(
+        &[
+            ("--out", Some(&args.out)),
+            ("--export-libsvm", args.export_libsvm.as_deref()),
+        ],
+        &inputs,
+    )
+}
+
 fn train_from_frames(args: &Args, classes: &[String]) -> anyhow::Result<SurfaceModel> {
     if args.train.is_empty() {
         bail!("no training frames: give --train DIR[:CLASS] (or --libsvm-model FILE)");
@@ -176,7 +207,10 @@ fn train_from_frames(args: &Args, classes: &[String]) -> anyhow::Result<SurfaceM
         let pixel_classes = match tf.class {
             Some(c) => PixelClasses::All(c),
             None => match &frame.labels {
-                Some(l) => PixelClasses::Labels(l),
+                Some(l) => {
+                    check_labels(l, classes, &tf.dir)?;
+                    PixelClasses::Labels(l)
+                }
                 None => bail!(
                     "{}: no labels.png; give the class as --train {}:CLASS",
                     tf.dir.display(),
@@ -221,4 +255,33 @@ fn train_from_frames(args: &Args, classes: &[String]) -> anyhow::Result<SurfaceM
         model.training.resubstitution_accuracy.unwrap_or(f64::NAN) * 100.0
     );
     Ok(model)
+}
+
+/// Every label of a training frame's labels.png must be a class index of `--classes` or 255
+/// (ignored): a label beyond the list would otherwise be dropped without a word.
+fn check_labels(
+    labels: &surfmap::frame::LabelImage,
+    classes: &[String],
+    dir: &std::path::Path,
+) -> anyhow::Result<()> {
+    let mut beyond = std::collections::BTreeMap::<u8, usize>::new();
+    for &l in &labels.data {
+        if l != surfmap::frame::IGNORE_LABEL && l as usize >= classes.len() {
+            *beyond.entry(l).or_default() += 1;
+        }
+    }
+    if let Some((&l, &n)) = beyond.iter().next() {
+        bail!(
+            "{}: label {l} ({n} pixels{}) is not a class index of --classes ({} classes, 0–{}; 255 marks ignored pixels)",
+            dir.join("labels.png").display(),
+            if beyond.len() > 1 {
+                format!(", and {} other labels", beyond.len() - 1)
+            } else {
+                String::new()
+            },
+            classes.len(),
+            classes.len() - 1
+        );
+    }
+    Ok(())
 }

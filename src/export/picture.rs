@@ -186,8 +186,35 @@ pub fn render(
     img
 }
 
-/// Write the six pictures (`{class,confidence}_{front,top,side}.png`) into `dir` (created if
-/// missing); returns their paths.
+/// Narrowest picture, pixels (room for the legend and the scale bar).
+pub const MIN_WIDTH_PX: usize = 200;
+/// Widest picture, pixels (a 16384² RGB picture is 0.8 GB).
+pub const MAX_WIDTH_PX: usize = 16384;
+
+/// Check a picture width asked for: [`MIN_WIDTH_PX`]–[`MAX_WIDTH_PX`].
+pub fn check_width(width_px: usize) -> Result<()> {
+    if (MIN_WIDTH_PX..=MAX_WIDTH_PX).contains(&width_px) {
+        Ok(())
+    } else {
+        Err(Error::InvalidInput(format!(
+            "picture width {width_px} px must be {MIN_WIDTH_PX}–{MAX_WIDTH_PX}"
+        )))
+    }
+}
+
+/// The names of the six pictures [`write_all`] writes.
+pub fn file_names() -> Vec<String> {
+    let mut names = Vec::new();
+    for colouring in [Colouring::Class, Colouring::Confidence] {
+        for view in View::ALL {
+            names.push(format!("{}_{}.png", colouring.name(), view.name()));
+        }
+    }
+    names
+}
+
+/// Write the six pictures (`{class,confidence}_{front,top,side}.png`, [`file_names`]) into
+/// `dir` (created if missing); returns their paths. The width must pass [`check_width`].
 pub fn write_all(
     dir: &Path,
     rows: &[SurfelRow],
@@ -195,6 +222,7 @@ pub fn write_all(
     cell_size_m: f64,
     width_px: usize,
 ) -> Result<Vec<PathBuf>> {
+    check_width(width_px)?;
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let mut out = Vec::new();
     for colouring in [Colouring::Class, Colouring::Confidence] {

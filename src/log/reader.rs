@@ -109,6 +109,12 @@ pub struct InspectionLog {
 pub(crate) fn open_messages(
     path: &Path,
 ) -> Result<impl Iterator<Item = mcap::McapResult<mcap::Message<'static>>>> {
+    if path.is_dir() {
+        return Err(Error::invalid_file(
+            path,
+            "is a folder, not an MCAP log (give the .mcap file inside a rosbag2 folder)",
+        ));
+    }
     let file = File::open(path).map_err(|e| Error::io(path, e))?;
     let options = LinearReaderOptions::default()
         .with_validate_chunk_crcs(true)

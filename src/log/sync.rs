@@ -32,6 +32,9 @@ pub struct SyncOptions {
     pub world_frame: String,
     /// The robot's base frame in tf (usually the URDF root link); None = no base pose lookup.
     pub base_frame: Option<String>,
+    /// Drop an image whose base pose tf cannot give ([`DropReason::NoBasePose`]) instead of
+    /// keeping it without one (`surfmap fuse --world-frame`: the user asked for that frame).
+    pub require_base_pose: bool,
 }
 
 impl Default for SyncOptions {
@@ -43,6 +46,7 @@ impl Default for SyncOptions {
             joints: None,
             world_frame: "world".into(),
             base_frame: None,
+            require_base_pose: false,
         }
     }
 }
@@ -91,6 +95,14 @@ pub enum DropReason {
         /// Its speed, rad/s or m/s.
         speed: f64,
     },
+    /// tf gives no pose of the base frame in the world frame at the image's stamp (only with
+    /// [`SyncOptions::require_base_pose`]).
+    NoBasePose {
+        /// The world frame asked for.
+        world: String,
+        /// The robot's base frame.
+        base: String,
+    },
 }
 
 impl DropReason {
@@ -104,6 +116,7 @@ impl DropReason {
             DropReason::NoJointState { .. } => "no_joint_state",
             DropReason::JointGap { .. } => "joint_gap",
             DropReason::Moving { .. } => "moving",
+            DropReason::NoBasePose { .. } => "no_base_pose",
         }
     }
 }
@@ -398,6 +411,20 @@ impl InspectionLog {
                 .base_frame
                 .as_deref()
                 .and_then(|b| self.tf.lookup(&options.world_frame, b, t));
+            if let (None, Some(base), true) = (
+                base_to_world,
+                options.base_frame.as_ref(),
+                options.require_base_pose,
+            ) {
+                drop(
+                    &mut plan,
+                    DropReason::NoBasePose {
+                        world: options.world_frame.clone(),
+                        base: base.clone(),
+                    },
+                );
+                continue;
+            }
             plan.frames.push(PlannedFrame {
                 index: plan.frames.len(),
                 stamp_ns: t,

@@ -80,9 +80,7 @@ impl LogWriter {
             Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
             _ => PathBuf::from("."),
         };
-        let tmp = tempfile::Builder::new()
-            .prefix(".surfmap-")
-            .suffix(".mcap.part")
+        let tmp = crate::atomic::temp_builder(".mcap.part")
             .tempfile_in(&dir)
             .map_err(|e| Error::io(&dir, e))?;
         let file = tmp

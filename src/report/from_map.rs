@@ -236,6 +236,9 @@ pub fn report_from_map(map: &SurfelMap, opts: &MapReportOptions) -> Result<Repor
         })
         .collect();
     let mut pictures = Vec::new();
+    if opts.picture_width > 0 {
+        picture::check_width(opts.picture_width)?;
+    }
     if opts.picture_width > 0 && !rows.is_empty() {
         for colouring in [Colouring::Class, Colouring::Confidence] {
             for view in View::ALL {

@@ -157,7 +157,20 @@ impl RobotModel {
                 urdf_rs::JointType::Prismatic => JointKind::Prismatic,
                 ref other => JointKind::Unsupported(format!("{other:?}").to_lowercase()),
             };
+            let o = &j.origin;
+            if !o.xyz.0.iter().chain(&o.rpy.0).all(|v| v.is_finite()) {
+                return Err(Error::Robot(format!(
+                    "joint '{}' has a non-finite origin (xyz {:?}, rpy {:?})",
+                    j.name, o.xyz.0, o.rpy.0
+                )));
+            }
             let a = Vector3::from(j.axis.xyz.0);
+            if !a.iter().all(|v| v.is_finite()) {
+                return Err(Error::Robot(format!(
+                    "joint '{}' has a non-finite axis {:?}",
+                    j.name, j.axis.xyz.0
+                )));
+            }
             let axis = match kind {
                 JointKind::Revolute | JointKind::Continuous | JointKind::Prismatic => {
                     Unit::try_new(a, 1e-12).ok_or_else(|| {
@@ -183,6 +196,15 @@ impl RobotModel {
                 }
                 _ => None,
             };
+            if let Some(m) = &j.mimic {
+                let (k, c) = (m.multiplier.unwrap_or(1.0), m.offset.unwrap_or(0.0));
+                if !(k.is_finite() && c.is_finite()) {
+                    return Err(Error::Robot(format!(
+                        "joint '{}' has a non-finite mimic multiplier {k} or offset {c}",
+                        j.name
+                    )));
+                }
+            }
             let mimic = j.mimic.as_ref().map(|m| Mimic {
                 joint: m.joint.clone(),
                 multiplier: m.multiplier.unwrap_or(1.0),

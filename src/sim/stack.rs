@@ -249,6 +249,30 @@ pub fn render_stack(cfg: &StackSimConfig) -> Result<SimulatedStack> {
     let camera = CameraIntrinsics::centred(cfg.width, cfg.height, fx);
     camera.validate().map_err(Error::InvalidInput)?;
     let leds = led_hemisphere();
+    if let Some((name, f)) = &cfg.faulty {
+        if !leds.iter().any(|l| &l.name == name) {
+            return Err(Error::InvalidInput(format!(
+                "simulate stack: faulty LED '{name}' is not one of the stack's LEDs ({} … {})",
+                leds.first().map_or("", |l| l.name.as_str()),
+                leds.last().map_or("", |l| l.name.as_str())
+            )));
+        }
+        if !(f.is_finite() && (0.0..=1.0).contains(f)) {
+            return Err(Error::InvalidInput(format!(
+                "simulate stack: faulty LED intensity fraction {f} must be in [0, 1]"
+            )));
+        }
+    }
+    for (what, v) in [
+        ("relative noise", cfg.noise_relative),
+        ("absolute noise", cfg.noise_absolute),
+    ] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(Error::InvalidInput(format!(
+                "simulate stack: {what} σ {v} must be 0 or positive"
+            )));
+        }
+    }
     let wd = cfg.working_distance_m;
     let apex = Vector3::new(0.0, 0.0, wd);
     let lights: Vec<StackLight> = leds
