@@ -18,8 +18,8 @@ use std::time::{Duration, Instant};
 use common::Xorshift64;
 use nalgebra::{Isometry3, Point3};
 use surfmap::map::{
-    Contribution, ContributionValues, FrameId, FrameRecord, FrameStats, MapConfig, RunInfo,
-    SurfelMap, VoxelKey,
+    Contribution, ContributionValues, FrameId, FrameKeys, FrameRecord, FrameStats, MapConfig,
+    RunInfo, SurfelMap, VoxelKey,
 };
 use surfmap::LightSource;
 
@@ -155,16 +155,17 @@ fn synthetic_map(n: usize, frames: usize) -> SurfelMap {
                 pixels_classified: 300_000,
                 pixels_fused: 290_000,
             },
-            keys: Vec::new(),
+            keys: Default::default(),
             contributions: Vec::new(),
             log_likelihood: Vec::new(),
         };
+        let mut keys = Vec::new();
         for (s, seen_by) in surfels.iter().zip(&seen) {
             if !seen_by[f] {
                 continue;
             }
             let share = seen_by.iter().filter(|&&b| b).count() as f64;
-            rec.keys.push(s.key);
+            keys.push(s.key);
             let values = ContributionValues {
                 weight: 1.0,
                 pixels: 4,
@@ -184,6 +185,7 @@ fn synthetic_map(n: usize, frames: usize) -> SurfelMap {
             rec.log_likelihood
                 .extend(s.posteriors.iter().map(|p| (p.ln() / share) as f32));
         }
+        rec.keys = FrameKeys::new(keys).unwrap();
         map.add_frame(rec).unwrap();
     }
     for (run, date, dropped) in [

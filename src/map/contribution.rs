@@ -1,4 +1,4 @@
-//! What one frame adds to one surfel, stored compactly (40 bytes in memory, 38 in the map file,
+//! What one frame adds to one surfel, stored compactly (38 bytes in memory and in the map file,
 //! instead of 80): a map remembers every frame's contributions so that a frame can be removed or
 //! re-integrated, and these records are most of a map's memory. A contribution is quantised once,
 //! when integration finishes it ([`Contribution::quantise`]); the frame record, the surfels summed
@@ -59,8 +59,10 @@ pub struct ContributionValues {
 
 /// What one frame adds to one surfel, quantised as the module documentation's table says
 /// (additive parts as weighted means with their weight; the class log-likelihood row is stored
-/// beside it in the frame record). Read it through the decoding methods.
+/// beside it in the frame record). Read it through the decoding methods. Packed to 2-byte
+/// alignment, so that the 38 bytes of fields are not padded to 40 (fields are read by value).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C, packed(2))]
 pub struct Contribution {
     /// Observation weight `W_f = (n_eff/n) Σ q_i` (see `belief`), unquantised.
     pub weight: f32,
@@ -285,8 +287,8 @@ mod tests {
     }
 
     #[test]
-    fn compact_contribution_is_40_bytes() {
-        assert_eq!(std::mem::size_of::<Contribution>(), 40);
+    fn compact_contribution_is_38_bytes() {
+        assert_eq!(std::mem::size_of::<Contribution>(), 38);
     }
 
     #[test]

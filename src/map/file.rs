@@ -14,8 +14,8 @@
 //! the intensity step f32 ([`INTENSITY_SCALE`], 1/65535), checked on read. Classes: u32 count,
 //! then each name (u32 length, UTF-8). Runs: JSON (u32 length). Frames: u32 count, then per
 //! frame: source (u32 length, then UTF-8), stamp i64, pose (translation xyz, quaternion ijkw: 7
-//! f64), light position in the camera optical frame (3 f64), stats (3 u32), n u32, n keys u64, n
-//! contributions of 38 bytes each (the compact [`Contribution`], see
+//! f64), light position in the camera optical frame (3 f64), stats (3 u32), n u32, n keys u64
+//! (held as 32-bit offsets in memory, [`FrameKeys`]), n contributions of 38 bytes each (the compact [`Contribution`], see
 //! [`contribution`](super::contribution) for each field's encoding, range and error):
 //!
 //! ```text
@@ -50,7 +50,7 @@ use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 use nalgebra::{Point3, Vector3};
 
 use super::contribution::{Contribution, ContributionValues};
-use super::record::{FrameId, FrameRecord, FrameStats};
+use super::record::{FrameId, FrameKeys, FrameRecord, FrameStats};
 use super::surfel::{ReflectanceSample, VoxelKey, INTENSITY_SCALE};
 use super::{FusionRule, MapConfig, RunInfo, SurfelMap};
 use crate::error::{Error, Result};
@@ -166,7 +166,7 @@ impl SurfelMap {
             w.u32(f.stats.pixels_classified);
             w.u32(f.stats.pixels_fused);
             w.u32(f.keys.len() as u32);
-            for &k in &f.keys {
+            for k in f.keys.iter() {
                 w.u64(k);
             }
             for c in &f.contributions {
@@ -310,7 +310,7 @@ fn decode_payload(b: &[u8], version: u32) -> std::result::Result<SurfelMap, Stri
             camera_to_base,
             light,
             stats,
-            keys,
+            keys: FrameKeys::new(keys).map_err(|m| format!("frame {fi}: {m}"))?,
             contributions,
             log_likelihood,
         };

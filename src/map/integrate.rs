@@ -16,7 +16,7 @@ use rayon::prelude::*;
 
 use super::belief::FusionRule;
 use super::contribution::{Contribution, ContributionValues};
-use super::record::{FrameId, FrameRecord, FrameStats};
+use super::record::{FrameId, FrameKeys, FrameRecord, FrameStats};
 use super::surfel::{mix64, VoxelKey};
 use super::KeyMap;
 use crate::classify::PosteriorImage;
@@ -348,7 +348,8 @@ pub fn integrate(
             finish_voxel(&sums, acc, ll, rule, &rot, &trans, cell_size_m)
         })
         .collect();
-    let keys = starts[..runs].iter().map(|&s| entries[s].0).collect();
+    let keys = FrameKeys::new(starts[..runs].iter().map(|&s| entries[s].0).collect())
+        .expect("sorted by key, one run per key");
     let fused: u32 = contributions.iter().map(|c| c.pixels).sum();
     Ok(FrameRecord {
         id: obs.id.clone(),

@@ -35,7 +35,7 @@ use serde::{Deserialize, Serialize};
 pub use belief::FusionRule;
 pub use contribution::{Contribution, ContributionValues};
 pub use integrate::{integrate, Association, Observation};
-pub use record::{FrameId, FrameRecord, FrameStats, SampleOrigin};
+pub use record::{FrameId, FrameKeys, FrameRecord, FrameStats, SampleOrigin};
 pub use surfel::{ReflectanceSample, Surfel, VoxelKey};
 
 use crate::error::{Error, Result};
@@ -332,12 +332,6 @@ impl SurfelMap {
                 record.keys.len()
             )));
         }
-        if !record.keys.windows(2).all(|w| w[0] < w[1]) {
-            return Err(Error::InvalidInput(format!(
-                "frame {}: voxel keys are not strictly increasing",
-                record.id
-            )));
-        }
         if self.contains_frame(&record.id) {
             return Err(Error::InvalidInput(format!(
                 "frame {} is already in the map (it would be counted twice)",
@@ -347,7 +341,7 @@ impl SurfelMap {
         let max_samples = self.config.max_samples as usize;
         let cell = self.config.cell_size_m;
         let origin = record.sample_origin();
-        for (j, (&key, c)) in record.keys.iter().zip(&record.contributions).enumerate() {
+        for (j, (key, c)) in record.keys.iter().zip(&record.contributions).enumerate() {
             let i = match self.index.get(&key) {
                 Some(&i) => i as usize,
                 None => {
@@ -407,7 +401,7 @@ impl SurfelMap {
         let cell = self.config.cell_size_m;
         let mut touched: Vec<u64> = Vec::new();
         for record in gone {
-            for (j, (&key, c)) in record.keys.iter().zip(&record.contributions).enumerate() {
+            for (j, (key, c)) in record.keys.iter().zip(&record.contributions).enumerate() {
                 let Some(&i) = self.index.get(&key) else {
                     continue;
                 };
@@ -512,9 +506,9 @@ pub fn move_record(
     let mut moved: Vec<(u64, Contribution, Vec<f32>)> = old
         .contributions
         .iter()
-        .zip(&old.keys)
+        .zip(old.keys.iter())
         .enumerate()
-        .filter_map(|(j, (c, &old_key))| {
+        .filter_map(|(j, (c, old_key))| {
             let p = delta * c.position_m(VoxelKey::unpack(old_key), cell_size_m);
             let key = VoxelKey::of(&p, cell_size_m)?;
             let mut c = *c;
@@ -550,7 +544,7 @@ pub fn move_record(
         camera_to_base,
         light: old.light,
         stats: old.stats,
-        keys,
+        keys: FrameKeys::new(keys).expect("sorted and merged: strictly increasing"),
         contributions,
         log_likelihood,
     }

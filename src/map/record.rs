@@ -66,8 +66,9 @@ pub struct FrameRecord {
     pub light: LightSource,
     /// Pixel counts.
     pub stats: FrameStats,
-    /// Packed voxel keys ([`VoxelKey::pack`]), strictly increasing.
-    pub keys: Vec<u64>,
+    /// Packed voxel keys ([`VoxelKey::pack`]), strictly increasing (held compactly, see
+    /// [`FrameKeys`]).
+    pub keys: FrameKeys,
     /// One contribution per key.
     pub contributions: Vec<Contribution>,
     /// `keys.len() × classes` weighted clamped log-posteriors `Δℓ_k`.
@@ -95,7 +96,7 @@ impl FrameRecord {
 
     /// The contribution and log-likelihood row for `key`, if the frame touched it.
     pub fn find(&self, key: u64) -> Option<(&Contribution, &[f32])> {
-        let i = self.keys.binary_search(&key).ok()?;
+        let i = self.keys.position(key)?;
         let k = self.classes();
         Some((
             &self.contributions[i],
@@ -115,22 +116,176 @@ impl FrameRecord {
     /// The reflectance sample of contribution `j` (cells of `cell_size_m`).
     pub fn sample(&self, j: usize, cell_size_m: f64) -> ReflectanceSample {
         self.sample_origin()
-            .sample(self.keys[j], &self.contributions[j], cell_size_m)
+            .sample(self.keys.get(j), &self.contributions[j], cell_size_m)
     }
 
     /// Voxel keys of the touched surfels.
     pub fn voxel_keys(&self) -> impl Iterator<Item = VoxelKey> + '_ {
-        self.keys.iter().map(|&k| VoxelKey::unpack(k))
+        self.keys.iter().map(VoxelKey::unpack)
     }
 
     /// Memory held by the record's contributions, bytes.
     pub fn memory_bytes(&self) -> usize {
         std::mem::size_of::<Self>()
             + self.id.source.len()
-            + self.keys.capacity() * std::mem::size_of::<u64>()
+            + self.keys.heap_bytes()
             + self.contributions.capacity() * std::mem::size_of::<Contribution>()
             + self.log_likelihood.capacity() * std::mem::size_of::<f32>()
     }
+}
+
+/// The packed voxel keys of one frame's contributions, strictly increasing. A frame sees a small
+/// box of the grid, so they are held as 32-bit offsets from the box's lowest corner — `dx`, `dy`,
+/// `dz` packed as `dx << (b_y + b_z) | dy << b_z | dz` with just enough bits per axis for the
+/// box — which keeps the order of the packed keys (4 bytes per key instead of 8). A frame whose
+/// box needs more than 32 bits (over 2³² cells, e.g. 1 mm cells across 1.6 km) keeps full 64-bit
+/// keys. Either way the keys read back exactly.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FrameKeys(KeyStore);
+
+#[derive(Debug, Clone, PartialEq, Eq)]
+enum KeyStore {
+    Offsets {
+        base: [i64; 3],
+        y_bits: u32,
+        z_bits: u32,
+        codes: Vec<u32>,
+    },
+    Full(Vec<u64>),
+}
+
+/// Bits for offsets `0..=span`.
+fn bits_for(span: i64) -> u32 {
+    64 - (span as u64).leading_zeros()
+}
+
+impl Default for FrameKeys {
+    fn default() -> Self {
+        FrameKeys(KeyStore::Full(Vec::new()))
+    }
+}
+
+impl FrameKeys {
+    /// The keys `keys` (packed), which must be strictly increasing; the message says why not.
+    pub fn new(keys: Vec<u64>) -> std::result::Result<Self, String> {
+        if !keys.windows(2).all(|w| w[0] < w[1]) {
+            return Err("voxel keys are not strictly increasing".into());
+        }
+        let (mut lo, mut hi) = ([i64::MAX; 3], [i64::MIN; 3]);
+        for &k in &keys {
+            let v = VoxelKey::unpack(k);
+            for (a, c) in [v.x, v.y, v.z].into_iter().enumerate() {
+                lo[a] = lo[a].min(c as i64);
+                hi[a] = hi[a].max(c as i64);
+            }
+        }
+        if keys.is_empty() {
+            return Ok(FrameKeys::default());
+        }
+        let bits = [0, 1, 2].map(|a| bits_for(hi[a] - lo[a]));
+        if bits.iter().sum::<u32>() > 32 {
+            return Ok(FrameKeys(KeyStore::Full(keys)));
+        }
+        let (y_bits, z_bits) = (bits[1], bits[2]);
+        let codes = keys
+            .iter()
+            .map(|&k| {
+                let v = VoxelKey::unpack(k);
+                let d = |c: i32, a: usize| (c as i64 - lo[a]) as u64;
+                ((d(v.x, 0) << (y_bits + z_bits)) | (d(v.y, 1) << z_bits) | d(v.z, 2)) as u32
+            })
+            .collect();
+        Ok(FrameKeys(KeyStore::Offsets {
+            base: lo,
+            y_bits,
+            z_bits,
+            codes,
+        }))
+    }
+
+    /// Number of keys.
+    pub fn len(&self) -> usize {
+        match &self.0 {
+            KeyStore::Offsets { codes, .. } => codes.len(),
+            KeyStore::Full(k) => k.len(),
+        }
+    }
+
+    /// Whether there is no key.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Whether the keys are held as 32-bit offsets.
+    pub fn is_compact(&self) -> bool {
+        matches!(self.0, KeyStore::Offsets { .. })
+    }
+
+    /// Key `j` (packed).
+    #[inline]
+    pub fn get(&self, j: usize) -> u64 {
+        match &self.0 {
+            KeyStore::Offsets {
+                base,
+                y_bits,
+                z_bits,
+                codes,
+            } => decode_offset(codes[j], base, *y_bits, *z_bits),
+            KeyStore::Full(k) => k[j],
+        }
+    }
+
+    /// The keys in order (packed).
+    pub fn iter(&self) -> impl ExactSizeIterator<Item = u64> + '_ {
+        (0..self.len()).map(move |j| self.get(j))
+    }
+
+    /// The index of `key` (packed), if it is one of the keys.
+    pub fn position(&self, key: u64) -> Option<usize> {
+        match &self.0 {
+            KeyStore::Offsets {
+                base,
+                y_bits,
+                z_bits,
+                codes,
+            } => {
+                let v = VoxelKey::unpack(key);
+                let (yb, zb) = (*y_bits, *z_bits);
+                let d = [v.x, v.y, v.z].map(|c| c as i64);
+                let (dx, dy, dz) = (d[0] - base[0], d[1] - base[1], d[2] - base[2]);
+                let fits = |o: i64, b: u32| o >= 0 && o < (1i64 << b);
+                if !(fits(dx, 32 - yb - zb) && fits(dy, yb) && fits(dz, zb)) {
+                    return None;
+                }
+                let code = ((dx << (yb + zb)) | (dy << zb) | dz) as u32;
+                codes.binary_search(&code).ok()
+            }
+            KeyStore::Full(k) => k.binary_search(&key).ok(),
+        }
+    }
+
+    /// Heap bytes held.
+    pub fn heap_bytes(&self) -> usize {
+        match &self.0 {
+            KeyStore::Offsets { codes, .. } => codes.capacity() * 4,
+            KeyStore::Full(k) => k.capacity() * 8,
+        }
+    }
+}
+
+#[inline]
+fn decode_offset(code: u32, base: &[i64; 3], y_bits: u32, z_bits: u32) -> u64 {
+    let c = code as u64;
+    let mask = |b: u32| (1u64 << b) - 1;
+    let dx = c >> (y_bits + z_bits);
+    let dy = (c >> z_bits) & mask(y_bits);
+    let dz = c & mask(z_bits);
+    VoxelKey {
+        x: (base[0] + dx as i64) as i32,
+        y: (base[1] + dy as i64) as i32,
+        z: (base[2] + dz as i64) as i32,
+    }
+    .pack()
 }
 
 /// The camera and light positions of one frame in the URDF root frame and its identity hash: what,
@@ -170,5 +325,91 @@ impl SampleOrigin {
             c.intensity_q,
             self.hash(key),
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn packed(k: [i32; 3]) -> u64 {
+        VoxelKey {
+            x: k[0],
+            y: k[1],
+            z: k[2],
+        }
+        .pack()
+    }
+
+    #[test]
+    fn keys_are_offsets_in_the_frames_box_and_read_back_exactly() {
+        // a box of 3 × 5 × 2 cells from (−1, 10, −4): 2 + 3 + 1 bits
+        let keys: Vec<u64> = [[-1, 10, -4], [-1, 14, -3], [0, 10, -4], [1, 12, -3]]
+            .map(packed)
+            .to_vec();
+        let k = FrameKeys::new(keys.clone()).unwrap();
+        assert!(k.is_compact());
+        assert_eq!(k.iter().collect::<Vec<_>>(), keys);
+        assert_eq!(k.heap_bytes(), 4 * 4);
+        // (1, 12, −3) − (−1, 10, −4) = (2, 2, 1) → 2 << 4 | 2 << 1 | 1 = 37
+        match &k.0 {
+            KeyStore::Offsets { codes, .. } => assert_eq!(codes[3], 37),
+            KeyStore::Full(_) => unreachable!(),
+        }
+        for (j, &key) in keys.iter().enumerate() {
+            assert_eq!(k.position(key), Some(j));
+        }
+        // inside the box but not a key, outside the box on every side
+        for other in [
+            [0, 11, -4],
+            [-2, 10, -4],
+            [2, 10, -4],
+            [0, 9, -4],
+            [0, 15, -4],
+            [0, 10, -5],
+            [0, 10, -2],
+        ] {
+            assert_eq!(k.position(packed(other)), None, "{other:?}");
+        }
+        // a box too large for 32 bits keeps full keys
+        let wide: Vec<u64> = [
+            [-1_000_000, 0, 0],
+            [1_000_000, -1_000_000, 7],
+            [1_000_000, 1_000_000, 9],
+        ]
+        .map(packed)
+        .to_vec();
+        let w = FrameKeys::new(wide.clone()).unwrap();
+        assert!(!w.is_compact());
+        assert_eq!(w.iter().collect::<Vec<_>>(), wide);
+        assert_eq!(w.position(wide[2]), Some(2));
+        assert_eq!(w.position(packed([0, 0, 0])), None);
+        // one key, no key, unordered keys
+        assert_eq!(FrameKeys::new(vec![keys[2]]).unwrap().get(0), keys[2]);
+        assert!(FrameKeys::new(Vec::new()).unwrap().is_empty());
+        assert!(FrameKeys::new(vec![keys[1], keys[0]]).is_err());
+        assert!(FrameKeys::new(vec![keys[1], keys[1]]).is_err());
+    }
+
+    proptest::proptest! {
+        /// Any strictly increasing key set reads back exactly, and finds each of its keys.
+        #[test]
+        fn any_keys_round_trip(
+            raw in proptest::collection::btree_set(
+                (-40i32..40, -40i32..40, -3000i32..3000), 1..60),
+            offset in proptest::array::uniform3(-1_000_000i32..1_000_000),
+        ) {
+            let mut keys: Vec<u64> = raw
+                .iter()
+                .map(|&(x, y, z)| packed([x + offset[0], y + offset[1], z + offset[2]]))
+                .collect();
+            keys.sort_unstable();
+            let k = FrameKeys::new(keys.clone()).unwrap();
+            proptest::prop_assert!(k.is_compact());
+            proptest::prop_assert_eq!(k.iter().collect::<Vec<_>>(), keys.clone());
+            for (j, &key) in keys.iter().enumerate() {
+                proptest::prop_assert_eq!(k.position(key), Some(j));
+            }
+        }
     }
 }

@@ -353,7 +353,21 @@ fn memory_per_surfel_is_measured() {
     let per_contribution = m.frame_memory_bytes() as f64 / contributions as f64;
     // sanity of the accounting: a surfel holds at least its struct and belief
     assert!(per_surfel >= (std::mem::size_of::<Surfel>() + 4 * 8) as f64);
-    assert!(per_contribution >= (8 + std::mem::size_of::<Contribution>() + 16) as f64);
+    // a contribution: its 32-bit key offset, the 38-byte compact contribution and 4 f32
+    // log-likelihoods (58 bytes), plus each record's own fields shared by its contributions
+    assert_eq!(std::mem::size_of::<Contribution>(), 38);
+    assert!(m.frames().iter().all(|f| f.keys.is_compact()));
+    let shared: usize = m
+        .frames()
+        .iter()
+        .map(|f| std::mem::size_of::<FrameRecord>() + f.id.source.len())
+        .sum();
+    assert_eq!(
+        m.frame_memory_bytes(),
+        shared + contributions * (4 + 38 + 4 * 4),
+        "vectors hold no spare capacity"
+    );
+    eprintln!("{per_surfel:.0} B per surfel, {per_contribution:.1} B per frame contribution");
 }
 
 #[test]
