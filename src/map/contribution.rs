@@ -16,7 +16,7 @@
 //! | K_d weight | share of `W_f`, u16 in steps of 1/65535 (65535 = all of it, exactly) | [0, `W_f`] | 7.7e-6 `W_f` |
 //! | best incidence | `u = √(1 − cos θ)` as u16 in steps of 1/65535 (fine near normal incidence, where cos θ is not) | θ ∈ [0°, 90°] (cos clamped to [0, 1]) | θ: 0.0013°; cos θ: 1.6e-5 |
 //! | best distance | IEEE half float | [0, 65504] m | relative 2⁻¹¹ (0.29 mm at 0.6 m) |
-//! | sample intensities (R, G, B) | u16 in steps of [`INTENSITY_SCALE`] (1/65535), 65535 = saturated | [0, 1] | 7.7e-6 |
+//! | sample intensities (R, G, B) | u16 in steps of [`INTENSITY_SCALE`](super::surfel::INTENSITY_SCALE) (1/65535), 65535 = saturated | [0, 1] | 7.7e-6 |
 //!
 //! The class log-likelihood row stays f32 beside the contribution in the frame record (the
 //! belief must not lose precision). The reflectance sample's other parts are not stored: its
