@@ -12,7 +12,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::frame::Frame;
+use crate::frame::{Frame, PixelRays};
 use crate::geometry::normals::NormalEstimator;
 use crate::geometry::{NormalImage, NormalParams, OrganizedCloud};
 use crate::reflectance::kd::kd_image_into;
@@ -222,6 +222,8 @@ impl SurfaceSamples {
 pub struct SurfaceSampler {
     params: FeatureParams,
     estimator: NormalEstimator,
+    /// The ray table of the last distorted camera seen (frames of one camera share it).
+    rays: Option<PixelRays>,
 }
 
 impl SurfaceSampler {
@@ -230,6 +232,7 @@ impl SurfaceSampler {
         SurfaceSampler {
             params,
             estimator: NormalEstimator::new(params.normals),
+            rays: None,
         }
     }
 
@@ -240,7 +243,20 @@ impl SurfaceSampler {
         light: Option<&LightSource>,
         out: &mut SurfaceSamples,
     ) {
-        out.cloud.fill_from_depth(&frame.camera, &frame.depth);
+        if frame.camera.distortion.is_none() {
+            out.cloud.fill_from_depth(&frame.camera, &frame.depth);
+        } else {
+            if self
+                .rays
+                .as_ref()
+                .is_none_or(|r| *r.camera() != frame.camera)
+            {
+                self.rays = Some(PixelRays::new(&frame.camera));
+            }
+            if let Some(rays) = &self.rays {
+                out.cloud.fill_through(rays, &frame.depth);
+            }
+        }
         self.estimator.estimate(&out.cloud, &mut out.normals);
         match light {
             Some(light) => {

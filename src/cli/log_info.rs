@@ -193,7 +193,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         log.labels.len(),
         log.camera_info.len(),
         if log.camera_info.iter().any(|c| c.distorted) {
-            " (non-zero distortion: images are used as pinhole)"
+            " (with lens distortion: back-projection undoes it per pixel)"
         } else {
             ""
         }

@@ -6,6 +6,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 use nalgebra::{Point3, Vector3};
+use surfmap::frame::LensDistortion;
 use surfmap::sim::{
     self, render::RenderOptions, scene::Scene, truth::FrameTruth, MaterialOverride,
 };
@@ -57,6 +58,11 @@ pub struct FrameArgs {
     /// Focal length, pixels (principal point at the centre).
     #[arg(long, default_value_t = 525.0)]
     pub focal_px: f64,
+    /// Lens distortion of the camera, `K1,K2,P1,P2,K3` (ROS plumb_bob) or eight values
+    /// K1,K2,P1,P2,K3,K4,K5,K6 (rational_polynomial): the frames are rendered through it and
+    /// it is recorded with them (default: a pinhole camera).
+    #[arg(long, allow_hyphen_values = true)]
+    pub distortion: Option<LensDistortion>,
     /// Exposure, DN·m² (pixel value of a white Lambertian surface facing the light at 1 m).
     #[arg(long, default_value_t = sim::render::DEFAULT_EXPOSURE)]
     pub exposure: f64,
@@ -133,8 +139,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         };
         scene.override_material(c, &o)?;
     }
-    let camera = CameraIntrinsics::centred(args.width, args.height, args.focal_px);
-    sim::render::check_render_size(&camera).context("--width/--height/--focal-px")?;
+    let camera = CameraIntrinsics::centred(args.width, args.height, args.focal_px)
+        .with_distortion(args.distortion.unwrap_or_default());
+    sim::render::check_render_size(&camera).context("--width/--height/--focal-px/--distortion")?;
     let pose = match args.camera_position {
         Some(p) => {
             let from = Point3::from(p);

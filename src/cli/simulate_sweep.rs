@@ -8,6 +8,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+use surfmap::frame::LensDistortion;
 use surfmap::plan::coverage::CoverageOptions;
 use surfmap::robot::RobotModel;
 use surfmap::sim::render::{RenderOptions, DEFAULT_EXPOSURE};
@@ -90,6 +91,11 @@ pub struct SweepArgs {
     /// Focal length, pixels.
     #[arg(long, default_value_t = 525.0)]
     pub focal_px: f64,
+    /// Lens distortion of the camera, `K1,K2,P1,P2,K3` (ROS plumb_bob) or eight values
+    /// K1,K2,P1,P2,K3,K4,K5,K6 (rational_polynomial): the frames are rendered through it and
+    /// it is recorded with them (default: a pinhole camera).
+    #[arg(long, allow_hyphen_values = true)]
+    pub distortion: Option<LensDistortion>,
     /// Joint state rate, Hz.
     #[arg(long, default_value_t = 100.0)]
     pub joint_rate_hz: f64,
@@ -207,7 +213,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         span_m: a.span_m,
         distances_m: a.distances_m.clone(),
         tilts_deg: a.tilts_deg.clone(),
-        camera: CameraIntrinsics::centred(a.width, a.height, a.focal_px),
+        camera: CameraIntrinsics::centred(a.width, a.height, a.focal_px)
+            .with_distortion(a.distortion.unwrap_or_default()),
         joint_rate_hz: a.joint_rate_hz,
         base_to_world,
         render,

@@ -1,12 +1,14 @@
 //! The organised point cloud of a depth image: one 3-D point per pixel in the camera optical frame
-//! (ROS: x right, y down, z forward; metres), `p = z · ((u − cx)/fx, (v − cy)/fy, 1)`. Pixels
+//! (ROS: x right, y down, z forward; metres), `p = z · (x, y, 1)` with (x, y) the pixel's ray,
+//! `((u − cx)/fx, (v − cy)/fy)` for a pinhole camera and that point undistorted through the lens
+//! model otherwise (a per-pixel table, [`PixelRays`], built once per camera). Pixels
 //! without depth hold a point whose coordinates are all NaN — never (0, 0, 0) — so that no later
 //! step can mistake them for a surface at the camera centre.
 
 use nalgebra::Point3;
 use rayon::prelude::*;
 
-use crate::frame::{CameraIntrinsics, DepthImage, Frame};
+use crate::frame::{CameraIntrinsics, DepthImage, Frame, PixelRays};
 
 /// The point every pixel without depth holds.
 pub const INVALID_POINT: Point3<f32> = Point3::new(f32::NAN, f32::NAN, f32::NAN);
@@ -42,27 +44,23 @@ impl OrganizedCloud {
         cloud
     }
 
-    /// Back-project into this cloud's storage, reusing its allocation (for per-frame loops).
+    /// Back-project into this cloud's storage, reusing its allocation (for per-frame loops). A
+    /// camera with lens distortion builds its ray table for this call: a loop over frames of
+    /// one such camera keeps the table and calls [`Self::fill_through`].
     pub fn fill_from_depth(&mut self, camera: &CameraIntrinsics, depth: &DepthImage) {
-        let (w, h) = (camera.width as usize, camera.height as usize);
-        self.width = w;
-        self.height = h;
-        self.points.clear();
-        self.points.resize(w * h, INVALID_POINT);
-        if w == 0 {
-            return;
+        if !camera.distortion.is_none() {
+            return self.fill_through(&PixelRays::new(camera), depth);
         }
+        let Some(w) = self.reset(camera, depth) else {
+            return;
+        };
         let (fx, fy, cx, cy) = (camera.fx, camera.fy, camera.cx, camera.cy);
-        let same_size = depth.width == w && depth.height == h && depth.data.len() == w * h;
         self.points
             .par_chunks_mut(w)
+            .zip(depth.data.par_chunks(w))
             .enumerate()
-            .for_each(|(v, row)| {
-                if !same_size {
-                    return;
-                }
+            .for_each(|(v, (row, drow))| {
                 let ry = ((v as f64 - cy) / fy) as f32;
-                let drow = &depth.data[v * w..(v + 1) * w];
                 for (u, (p, &z)) in row.iter_mut().zip(drow).enumerate() {
                     if z.is_finite() && z > 0.0 {
                         let rx = ((u as f64 - cx) / fx) as f32;
@@ -70,6 +68,37 @@ impl OrganizedCloud {
                     }
                 }
             });
+    }
+
+    /// Back-project `depth` through the ray table of its camera (any lens), reusing this cloud's
+    /// storage.
+    pub fn fill_through(&mut self, rays: &PixelRays, depth: &DepthImage) {
+        let Some(w) = self.reset(rays.camera(), depth) else {
+            return;
+        };
+        self.points
+            .par_chunks_mut(w)
+            .zip(depth.data.par_chunks(w))
+            .zip(rays.rays().par_chunks(w))
+            .for_each(|((row, drow), rrow)| {
+                for ((p, &z), r) in row.iter_mut().zip(drow).zip(rrow) {
+                    if z.is_finite() && z > 0.0 {
+                        *p = Point3::new(r[0] * z, r[1] * z, z);
+                    }
+                }
+            });
+    }
+
+    /// Size the cloud for `camera`, every point invalid; the row length when `depth` matches
+    /// the camera (otherwise every pixel stays without a point).
+    fn reset(&mut self, camera: &CameraIntrinsics, depth: &DepthImage) -> Option<usize> {
+        let (w, h) = (camera.width as usize, camera.height as usize);
+        self.width = w;
+        self.height = h;
+        self.points.clear();
+        self.points.resize(w * h, INVALID_POINT);
+        let same_size = depth.width == w && depth.height == h && depth.data.len() == w * h;
+        (w > 0 && same_size).then_some(w)
     }
 
     /// Whether pixel index `i` has a point.
@@ -111,6 +140,7 @@ mod tests {
             fy: 200.0,
             cx: 1.5,
             cy: 1.0,
+            distortion: crate::frame::LensDistortion::NONE,
         };
         let mut depth = DepthImage::new(4, 3);
         depth.data.iter_mut().for_each(|z| *z = 2.0);
@@ -130,6 +160,28 @@ mod tests {
         let q = cam.back_project(0.0, 0.0, 2.0);
         let p0 = c.get(0, 0).unwrap();
         assert!((p0.x as f64 - q.x).abs() < 1e-6 && (p0.y as f64 - q.y).abs() < 1e-6);
+    }
+
+    #[test]
+    fn a_distorted_camera_back_projects_through_its_lens() {
+        use crate::frame::LensDistortion;
+        let cam = CameraIntrinsics::centred(64, 48, 40.0)
+            .with_distortion(LensDistortion::plumb_bob([-0.25, 0.06, 0.001, -0.002, 0.0]));
+        let mut depth = DepthImage::new(64, 48);
+        depth.data.iter_mut().for_each(|z| *z = 0.9);
+        let c = OrganizedCloud::from_depth(&cam, &depth);
+        assert_eq!(c.valid_count(), 64 * 48);
+        for (u, v) in [(0, 0), (63, 0), (10, 40), (32, 24)] {
+            let p = c.get(u, v).unwrap();
+            let q = cam.back_project(u as f64, v as f64, 0.9);
+            assert!((p.x as f64 - q.x).abs() < 1e-6 && (p.y as f64 - q.y).abs() < 1e-6);
+            // and the point projects back onto its pixel
+            let (pu, pv) = cam.project(&q).unwrap();
+            assert!((pu - u as f64).abs() < 1e-6 && (pv - v as f64).abs() < 1e-6);
+        }
+        // a barrel lens seen as pinhole would put the corner point too close to the axis
+        let pin = CameraIntrinsics::centred(64, 48, 40.0).back_project(0.0, 0.0, 0.9);
+        assert!(c.get(0, 0).unwrap().x < pin.x as f32 - 1e-3);
     }
 
     #[test]

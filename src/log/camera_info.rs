@@ -1,11 +1,13 @@
 //! `sensor_msgs/msg/CameraInfo`: image size, the 3×3 intrinsic matrix K (row-major, pixels), the
-//! distortion coefficients D and model, and its conversion to pinhole [`CameraIntrinsics`]
-//! (fx = `K[0]`, cx = `K[2]`, fy = `K[4]`, cy = `K[5]`).
+//! distortion coefficients D and model, and its conversion to [`CameraIntrinsics`]
+//! (fx = `K[0]`, cx = `K[2]`, fy = `K[4]`, cy = `K[5]`; D of `plumb_bob` or
+//! `rational_polynomial` as the lens model, [`crate::frame::lens`]). The images are the raw,
+//! distorted ones (K, not the rectified P): back-projection undoes the distortion per pixel.
 
 use serde::{Deserialize, Serialize};
 
 use super::header::{Header, Time};
-use crate::frame::CameraIntrinsics;
+use crate::frame::{CameraIntrinsics, LensDistortion};
 
 /// `sensor_msgs/msg/RegionOfInterest`.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
@@ -50,8 +52,11 @@ pub struct CameraInfoMsg {
 }
 
 impl CameraInfoMsg {
-    /// Pinhole intrinsics (validated: positive focal lengths, sane size).
+    /// Intrinsics with the lens distortion of `distortion_model` and `D` (validated: positive
+    /// focal lengths, sane size, a supported model, a lens that does not fold over the image).
     pub fn intrinsics(&self) -> Result<CameraIntrinsics, String> {
+        let distortion = LensDistortion::from_ros(&self.distortion_model, &self.d)
+            .map_err(|m| format!("camera info: {m}"))?;
         let c = CameraIntrinsics {
             width: self.width,
             height: self.height,
@@ -59,6 +64,7 @@ impl CameraInfoMsg {
             fy: self.k[4],
             cx: self.k[2],
             cy: self.k[5],
+            distortion,
         };
         c.validate().map_err(|m| format!("camera info: {m}"))?;
         Ok(c)
@@ -69,9 +75,10 @@ impl CameraInfoMsg {
         self.d.iter().any(|&v| v != 0.0)
     }
 
-    /// A distortion-free camera info for `camera`.
+    /// The camera info of `camera`, its lens distortion included.
     pub fn from_intrinsics(camera: &CameraIntrinsics, stamp: Time, frame_id: &str) -> Self {
         let (fx, fy, cx, cy) = (camera.fx, camera.fy, camera.cx, camera.cy);
+        let (model, d) = camera.distortion.to_ros();
         CameraInfoMsg {
             header: Header {
                 stamp,
@@ -79,8 +86,8 @@ impl CameraInfoMsg {
             },
             height: camera.height,
             width: camera.width,
-            distortion_model: "plumb_bob".into(),
-            d: vec![0.0; 5],
+            distortion_model: model.into(),
+            d,
             k: [fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0],
             r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
             p: [fx, 0.0, cx, 0.0, 0.0, fy, cy, 0.0, 0.0, 0.0, 1.0, 0.0],
@@ -104,6 +111,7 @@ mod tests {
             fy: 616.5,
             cx: 320.2,
             cy: 241.0,
+            distortion: LensDistortion::NONE,
         };
         let m = CameraInfoMsg::from_intrinsics(
             &cam,
@@ -117,5 +125,19 @@ mod tests {
         let mut bad = m.clone();
         bad.k[0] = 0.0;
         assert!(bad.intrinsics().unwrap_err().contains("fx"));
+        // the lens distortion goes through D and back
+        let lens = cam.with_distortion(LensDistortion::plumb_bob([0.09, -0.2, 0.001, 0.0, 0.1]));
+        let m = CameraInfoMsg::from_intrinsics(&lens, Time { sec: 3, nanosec: 4 }, "c");
+        assert_eq!(m.distortion_model, "plumb_bob");
+        assert_eq!(m.d, vec![0.09, -0.2, 0.001, 0.0, 0.1]);
+        assert_eq!(m.intrinsics().unwrap(), lens);
+        let mut fisheye = m.clone();
+        fisheye.distortion_model = "equidistant".into();
+        fisheye.d = vec![0.1, 0.0, 0.0, 0.0];
+        let e = fisheye.intrinsics().unwrap_err();
+        assert!(
+            e.starts_with("camera info: distortion model \"equidistant\""),
+            "{e}"
+        );
     }
 }

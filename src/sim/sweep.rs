@@ -335,7 +335,9 @@ pub fn simulate_sweep(
             "a sweep needs at least one view, distance and tilt".into(),
         ));
     }
-    o.camera.validate().map_err(Error::InvalidInput)?;
+    o.camera
+        .validate()
+        .map_err(|m| Error::InvalidInput(format!("camera: {m}")))?;
     let chain = robot.chain(&o.camera_link)?;
     let light = match &o.light_link {
         Some(l) if robot.has_link(l) => {
