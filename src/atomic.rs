@@ -19,6 +19,12 @@ where
     let mut tmp = temp_builder(".tmp")
         .tempfile_in(dir)
         .map_err(|e| Error::io(path, e))?;
+    // a file it replaces keeps its own permissions, as it would when overwritten in place
+    if let Ok(existing) = std::fs::metadata(path) {
+        tmp.as_file()
+            .set_permissions(existing.permissions())
+            .map_err(|e| Error::io(path, e))?;
+    }
     {
         let mut w = std::io::BufWriter::new(tmp.as_file_mut());
         fill(&mut w).map_err(|e| Error::io(path, e))?;
@@ -92,5 +98,10 @@ mod tests {
         write_bytes(&ours, b"x").unwrap();
         let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
         assert_eq!(mode(&ours), mode(&plain));
+        // a replaced file keeps its mode
+        std::fs::set_permissions(&ours, std::fs::Permissions::from_mode(0o640)).unwrap();
+        write_bytes(&ours, b"y").unwrap();
+        assert_eq!(mode(&ours), 0o640);
+        assert_eq!(std::fs::read(&ours).unwrap(), b"y");
     }
 }
