@@ -561,6 +561,66 @@ fn usage_errors_are_one_line_naming_the_argument_and_the_help() {
 }
 
 #[test]
+fn options_that_would_be_ignored_are_refused() {
+    let i = inputs();
+    let d = i.dir.path();
+    let (map, log, light, kd) = (s(&i.map), s(&i.log), s(&i.light), s(&i.kd_model));
+    let out = d.join("out.surfmap");
+    let out_s = s(&out);
+    let mut into = fuse_args(&log, &kd, &light, &out_s);
+    into.extend(["--into", &map, "--cell-size-m", "0.05"]);
+    let ply = d.join("x.ply");
+    run_all(vec![
+        // a new map's settings with --into were silently the existing map's
+        case(
+            "fuse --into with --cell-size-m",
+            &into,
+            &["'--into <INTO>'", "'--cell-size-m <CELL_SIZE_M>'"],
+        )
+        .untouched(&[&i.map])
+        .absent(&[&out]),
+        case(
+            "export --no-brdf with --light-intensity",
+            &[
+                "export",
+                "--map",
+                &map,
+                "--ply",
+                &s(&ply),
+                "--no-brdf",
+                "--light-intensity",
+                "0.5",
+            ],
+            &["'--no-brdf'", "--light-intensity"],
+        )
+        .absent(&[&ply]),
+        case(
+            "train --libsvm-model with --c",
+            &[
+                "train",
+                "--features",
+                "rgb",
+                "--classes",
+                "a,b",
+                "--libsvm-model",
+                "m.txt",
+                "--c",
+                "1",
+                "--out",
+                &s(&d.join("m.json")),
+            ],
+            &["--libsvm-model", "'--c <C>'"],
+        )
+        .absent(&[&d.join("m.json")]),
+        case(
+            "log info --camera-link without --robot",
+            &["log", "info", &log, "--camera-link", "tool0"],
+            &["--robot <ROBOT>"],
+        ),
+    ]);
+}
+
+#[test]
 fn nonsense_values_are_refused_before_any_work_or_output() {
     let i = inputs();
     let d = i.dir.path();

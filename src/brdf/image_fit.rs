@@ -118,6 +118,16 @@ impl StackFit {
 /// Fit every selected pixel of `stack`. Errors: near-field lights without a working distance,
 /// `every` = 0.
 pub fn fit_stack(stack: &Stack, opts: &StackFitOptions) -> Result<StackFit> {
+    fit_stack_with_progress(stack, opts, &|_, _| {})
+}
+
+/// [`fit_stack`], calling `progress(fitted, selected)` from the worker threads every 1024 fitted
+/// pixels and once at the end.
+pub fn fit_stack_with_progress(
+    stack: &Stack,
+    opts: &StackFitOptions,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<StackFit> {
     if opts.every == 0 {
         return Err(Error::InvalidInput("--every must be at least 1".into()));
     }
@@ -139,6 +149,7 @@ pub fn fit_stack(stack: &Stack, opts: &StackFitOptions) -> Result<StackFit> {
         .filter(|&i| stack.mask[i] && (i % w) % opts.every == 0 && (i / w) % opts.every == 0)
         .collect();
     let reference = Vector3::new(1.0, 0.0, 0.0);
+    let fitted = std::sync::atomic::AtomicUsize::new(0);
     let results: Vec<(usize, Option<PointFit>)> = selected
         .par_iter()
         .map_init(
@@ -171,13 +182,16 @@ pub fn fit_stack(stack: &Stack, opts: &StackFitOptions) -> Result<StackFit> {
                         value,
                     });
                 }
-                (
-                    i,
-                    fit_point(samples, &reference, &opts.point, i as u64, scratch),
-                )
+                let fit = fit_point(samples, &reference, &opts.point, i as u64, scratch);
+                let n = fitted.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                if n.is_multiple_of(1024) {
+                    progress(n, selected.len());
+                }
+                (i, fit)
             },
         )
         .collect();
+    progress(selected.len(), selected.len());
     let mut pixels = vec![None; w * h];
     for (i, r) in results {
         pixels[i] = r;

@@ -22,6 +22,6 @@ pub mod truth;
 
 pub use ashikhmin_shirley::{BrdfParams, SampleTerms, TangentFrame};
 pub use fit::{fit_samples, BrdfFit, FitOptions, LightSample};
-pub use image_fit::{fit_stack, StackFit, StackFitOptions, ViewModel};
+pub use image_fit::{fit_stack, fit_stack_with_progress, StackFit, StackFitOptions, ViewModel};
 pub use point::{fit_point, PointFit, PointOptions};
 pub use stack::{read_stack, Stack, StackOptions};

@@ -13,7 +13,8 @@ use surfmap::brdf::outputs::{write_outputs, BrdfReport};
 use surfmap::brdf::stack::Channel;
 use surfmap::brdf::truth::{compare, read_truth};
 use surfmap::brdf::{
-    fit_stack, read_stack, FitOptions, PointOptions, StackFitOptions, StackOptions, ViewModel,
+    fit_stack_with_progress, read_stack, FitOptions, PointOptions, StackFitOptions, StackOptions,
+    ViewModel,
 };
 
 /// View-vector model.
@@ -150,7 +151,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         working_distance_m: args.working_distance_m,
     };
     let started = Instant::now();
-    let fit = fit_stack(&stack, &opts)?;
+    let bar = indicatif::ProgressBar::new(0);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{bar:40} {pos}/{len} pixels fitted {elapsed_precise} eta {eta}",
+        )
+        .expect("valid template"),
+    );
+    let fit = fit_stack_with_progress(&stack, &opts, &|done, total| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    });
+    bar.finish_and_clear();
+    let fit = fit?;
     let seconds = started.elapsed().as_secs_f64();
     let classes = classify(
         &fit,

@@ -16,7 +16,7 @@ use surfmap::map::SurfelMap;
 #[derive(clap::Args, Debug, Clone)]
 pub struct BrdfArgs {
     /// Do not fit the per-surfel BRDF (faster; no brdf_* PLY properties, no BRDF report section).
-    #[arg(long)]
+    #[arg(long, conflicts_with_all = ["light_intensity", "light", "light_albedo", "tangent_axis", "brdf_min_samples", "brdf_min_spread_deg"])]
     pub no_brdf: bool,
     /// Light intensity at 1 m for the fit: the 0-1 pixel value of a white Lambertian surface
     /// facing the light at 1 m (K_d units). Default: from --light and --light-albedo, else 1

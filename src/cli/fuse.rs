@@ -47,19 +47,19 @@ pub struct Args {
     #[arg(long)]
     run_name: Option<String>,
     /// Voxel edge of a new map, metres.
-    #[arg(long, default_value_t = 0.01)]
+    #[arg(long, conflicts_with = "into", default_value_t = 0.01)]
     cell_size_m: f64,
     /// Reflectance samples kept per surfel (new map).
-    #[arg(long, default_value_t = 16)]
+    #[arg(long, conflicts_with = "into", default_value_t = 16)]
     max_samples: u32,
     /// Probabilities are clamped to [ε, 1 − ε] before the log (new map).
-    #[arg(long, default_value_t = FusionRule::default().clamp_epsilon)]
+    #[arg(long, conflicts_with = "into", default_value_t = FusionRule::default().clamp_epsilon)]
     clamp_epsilon: f32,
     /// Correlation of a frame's pixels inside one surfel, 0–1 (new map).
-    #[arg(long, default_value_t = FusionRule::default().neighbour_correlation)]
+    #[arg(long, conflicts_with = "into", default_value_t = FusionRule::default().neighbour_correlation)]
     neighbour_correlation: f32,
     /// Pixels seen at a larger incidence (degrees) are not fused (new map).
-    #[arg(long, default_value_t = FusionRule::default().max_incidence_deg)]
+    #[arg(long, conflicts_with = "into", default_value_t = FusionRule::default().max_incidence_deg)]
     max_incidence_deg: f32,
     /// Colour image topic.
     #[arg(long, default_value_t = Topics::default().color)]

@@ -119,7 +119,7 @@ pub struct Args {
     #[arg(long)]
     pub robot: Option<PathBuf>,
     /// Camera link of the URDF (with --robot).
-    #[arg(long, default_value = "camera_color_optical_frame")]
+    #[arg(long, default_value = "camera_color_optical_frame", requires = "robot")]
     pub camera_link: String,
     /// Topics and synchronisation.
     #[command(flatten)]

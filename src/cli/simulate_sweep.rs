@@ -13,7 +13,7 @@ use surfmap::plan::coverage::CoverageOptions;
 use surfmap::robot::RobotModel;
 use surfmap::sim::render::{RenderOptions, DEFAULT_EXPOSURE};
 use surfmap::sim::scene::Scene;
-use surfmap::sim::sweep::{simulate_sweep, SweepLayout, SweepOptions};
+use surfmap::sim::sweep::{simulate_sweep_with_progress, SweepLayout, SweepOptions};
 use surfmap::CameraIntrinsics;
 
 /// Arguments of `surfmap simulate sweep`.
@@ -228,7 +228,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             folders.push(super::outputs::OutputFolder::create(dir, "--out")?);
         }
     }
-    let truth = simulate_sweep(&scene, &a.structure, &robot, &a.robot, &a.out, &options)?;
+    let bar = indicatif::ProgressBar::new(0);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{bar:40} {pos}/{len} views rendered {elapsed_precise} eta {eta}",
+        )
+        .expect("valid template"),
+    );
+    let truth = simulate_sweep_with_progress(
+        &scene,
+        &a.structure,
+        &robot,
+        &a.robot,
+        &a.out,
+        &options,
+        &mut |done, total| {
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+        },
+    );
+    bar.finish_and_clear();
+    let truth = truth?;
     if let Err(e) = surfmap::atomic::write_json(&truth_path, &truth) {
         // the log without its truth is half an output
         let _ = std::fs::remove_file(&a.out);

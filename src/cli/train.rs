@@ -51,7 +51,7 @@ pub struct Args {
     pub search_samples: usize,
     /// Import this plain LIBSVM model (svm-train -b 1) instead of training; the i-th smallest
     /// LIBSVM label becomes the i-th class of --classes.
-    #[arg(long, conflicts_with = "train")]
+    #[arg(long, conflicts_with_all = ["train", "stride", "kernel", "c", "gamma", "scaling", "search_samples"])]
     pub libsvm_model: Option<PathBuf>,
     /// Also write the SVM as a plain LIBSVM model file.
     #[arg(long)]

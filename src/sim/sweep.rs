@@ -329,6 +329,28 @@ pub fn simulate_sweep(
     out: &Path,
     options: &SweepOptions,
 ) -> Result<SweepTruth> {
+    simulate_sweep_with_progress(
+        scene,
+        structure_path,
+        robot,
+        robot_path,
+        out,
+        options,
+        &mut |_, _| {},
+    )
+}
+
+/// [`simulate_sweep`], calling `progress(rendered, views)` after each rendered view (the views
+/// are laid out and solved first; `views` is the number that will be rendered).
+pub fn simulate_sweep_with_progress(
+    scene: &Scene,
+    structure_path: &Path,
+    robot: &RobotModel,
+    robot_path: &Path,
+    out: &Path,
+    options: &SweepOptions,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<SweepTruth> {
     let o = options;
     if o.columns == 0 || o.rows == 0 || o.distances_m.is_empty() || o.tilts_deg.is_empty() {
         return Err(Error::InvalidInput(
@@ -438,6 +460,7 @@ pub fn simulate_sweep(
                 pixels_per_class: counts,
             });
             next_view += 1;
+            progress(next_view, views.len());
         }
         if t > traj.duration_ns() {
             break;
