@@ -14,9 +14,9 @@
 //! | normal (weighted mean of unit normals, not renormalised) | direction octahedral snorm16 × 2 ([`encode_octahedral`]), length u16 in steps of 1/65535 | length [0, 1] | direction 0.005°, length 7.7e-6 |
 //! | K_d mean per channel | IEEE half float (u16 bits) | ±65504 (clamped) | relative 2⁻¹¹ (4.9e-4), absolute 3e-8 below 6.1e-5 |
 //! | K_d weight | share of `W_f`, u16 in steps of 1/65535 (65535 = all of it, exactly) | [0, `W_f`] | 7.7e-6 `W_f` |
-//! | best incidence | `u = √(1 − cos θ)` as u16 in steps of 1/65535 (fine near normal incidence, where cos θ is not) | θ ∈ [0°, 90°] (cos clamped to [0, 1]) | θ: 0.0013°; cos θ: 1.6e-5 |
+//! | best incidence | `u = √(1 − cos θ)` as u16 in steps of 1/65535 (fine near normal incidence, where cos θ is not) | θ ∈ [0°, 90°] (cos clamped to [0, 1]) | θ: 0.0009° (half a step times dθ/du ≤ 2); cos θ: 1.6e-5 |
 //! | best distance | IEEE half float | [0, 65504] m | relative 2⁻¹¹ (0.29 mm at 0.6 m) |
-//! | sample intensities (R, G, B) | u16 in steps of [`INTENSITY_SCALE`](super::surfel::INTENSITY_SCALE) (1/65535), 65535 = saturated | [0, 1] | 7.7e-6 |
+//! | sample intensities (R, G, B) | u16 in steps of [`INTENSITY_SCALE`](super::surfel::INTENSITY_SCALE) (1/65535), 65535 = saturated | [0, 1] | 7.7e-6; 1.5e-5 within one step below 1 (kept apart from the saturated code) |
 //!
 //! The class log-likelihood row stays f32 beside the contribution in the frame record (the
 //! belief must not lose precision). The reflectance sample's other parts are not stored: its
@@ -348,7 +348,7 @@ mod tests {
         let q = incidence_code(1f32.to_radians().cos());
         assert_eq!(q, 809);
         let theta = (incidence_cos(q) as f64).acos().to_degrees();
-        assert!((theta - 1.0).abs() < 0.0013, "{theta}");
+        assert!((theta - 1.0).abs() < 0.001, "{theta}");
         // distance 0.6 m: half float 0.60009766 (2458/4096), relative error 1.6e-4 ≤ 2⁻¹¹
         let v = ContributionValues {
             best_distance_m: 0.6,
@@ -438,7 +438,9 @@ mod tests {
                     (d.kd[a] - kd[a]).abs() <= kd[a] / 2048.0 + 3e-8,
                     "{} vs {}", d.kd[a], kd[a]
                 );
-                proptest::prop_assert!((d.intensity[a] - intensity[a]).abs() <= 7.7e-6);
+                // within one step below 1 the code stays below saturation: one step
+                let bound = if intensity[a] > 65534.5 / 65535.0 { 1.53e-5 } else { 7.7e-6 };
+                proptest::prop_assert!((d.intensity[a] - intensity[a]).abs() <= bound);
             }
             let dl = (d.normal[0].powi(2) + d.normal[1].powi(2) + d.normal[2].powi(2)).sqrt();
             proptest::prop_assert!((dl - length).abs() <= 7.7e-6 + 1e-6 * length, "{} vs {}", dl, length);
@@ -447,10 +449,11 @@ mod tests {
             }
             proptest::prop_assert!((d.kd_weight - weight * share).abs() <= 7.7e-6 * weight + 1e-6 * weight);
             let theta_back = (d.best_cos_incidence as f64).clamp(-1.0, 1.0).acos().to_degrees();
-            // the decoded f32 cosine itself resolves 0.02° at normal incidence (f32 near 1)
-            let f32_limit = if incidence_deg < 1.0 { 0.02 } else { 0.0 };
+            // the code: 0.0009°; the decoded f32 cosine itself resolves only 0.014° at normal
+            // incidence (f32 steps of 6e-8 near 1), 1e-4° from 1° on
+            let f32_limit = if incidence_deg < 1.0 { 0.014 } else { 1e-4 };
             proptest::prop_assert!(
-                (theta_back - incidence_deg).abs() <= 0.0013 + f32_limit,
+                (theta_back - incidence_deg).abs() <= 0.0009 + f32_limit,
                 "{} vs {}", theta_back, incidence_deg
             );
             proptest::prop_assert!((d.best_cos_incidence as f64 - incidence_deg.to_radians().cos()).abs() <= 1.6e-5);

@@ -91,8 +91,8 @@ pub use crate::sim::rng::mix64;
 ///   "A survey of efficient representations for independent unit vectors", JCGT 2014), two
 ///   signed 16-bit components each (largest angular error 0.005°, see the tests);
 /// - the distance to the light as an IEEE half float (relative error ≤ 2⁻¹¹);
-/// - the intensities as u16 with scale [`INTENSITY_SCALE`] (1/65535, absolute error ≤ 7.7e-6;
-///   exactly 1, saturated, is kept apart from everything below 1);
+/// - the intensities as u16 with scale [`INTENSITY_SCALE`] (1/65535, absolute error ≤ 7.7e-6,
+///   1.5e-5 within one step below 1: exactly 1, saturated, is kept apart from everything below 1);
 /// - the 64-bit selection hash.
 ///
 /// Samples are quantised once, when integration makes them, so a frame record, the surfels built
@@ -462,7 +462,7 @@ mod tests {
 
     proptest::proptest! {
         /// Every unit vector (both hemispheres, the fold of the lower one included) comes back
-        /// within 0.005°; the light distance within 2⁻¹¹ relative; intensities within 7.7e-6, and
+        /// within 0.005°; the light distance within 2⁻¹¹ relative; intensities within 7.7e-6 (1.5e-5 just below 1), and
         /// only an exact 1 decodes as saturated.
         #[test]
         fn quantised_sample_is_close(
@@ -482,7 +482,9 @@ mod tests {
             proptest::prop_assert!(angle_deg(s.view_dir(), w) < 0.005);
             proptest::prop_assert!(((s.light_distance_m() - d) / d).abs() <= 1.0 / 2048.0);
             let i = s.intensity();
-            proptest::prop_assert!((i[0] - c).abs() <= 7.7e-6);
+            // within one step below 1 the code stays below saturation: one step
+            let bound = if c > 65534.5 / 65535.0 { 1.53e-5 } else { 7.7e-6 };
+            proptest::prop_assert!((i[0] - c).abs() <= bound);
             proptest::prop_assert!(i[0] < 1.0, "{} below 1 stays below 1", c);
             proptest::prop_assert_eq!(i[1], 1.0);
             proptest::prop_assert_eq!(i[2], 0.0);
