@@ -1107,3 +1107,39 @@ fn a_closed_stdout_ends_quietly_without_a_panic() {
     assert!(err.trim().is_empty(), "{err}");
     assert_eq!(out.status.code(), Some(141));
 }
+
+#[test]
+fn classify_of_a_frame_without_labels_leaves_no_earlier_report() {
+    let i = inputs();
+    let d = i.dir.path();
+    let frame = d.join("unlabelled");
+    std::fs::create_dir(&frame).unwrap();
+    for f in ["rgb.png", "depth.png", "camera.json"] {
+        std::fs::copy(i.painted.join(f), frame.join(f)).unwrap();
+    }
+    let out = d.join("classified");
+    std::fs::create_dir(&out).unwrap();
+    std::fs::write(out.join("report.json"), b"{\"accuracy\": 1.0}").unwrap();
+    let st = surfmap()
+        .args([
+            "classify",
+            "--model",
+            &s(&i.rgb_model),
+            "--frame",
+            &s(&frame),
+            "--out",
+            &s(&out),
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    assert!(out.join("posterior.npy").is_file());
+    assert!(
+        !out.join("report.json").exists(),
+        "the earlier run's report is still there"
+    );
+}

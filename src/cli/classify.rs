@@ -123,6 +123,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             ),
             None => println!("no labelled pixel was classified"),
         }
+    } else if written[3].is_file() {
+        // an earlier run's accuracy report would read as this frame's
+        std::fs::remove_file(&written[3]).with_context(|| {
+            format!("{}: cannot remove the earlier report", written[3].display())
+        })?;
     }
     folder.keep();
     Ok(())

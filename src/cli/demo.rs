@@ -15,7 +15,8 @@ use super::{
 /// Arguments of `surfmap demo`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Folder for everything the demo writes (created if missing; its old content is replaced).
+    /// Folder for everything the demo writes (created if missing; the content of an earlier
+    /// demo's folder is replaced, any other existing non-empty folder is refused).
     #[arg(long, default_value = "out/demo")]
     pub out: PathBuf,
     /// Bundled structure to inspect.
