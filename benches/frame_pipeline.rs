@@ -1,7 +1,9 @@
 //! The per-frame single-view geometry and reflectance: back-projected points, integral-image PCA
 //! normals (25×25 window, radius 12) with curvature, and K_d (paper 1, eqs. 10–12) for one 640×480
 //! frame. The frame is synthesised here: a plane at 0.75 m tilted by 30°, Lambertian shading
-//! under a light 7 cm off the axis, Kinect-like depth noise with 1 mm quantisation.
+//! under a light 7 cm off the axis, Kinect-like depth noise with 1 mm quantisation. The same
+//! frame through a barrel lens (plumb_bob, `src/frame/lens.rs`) measures the per-pixel ray table
+//! path, and the table's one-off build per camera.
 // criterion_group! generates an undocumented pub fn
 #![allow(missing_docs)]
 
@@ -9,15 +11,26 @@ use criterion::{criterion_group, Criterion};
 use nalgebra::Vector3;
 
 use surfmap::features::{FeatureImage, FeatureParams, SurfaceSampler, SurfaceSamples};
-use surfmap::frame::{CameraIntrinsics, DepthImage, RgbImage};
+use surfmap::frame::{CameraIntrinsics, DepthImage, LensDistortion, PixelRays, RgbImage};
 use surfmap::reflectance::kd::kd_image_into;
 use surfmap::reflectance::KdParams;
 use surfmap::rng::SplitMix64;
 use surfmap::{Frame, LightSource};
 
+/// The barrel lens of `tests/lens_distortion.rs`.
+fn lens_camera() -> CameraIntrinsics {
+    CameraIntrinsics::centred(640, 480, 525.0).with_distortion(LensDistortion::plumb_bob([
+        -0.1, 0.02, 0.0005, -0.0003, 0.0,
+    ]))
+}
+
 /// A deterministic noisy plane frame (SplitMix64 + Box–Muller noise).
 fn synthetic_frame() -> Frame {
-    let camera = CameraIntrinsics::centred(640, 480, 525.0);
+    synthetic_frame_through(CameraIntrinsics::centred(640, 480, 525.0))
+}
+
+/// [`synthetic_frame`] seen through `camera` (its rays, lens included).
+fn synthetic_frame_through(camera: CameraIntrinsics) -> Frame {
     let t = 30f64.to_radians();
     let normal = Vector3::new(t.sin(), 0.0, -t.cos());
     let centre = Vector3::new(0.0, 0.0, 0.75);
@@ -62,6 +75,16 @@ fn bench(c: &mut Criterion) {
     });
     c.bench_function("points+normals+kd 640x480 (one-off)", |b| {
         b.iter(|| SurfaceSamples::compute(&frame, Some(&light), &params))
+    });
+    let lens_frame = synthetic_frame_through(lens_camera());
+    let mut lens_sampler = SurfaceSampler::new(params);
+    let mut lens_out = SurfaceSamples::default();
+    c.bench_function(
+        "points+normals+kd 640x480 through a lens (reused buffers and ray table)",
+        |b| b.iter(|| lens_sampler.sample_into(&lens_frame, Some(&light), &mut lens_out)),
+    );
+    c.bench_function("pixel ray table 640x480 (once per camera)", |b| {
+        b.iter(|| PixelRays::new(&lens_frame.camera))
     });
     // the K_d step alone, with and without the dark limit (the vector-SNR test's cost)
     let samples = SurfaceSamples::compute(&frame, Some(&light), &params);
