@@ -20,6 +20,22 @@ use surfmap::sim::truth::FrameTruth;
 /// A moderate barrel lens with a little decentring (about an 8 mm C-mount lens on a 1/2" sensor).
 const LENS: &str = "--distortion=-0.1,0.02,0.0005,-0.0003,0";
 
+/// `surfmap simulate frame` of the glossy calibration plane into `frame`, with `extra` options.
+fn simulate_plane(frame: &Path, extra: &[&str]) {
+    succeeds(
+        surfmap()
+            .args([
+                "simulate",
+                "frame",
+                "--scene",
+                "maps/calibration_plane.json",
+                "--out",
+            ])
+            .arg(frame)
+            .args(extra),
+    );
+}
+
 fn light_error_mm(frame: &Path, light: &Path) -> f64 {
     let o = succeeds(
         surfmap()
@@ -43,24 +59,18 @@ fn light_error_mm(frame: &Path, light: &Path) -> f64 {
 fn the_light_is_calibrated_through_the_lens() {
     let dir = tempfile::tempdir().unwrap();
     let frame = dir.path().join("f");
-    succeeds(
-        surfmap()
-            .args([
-                "simulate",
-                "frame",
-                "--scene",
-                "maps/calibration_plane.json",
-                "--out",
-            ])
-            .arg(&frame)
-            .args([
-                "--distance-mm",
-                "500",
-                "--tilt-deg",
-                "10",
-                "--light-mm=70,30,0",
-            ])
-            .args(["--seed", "3", LENS]),
+    simulate_plane(
+        &frame,
+        &[
+            "--distance-mm",
+            "500",
+            "--tilt-deg",
+            "10",
+            "--light-mm=70,30,0",
+            "--seed",
+            "3",
+            LENS,
+        ],
     );
     let camera: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(frame.join("camera.json")).unwrap()).unwrap();
@@ -172,17 +182,9 @@ fn a_lens_model_that_cannot_be_used_is_refused() {
 
     // a frame folder whose camera.json names a fisheye model
     let frame = dir.path().join("f");
-    succeeds(
-        surfmap()
-            .args([
-                "simulate",
-                "frame",
-                "--scene",
-                "maps/calibration_plane.json",
-                "--out",
-            ])
-            .arg(&frame)
-            .args(["--width", "64", "--height", "48", "--focal-px", "52"]),
+    simulate_plane(
+        &frame,
+        &["--width", "64", "--height", "48", "--focal-px", "52"],
     );
     let camera = frame.join("camera.json");
     let mut cam: serde_json::Value =
