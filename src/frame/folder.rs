@@ -62,14 +62,21 @@ impl Frame {
     }
 
     /// Write the frame into folder `dir` (created if missing); each file is written atomically.
+    /// A frame without labels removes a `labels.png` an earlier frame left in `dir`, which
+    /// [`Frame::read`] would otherwise give as this frame's.
     pub fn write(&self, dir: &Path) -> Result<()> {
         self.check_sizes()?;
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
         self.camera.write(&dir.join("camera.json"))?;
         self.rgb.write_png(&dir.join("rgb.png"))?;
         self.depth.write_png(&dir.join("depth.png"))?;
-        if let Some(l) = &self.labels {
-            l.write_png(&dir.join("labels.png"))?;
+        let labels_path = dir.join("labels.png");
+        match &self.labels {
+            Some(l) => l.write_png(&labels_path)?,
+            None if labels_path.is_file() => {
+                std::fs::remove_file(&labels_path).map_err(|e| Error::io(&labels_path, e))?
+            }
+            None => {}
         }
         Ok(())
     }
@@ -132,6 +139,18 @@ mod tests {
             assert!((a - b).abs() < 1e-6, "{a} vs {b}");
         }
         assert_eq!(g.depth.get(3, 0), None);
+    }
+
+    #[test]
+    fn a_frame_without_labels_leaves_no_earlier_labels() {
+        let dir = tempfile::tempdir().unwrap();
+        tiny().write(dir.path()).unwrap();
+        let unlabelled = Frame {
+            labels: None,
+            ..tiny()
+        };
+        unlabelled.write(dir.path()).unwrap();
+        assert_eq!(Frame::read(dir.path()).unwrap().labels, None);
     }
 
     #[test]
