@@ -70,6 +70,16 @@ impl CameraInfoMsg {
         Ok(c)
     }
 
+    /// True when `other` describes the same camera (size, K, distortion model and D), whatever
+    /// its header: its intrinsics are then the same.
+    pub fn same_camera(&self, other: &CameraInfoMsg) -> bool {
+        self.width == other.width
+            && self.height == other.height
+            && self.k == other.k
+            && self.distortion_model == other.distortion_model
+            && self.d == other.d
+    }
+
     /// True when any distortion coefficient is non-zero (the images are then not pinhole).
     pub fn is_distorted(&self) -> bool {
         self.d.iter().any(|&v| v != 0.0)
@@ -131,6 +141,11 @@ mod tests {
         assert_eq!(m.distortion_model, "plumb_bob");
         assert_eq!(m.d, vec![0.09, -0.2, 0.001, 0.0, 0.1]);
         assert_eq!(m.intrinsics().unwrap(), lens);
+        let mut later = m.clone();
+        later.header.stamp = Time { sec: 9, nanosec: 0 };
+        assert!(later.same_camera(&m));
+        later.d[0] = 0.08;
+        assert!(!later.same_camera(&m));
         let mut fisheye = m.clone();
         fisheye.distortion_model = "equidistant".into();
         fisheye.d = vec![0.1, 0.0, 0.0, 0.0];

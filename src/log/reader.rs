@@ -231,6 +231,8 @@ impl InspectionLog {
         };
         let mut stats: BTreeMap<String, TopicStats> = BTreeMap::new();
         let mut checked: BTreeMap<u16, ()> = BTreeMap::new();
+        // a camera publishes the same info with every image: check a lens once, not per message
+        let mut last_info: Option<(CameraInfoMsg, CameraIntrinsics)> = None;
         for m in open_messages(path)? {
             let m = m.map_err(|e| mcap_error(path, log.message_count, e))?;
             log.message_count += 1;
@@ -298,11 +300,16 @@ impl InspectionLog {
                 }
                 Role::CameraInfo => {
                     let ci: CameraInfoMsg = cdr::decode(&m.data).map_err(bad)?;
+                    let intrinsics = match &last_info {
+                        Some((prev, c)) if prev.same_camera(&ci) => *c,
+                        _ => ci.intrinsics().map_err(bad)?,
+                    };
                     log.camera_info.push(CameraInfoEntry {
                         stamp_ns: stamp_or_log_time(ci.header.stamp.to_nanos(), m.log_time),
-                        intrinsics: ci.intrinsics().map_err(bad)?,
+                        intrinsics,
                         distorted: ci.is_distorted(),
                     });
+                    last_info = Some((ci, intrinsics));
                 }
                 Role::JointStates => {
                     let js: JointStateMsg = cdr::decode(&m.data).map_err(bad)?;
