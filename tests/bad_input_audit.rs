@@ -14,7 +14,7 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use common::{fuse_args, model_and_light, surfmap, write_log};
+use common::{fuse_args, model_and_light, succeeds, surfmap, write_log};
 use surfmap::log::{ChunkCompression, DepthEncoding};
 
 /// One bad command line: what stderr's one line must name, which files must keep their bytes
@@ -103,31 +103,26 @@ fn s(p: &Path) -> String {
 
 /// Render a 64×48 frame of `maps/plane.json` in `material` into `dir`.
 fn frame(dir: &Path, material: &str) {
-    let st = surfmap()
-        .args([
-            "simulate",
-            "frame",
-            "--scene",
-            "maps/plane.json",
-            "--material",
-            material,
-        ])
-        .args([
-            "--width",
-            "64",
-            "--height",
-            "48",
-            "--focal-px",
-            "52",
-            "--out",
-        ])
-        .arg(dir)
-        .output()
-        .unwrap();
-    assert!(
-        st.status.success(),
-        "{}",
-        String::from_utf8_lossy(&st.stderr)
+    succeeds(
+        surfmap()
+            .args([
+                "simulate",
+                "frame",
+                "--scene",
+                "maps/plane.json",
+                "--material",
+                material,
+            ])
+            .args([
+                "--width",
+                "64",
+                "--height",
+                "48",
+                "--focal-px",
+                "52",
+                "--out",
+            ])
+            .arg(dir),
     );
 }
 
@@ -152,31 +147,26 @@ fn inputs() -> Inputs {
     frame(&painted, "painted");
     frame(&timber, "timber");
     let rgb_model = d.join("rgb_model.json");
-    let st = surfmap()
-        .args([
-            "train",
-            "--features",
-            "rgb",
-            "--classes",
-            "a,b",
-            "--c",
-            "1",
-            "--gamma",
-            "1",
-        ])
-        .args(["--stride", "4", "--train", &format!("{}:a", s(&painted))])
-        .args([
-            "--train",
-            &format!("{}:b", s(&timber)),
-            "--out",
-            &s(&rgb_model),
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        st.status.success(),
-        "{}",
-        String::from_utf8_lossy(&st.stderr)
+    succeeds(
+        surfmap()
+            .args([
+                "train",
+                "--features",
+                "rgb",
+                "--classes",
+                "a,b",
+                "--c",
+                "1",
+                "--gamma",
+                "1",
+            ])
+            .args(["--stride", "4", "--train", &format!("{}:a", s(&painted))])
+            .args([
+                "--train",
+                &format!("{}:b", s(&timber)),
+                "--out",
+                &s(&rgb_model),
+            ]),
     );
     let (kd_model, light) = model_and_light(d);
     let log = d.join("run.mcap");
@@ -189,15 +179,7 @@ fn inputs() -> Inputs {
         DepthEncoding::Millimetres16,
     );
     let map = d.join("run.surfmap");
-    let st = surfmap()
-        .args(fuse_args(&s(&log), &s(&kd_model), &s(&light), &s(&map)))
-        .output()
-        .unwrap();
-    assert!(
-        st.status.success(),
-        "{}",
-        String::from_utf8_lossy(&st.stderr)
-    );
+    succeeds(surfmap().args(fuse_args(&s(&log), &s(&kd_model), &s(&light), &s(&map))));
     let structure = d.join("bridge.json");
     std::fs::copy("maps/bridge_channel.json", &structure).unwrap();
     Inputs {
@@ -473,15 +455,7 @@ fn an_output_that_is_an_input_or_another_output_is_refused_and_nothing_changes()
         .untouched(&[&i.painted.join("camera.json")]),
     ]);
     // in place stays allowed where the command reads its input whole first: merge and fuse --into
-    let out = surfmap()
-        .args(["merge", &map, "--out", &map])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeeds(surfmap().args(["merge", &map, "--out", &map]));
 }
 
 #[test]
@@ -934,24 +908,16 @@ fn nonsense_values_are_refused_before_any_work_or_output() {
         .absent(&[&d.join("m.json")]),
     );
     let brdf_stack = d.join("ok_stack");
-    let st = surfmap()
-        .args([
-            "simulate",
-            "stack",
-            "--width",
-            "16",
-            "--height",
-            "12",
-            "--out",
-            &s(&brdf_stack),
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        st.status.success(),
-        "{}",
-        String::from_utf8_lossy(&st.stderr)
-    );
+    succeeds(surfmap().args([
+        "simulate",
+        "stack",
+        "--width",
+        "16",
+        "--height",
+        "12",
+        "--out",
+        &s(&brdf_stack),
+    ]));
     for (flag, v) in [
         ("--shadow-threshold", "2"),
         ("--mask-threshold", "-1"),
@@ -1120,23 +1086,15 @@ fn classify_of_a_frame_without_labels_leaves_no_earlier_report() {
     let out = d.join("classified");
     std::fs::create_dir(&out).unwrap();
     std::fs::write(out.join("report.json"), b"{\"accuracy\": 1.0}").unwrap();
-    let st = surfmap()
-        .args([
-            "classify",
-            "--model",
-            &s(&i.rgb_model),
-            "--frame",
-            &s(&frame),
-            "--out",
-            &s(&out),
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        st.status.success(),
-        "{}",
-        String::from_utf8_lossy(&st.stderr)
-    );
+    succeeds(surfmap().args([
+        "classify",
+        "--model",
+        &s(&i.rgb_model),
+        "--frame",
+        &s(&frame),
+        "--out",
+        &s(&out),
+    ]));
     assert!(out.join("posterior.npy").is_file());
     assert!(
         !out.join("report.json").exists(),
