@@ -1,14 +1,46 @@
 //! Whole-or-nothing file writes: data goes to a temporary file in the destination's folder, is
 //! flushed, and is then renamed over the destination, so a reader never sees half a file and a
-//! failed run leaves any previous file untouched (DESIGN.md, "Rules of the design").
+//! failed run leaves any previous file untouched (DESIGN.md, "Rules of the design"). Several
+//! outputs of one run are staged ([`Staged`]) and renamed only when all are written.
 
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
 
-/// Write `path` atomically with whatever `fill` writes into the given writer.
-pub fn write_with<F>(path: &Path, fill: F) -> Result<()>
+/// A finished output not yet in place: a complete, synced temporary file beside its destination.
+/// [`Staged::commit`] renames it onto the destination; dropped uncommitted, it is removed and the
+/// destination is untouched. Outputs that belong together (a log and its truth sidecar) are all
+/// staged first and committed last, so a failure while writing any of them loses no older file.
+pub struct Staged {
+    tmp: tempfile::NamedTempFile,
+    dest: PathBuf,
+}
+
+impl Staged {
+    /// A synced temporary file `tmp`, to be renamed onto `dest`.
+    pub(crate) fn new(tmp: tempfile::NamedTempFile, dest: &Path) -> Self {
+        Staged {
+            tmp,
+            dest: dest.to_path_buf(),
+        }
+    }
+
+    /// The path this output will have once committed.
+    pub fn destination(&self) -> &Path {
+        &self.dest
+    }
+
+    /// Rename the staged file onto its destination.
+    pub fn commit(self) -> Result<()> {
+        let Staged { tmp, dest } = self;
+        tmp.persist(&dest).map_err(|e| Error::io(&dest, e.error))?;
+        Ok(())
+    }
+}
+
+/// Stage `path` with whatever `fill` writes into the given writer (see [`Staged`]).
+pub fn stage_with<F>(path: &Path, fill: F) -> Result<Staged>
 where
     F: FnOnce(&mut dyn Write) -> std::io::Result<()>,
 {
@@ -31,8 +63,15 @@ where
         w.flush().map_err(|e| Error::io(path, e))?;
     }
     tmp.as_file().sync_all().map_err(|e| Error::io(path, e))?;
-    tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
-    Ok(())
+    Ok(Staged::new(tmp, path))
+}
+
+/// Write `path` atomically with whatever `fill` writes into the given writer.
+pub fn write_with<F>(path: &Path, fill: F) -> Result<()>
+where
+    F: FnOnce(&mut dyn Write) -> std::io::Result<()>,
+{
+    stage_with(path, fill)?.commit()
 }
 
 /// A temporary-file builder for an output that will be renamed into place: named `.surfmap-*`
@@ -56,9 +95,14 @@ pub fn write_bytes(path: &Path, bytes: &[u8]) -> Result<()> {
 
 /// Write `value` as pretty JSON to `path` atomically.
 pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
+    stage_json(path, value)?.commit()
+}
+
+/// Stage `value` as pretty JSON for `path` (see [`Staged`]).
+pub fn stage_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<Staged> {
     let text = serde_json::to_string_pretty(value)
         .map_err(|e| Error::InvalidInput(format!("cannot serialise {}: {e}", path.display())))?;
-    write_bytes(path, format!("{text}\n").as_bytes())
+    stage_with(path, |w| w.write_all(format!("{text}\n").as_bytes()))
 }
 
 /// Read and parse a JSON file, naming the file in any error.
@@ -85,6 +129,36 @@ mod tests {
         // no temporary file is left behind
         let n = std::fs::read_dir(dir.path()).unwrap().count();
         assert_eq!(n, 1);
+    }
+
+    #[test]
+    fn staged_outputs_change_nothing_until_committed() {
+        let dir = tempfile::tempdir().unwrap();
+        let log = dir.path().join("run.mcap");
+        let truth = dir.path().join("run.truth.json");
+        write_bytes(&log, b"old log").unwrap();
+        write_bytes(&truth, b"old truth").unwrap();
+        // the second of two outputs fails: the first, staged, is dropped, and both old files stay
+        let staged_log = stage_with(&log, |w| w.write_all(b"new log")).unwrap();
+        assert_eq!(staged_log.destination(), log.as_path());
+        let failed = stage_with(&truth, |w| {
+            w.write_all(b"new tr")?;
+            Err(std::io::Error::other("disk full"))
+        });
+        assert!(failed.is_err());
+        drop(staged_log);
+        assert_eq!(std::fs::read(&log).unwrap(), b"old log");
+        assert_eq!(std::fs::read(&truth).unwrap(), b"old truth");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 2);
+        // both staged, then committed: both new
+        let a = stage_with(&log, |w| w.write_all(b"new log")).unwrap();
+        let b = stage_json(&truth, &[1, 2]).unwrap();
+        assert_eq!(std::fs::read(&log).unwrap(), b"old log");
+        a.commit().unwrap();
+        b.commit().unwrap();
+        assert_eq!(std::fs::read(&log).unwrap(), b"new log");
+        assert_eq!(read_json::<Vec<i32>>(&truth).unwrap(), vec![1, 2]);
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 2);
     }
 
     #[cfg(unix)]

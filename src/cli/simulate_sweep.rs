@@ -248,12 +248,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         },
     );
     bar.finish_and_clear();
-    let truth = truth?;
-    if let Err(e) = surfmap::atomic::write_json(&truth_path, &truth) {
-        // the log without its truth is half an output
-        let _ = std::fs::remove_file(&a.out);
-        return Err(e.into());
-    }
+    let staged = truth?;
+    let truth = staged.truth;
+    // the log without its truth is half an output: both are written before either is renamed,
+    // so a failure leaves any older log and truth at these paths as they were
+    let truth_file = surfmap::atomic::stage_json(&truth_path, &truth)?;
+    staged.log.commit()?;
+    truth_file.commit()?;
     folders
         .into_iter()
         .for_each(super::outputs::OutputFolder::keep);

@@ -267,7 +267,13 @@ impl LogWriter {
     }
 
     /// Finish the MCAP (summary, footer) and move it to its path.
-    pub fn finish(mut self) -> Result<()> {
+    pub fn finish(self) -> Result<()> {
+        self.finish_staged()?.commit()
+    }
+
+    /// Finish the MCAP (summary, footer) and sync it, leaving it staged beside its path (renamed
+    /// there by [`crate::atomic::Staged::commit`], removed if dropped).
+    pub fn finish_staged(mut self) -> Result<crate::atomic::Staged> {
         let mut w = self.mcap.take().expect("writer open");
         w.finish().map_err(|e| io_err(&self.path, e))?;
         let buf = w.into_inner();
@@ -277,8 +283,6 @@ impl LogWriter {
         file.sync_all().map_err(|e| io_err(&self.path, e))?;
         drop(file);
         let tmp = self.tmp.take().expect("temp file");
-        tmp.persist(&self.path)
-            .map_err(|e| Error::io(&self.path, e.error))?;
-        Ok(())
+        Ok(crate::atomic::Staged::new(tmp, &self.path))
     }
 }

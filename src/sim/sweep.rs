@@ -319,6 +319,15 @@ fn coverage_views(
     Ok((views, Vec::new()))
 }
 
+/// A rendered sweep whose log is written and synced but not yet in place (see
+/// [`crate::atomic::Staged`]): the caller stages the truth sidecar too, then commits both.
+pub struct StagedSweep {
+    /// The finished log, renamed onto its path by `commit`.
+    pub log: crate::atomic::Staged,
+    /// The ground truth of the log.
+    pub truth: SweepTruth,
+}
+
 /// Render a sweep of `scene` with `robot` into the log `out` (written atomically). Returns the
 /// truth; the caller writes it beside the log.
 pub fn simulate_sweep(
@@ -338,10 +347,15 @@ pub fn simulate_sweep(
         options,
         &mut |_, _| {},
     )
+    .and_then(|s| {
+        s.log.commit()?;
+        Ok(s.truth)
+    })
 }
 
 /// [`simulate_sweep`], calling `progress(rendered, views)` after each rendered view (the views
-/// are laid out and solved first; `views` is the number that will be rendered).
+/// are laid out and solved first; `views` is the number that will be rendered), with the log
+/// left staged.
 pub fn simulate_sweep_with_progress(
     scene: &Scene,
     structure_path: &Path,
@@ -350,7 +364,7 @@ pub fn simulate_sweep_with_progress(
     out: &Path,
     options: &SweepOptions,
     progress: &mut dyn FnMut(usize, usize),
-) -> Result<SweepTruth> {
+) -> Result<StagedSweep> {
     let o = options;
     if o.columns == 0 || o.rows == 0 || o.distances_m.is_empty() || o.tilts_deg.is_empty() {
         return Err(Error::InvalidInput(
@@ -473,8 +487,8 @@ pub fn simulate_sweep_with_progress(
         joint_states += 1;
         t += period_ns;
     }
-    w.finish()?;
-    Ok(SweepTruth {
+    let log = w.finish_staged()?;
+    let truth = SweepTruth {
         log: out.display().to_string(),
         structure: structure_path.display().to_string(),
         scene: scene.description().clone(),
@@ -492,5 +506,6 @@ pub fn simulate_sweep_with_progress(
         depth_holes: o.render.depth_holes,
         frames,
         skipped,
-    })
+    };
+    Ok(StagedSweep { log, truth })
 }
