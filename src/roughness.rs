@@ -7,7 +7,10 @@
 //! `Sa = mean|η|`, `Sq = √mean(η²)`, `Sp = max η`, `Sv = |min η|`, `Sz = Sp + Sv`,
 //! `Ssk = mean(η³)/Sq³`, `Sku = mean(η⁴)/Sq⁴`. Heights are in micrometres; the sampling distance
 //! (micrometres) sets the x/y coordinates of the plane fit. Points that are NaN (not measured) are
-//! left out of the plane fit and the statistics. Sums run in f64.
+//! left out of the plane fit and the statistics. Sums run in f64. A map flat to within f64
+//! rounding (residual RMS at most `1e-12` of the largest height magnitude; f64 carries 16
+//! digits and the levelling loses a few) has all residuals zero: Sa … Sz are then 0, and Ssk
+//! and Sku, which divide by Sq, are undefined (JSON `null`), not figures of rounding noise.
 
 use std::path::Path;
 
@@ -44,12 +47,12 @@ pub struct Roughness {
     /// Maximum height `Sp + Sv`, µm.
     #[serde(rename = "Sz")]
     pub sz: f64,
-    /// Skewness (dimensionless).
+    /// Skewness (dimensionless); `None` (JSON `null`) for a flat map (Sq = 0).
     #[serde(rename = "Ssk")]
-    pub ssk: f64,
-    /// Kurtosis (dimensionless).
+    pub ssk: Option<f64>,
+    /// Kurtosis (dimensionless); `None` (JSON `null`) for a flat map (Sq = 0).
     #[serde(rename = "Sku")]
-    pub sku: f64,
+    pub sku: Option<f64>,
 }
 
 /// The least-squares plane `z = offset + slope_x·x + slope_y·y` (x, y in µm).
@@ -239,6 +242,7 @@ pub fn roughness(map: &HeightMap, spacing_um: f64) -> Result<Roughness> {
         )
     })?;
     let mut residuals = Vec::with_capacity(map.heights_um.len());
+    let mut magnitude = 0f64;
     for row in 0..map.rows {
         for col in 0..map.cols {
             let z = map.heights_um[row * map.cols + col];
@@ -247,11 +251,20 @@ pub fn roughness(map: &HeightMap, spacing_um: f64) -> Result<Roughness> {
             }
             let x = col as f64 * spacing_um;
             let y = row as f64 * spacing_um;
-            residuals.push(z - (plane.offset_um + plane.slope_x * x + plane.slope_y * y));
+            let level = plane.offset_um + plane.slope_x * x + plane.slope_y * y;
+            magnitude = magnitude.max(z.abs()).max(level.abs());
+            residuals.push(z - level);
         }
+    }
+    let mean_square = residuals.iter().map(|e| e * e).sum::<f64>() / residuals.len() as f64;
+    if mean_square.sqrt() <= FLAT_WITHIN_ROUNDING * magnitude {
+        residuals.iter_mut().for_each(|e| *e = 0.0);
     }
     Ok(height_parameters(&residuals))
 }
+
+/// Residual RMS below this fraction of the largest height magnitude is f64 rounding noise.
+const FLAT_WITHIN_ROUNDING: f64 = 1e-12;
 
 /// The height parameters of already levelled heights (µm); `residuals` must not be empty.
 pub fn height_parameters(residuals: &[f64]) -> Roughness {
@@ -269,15 +282,15 @@ pub fn height_parameters(residuals: &[f64]) -> Roughness {
     }
     let sq = (s2 / n).sqrt();
     let (ssk, sku) = if sq > 0.0 {
-        (s3 / n / sq.powi(3), s4 / n / sq.powi(4))
+        (Some(s3 / n / sq.powi(3)), Some(s4 / n / sq.powi(4)))
     } else {
-        (0.0, 0.0)
+        (None, None)
     };
     Roughness {
         sa: s1 / n,
         sq,
         sp: max,
-        sv: -min,
+        sv: 0.0 - min, // not -min: a flat map has Sv = +0, not -0
         sz: max - min,
         ssk,
         sku,
@@ -312,8 +325,8 @@ mod tests {
             "{r:?}"
         );
         assert!((r.sq - amp / 2f64.sqrt()).abs() < 1e-9, "{r:?}");
-        assert!(r.ssk.abs() < 1e-9, "{r:?}");
-        assert!((r.sku - 1.5).abs() < 1e-9, "{r:?}");
+        assert!(r.ssk.unwrap().abs() < 1e-9, "{r:?}");
+        assert!((r.sku.unwrap() - 1.5).abs() < 1e-9, "{r:?}");
         assert!((r.sp - amp).abs() < 2e-3 * amp && (r.sv - amp).abs() < 2e-3 * amp);
         assert!((r.sz - r.sp - r.sv).abs() < 1e-12);
     }
@@ -340,8 +353,8 @@ mod tests {
             (a.sq, b.sq),
             (a.sp, b.sp),
             (a.sv, b.sv),
-            (a.ssk, b.ssk),
-            (a.sku, b.sku),
+            (a.ssk.unwrap(), b.ssk.unwrap()),
+            (a.sku.unwrap(), b.sku.unwrap()),
         ] {
             assert!((x - y).abs() < 1e-8, "{a:?} vs {b:?}");
         }
@@ -355,6 +368,32 @@ mod tests {
             .collect();
         let r = roughness(&HeightMap::new(rows, cols, z).unwrap(), 1.0).unwrap();
         assert!(r.sa < 1e-9 && r.sq < 1e-9 && r.sz < 1e-9);
+    }
+
+    #[test]
+    fn plane_flat_within_rounding_has_no_skewness_or_kurtosis() {
+        // a tilted plane far from zero: its residuals are f64 rounding noise (about 1e-13 µm),
+        // from which Ssk and Sku used to come out as -0.75 and 4.85
+        let (rows, cols, dx) = (40, 50, 2.0);
+        let z = (0..rows * cols)
+            .map(|i| 1234.5 + 0.3 * (i % cols) as f64 * dx - 0.2 * (i / cols) as f64 * dx)
+            .collect();
+        let r = roughness(&HeightMap::new(rows, cols, z).unwrap(), dx).unwrap();
+        assert_eq!(
+            (r.sa, r.sq, r.sp, r.sv, r.sz),
+            (0.0, 0.0, 0.0, 0.0, 0.0),
+            "{r:?}"
+        );
+        assert_eq!((r.ssk, r.sku), (None, None));
+        assert!(r.sv.is_sign_positive(), "Sv printed as -0");
+        let json = serde_json::to_value(r).unwrap();
+        assert!(json["Ssk"].is_null() && json["Sku"].is_null(), "{json}");
+        // a roughness of 1e-9 of the heights is measured, not taken for rounding
+        let mut rough = HeightMap::new(rows, cols, cosine(rows, cols, 10, 1e-6)).unwrap();
+        rough.heights_um.iter_mut().for_each(|h| *h += 1000.0);
+        let r = roughness(&rough, dx).unwrap();
+        assert!((r.sq - 1e-6 / 2f64.sqrt()).abs() < 1e-9, "{r:?}");
+        assert!((r.sku.unwrap() - 1.5).abs() < 1e-3, "{r:?}");
     }
 
     #[test]
@@ -393,7 +432,7 @@ mod tests {
             let r1 = roughness(&base, 2.0).unwrap();
             let r2 = roughness(&shifted, 2.0).unwrap();
             prop_assert!((r1.sq - r2.sq).abs() < 1e-8);
-            prop_assert!((r1.sku - r2.sku).abs() < 1e-6);
+            prop_assert!((r1.sku.unwrap() - r2.sku.unwrap()).abs() < 1e-6);
             prop_assert!(r1.sz >= r1.sq && r1.sq >= r1.sa);
         }
     }
