@@ -196,9 +196,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.out.display()
     );
     if let Some(t) = &report.truth {
+        let ari = t.adjusted_rand_index.map_or_else(
+            || "not computed (no region truth)".to_string(),
+            |a| format!("{a:.4}"),
+        );
         println!(
-            "truth: normal error median {:.3}°, adjusted Rand index {:?}",
-            t.normal_error_deg.median, t.adjusted_rand_index
+            "truth: normal error median {:.3}°, adjusted Rand index {ari}",
+            t.normal_error_deg.median
         );
     }
     Ok(())

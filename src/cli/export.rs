@@ -15,7 +15,9 @@ use surfmap::map::SurfelMap;
 /// Options of the per-surfel BRDF fit (shared by `export` and `report`).
 #[derive(clap::Args, Debug, Clone)]
 pub struct BrdfArgs {
-    /// Do not fit the per-surfel BRDF (faster; no brdf_* PLY properties, no BRDF report section).
+    /// Do not fit the per-surfel BRDF (faster; `export`: no brdf_* PLY properties and no `brdf`
+    /// key in the area report; `report`: no reflectance section and no fitted parameters in a
+    /// surfel's details).
     #[arg(long, conflicts_with_all = ["light_intensity", "light", "light_albedo", "tangent_axis", "brdf_min_samples", "brdf_min_spread_deg"])]
     pub no_brdf: bool,
     /// Light intensity at 1 m for the fit: the 0-1 pixel value of a white Lambertian surface

@@ -32,7 +32,7 @@ pub struct Args {
     /// The light calibration (`surfmap calibrate`).
     #[arg(long)]
     light: PathBuf,
-    /// The map to write (map file format version 2; read by merge, export, evaluate, plan and
+    /// The map to write (map file format version 3; read by merge, export, evaluate, plan and
     /// report).
     #[arg(long)]
     out: PathBuf,

@@ -13,13 +13,16 @@ pub struct Args {
     /// Maps to merge (one is allowed, e.g. with --drop-log).
     #[arg(required = true)]
     maps: Vec<PathBuf>,
-    /// The merged map (written in map file format version 2; version-1 inputs are upgraded).
+    /// The merged map (written in map file format version 3; version-1 and version-2 inputs are
+    /// upgraded).
     #[arg(long)]
     out: PathBuf,
-    /// Remove every frame of this run (its source name, see `surfmap export --report`).
+    /// Remove every frame of this run: its name, the `--run-name` of `surfmap fuse` (default the
+    /// log's file name, e.g. sweep.mcap; `run` in fuse's --stats JSON, listed in `surfmap report`).
     #[arg(long = "drop-log", value_name = "SOURCE")]
     drop_log: Vec<String>,
-    /// Remove one frame, given as SOURCE@STAMP_NS.
+    /// Remove one frame, given as SOURCE@STAMP_NS (the run's name and the frame's colour-image
+    /// stamp in nanoseconds, `stamp_ns` of fuse's --stats JSON).
     #[arg(long = "drop-frame", value_name = "SOURCE@STAMP_NS")]
     drop_frame: Vec<String>,
 }

@@ -277,7 +277,8 @@ impl SurfelMap {
     /// Surfel count, frame count, observed area and mean entropy.
     pub fn summary(&self) -> MapSummary {
         let mut p = vec![0.0; self.classes.len()];
-        let area: f64 = self.surfel_areas().iter().sum();
+        // fold from +0.0: `Sum for f64` starts at -0.0, so an empty map printed "-0.000 m²".
+        let area = self.surfel_areas().iter().fold(0.0, |a, b| a + b);
         let mut ent = 0.0;
         for i in 0..self.surfels.len() {
             self.posterior(i, &mut p);
