@@ -260,7 +260,6 @@ pub fn plan_passes(
     sensor: &Sensor,
     options: &SweepOptions,
 ) -> (Vec<Face>, Vec<Pass>) {
-    let cam = &sensor.camera;
     let shrink = 1.0 - options.overlap.clamp(0.0, 0.9);
     let all = faces(surfels, options.face_angle_deg, options.face_gap_m);
     let mut passes = Vec::new();
@@ -270,9 +269,14 @@ pub fn plan_passes(
         }
         let frame = FaceFrame::of(face, surfels);
         for &d in &options.standoffs_m {
-            let foot_u = d * (cam.width as f64 - 2.0 * sensor.border_px) / cam.fx;
-            let foot_v = d * (cam.height as f64 - 2.0 * sensor.border_px) / cam.fy;
-            let targets = grid_targets(face, &frame, surfels, foot_u * shrink, foot_v * shrink);
+            let foot = sensor.footprint_m(d);
+            let targets = grid_targets(
+                face,
+                &frame,
+                surfels,
+                foot.across_m * shrink,
+                foot.down_m * shrink,
+            );
             for &t in &options.tilts_deg {
                 let azimuths: &[f64] = if t == 0.0 {
                     &[0.0]

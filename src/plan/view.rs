@@ -13,16 +13,61 @@ use super::surfels::PlanSurfel;
 use crate::frame::CameraIntrinsics;
 use crate::reflectance::LightSource;
 
-/// The sensor the planner plans for: pinhole intrinsics, the light's calibrated position, and
+/// The sensor the planner plans for: intrinsics (with the lens model), the light's calibrated position, and
 /// how far inside the image border a surfel must fall to count.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sensor {
-    /// Pinhole intrinsics of the colour camera.
+    /// Intrinsics of the colour camera, lens model included.
     pub camera: CameraIntrinsics,
     /// The near-field light in the optical frame.
     pub light: LightSource,
     /// Pixels kept free at the image border (PCA normals need neighbours).
     pub border_px: f64,
+}
+
+/// The extent of a view across a plane facing it head-on, metres (see [`Sensor::footprint_m`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Footprint {
+    /// Along the image rows (camera x).
+    pub across_m: f64,
+    /// Along the image columns (camera y).
+    pub down_m: f64,
+}
+
+impl Sensor {
+    /// The footprint at distance `d` (metres) on a plane facing the camera head-on: the largest
+    /// axis-aligned rectangle of undistorted image coordinates inside the image less its border,
+    /// scaled by `d`. For a pinhole camera that is `d·(W − 2b)/f_x` by `d·(H − 2b)/f_y`; with a
+    /// lens model the rectangle is the one inscribed in the undistorted image border (barrel
+    /// distortion widens it, pincushion narrows it), found from 65 rays along each border edge.
+    pub fn footprint_m(&self, d: f64) -> Footprint {
+        let cam = &self.camera;
+        let b = self.border_px;
+        let (w, h) = (cam.width as f64, cam.height as f64);
+        if cam.distortion.is_none() {
+            return Footprint {
+                across_m: d * (w - 2.0 * b) / cam.fx,
+                down_m: d * (h - 2.0 * b) / cam.fy,
+            };
+        }
+        const N: usize = 64;
+        // pixel edges: the image spans -0.5 … W - 0.5, as the pinhole formula counts it
+        let (u0, u1, v0, v1) = (b - 0.5, w - 0.5 - b, b - 0.5, h - 0.5 - b);
+        let (mut left, mut right) = (f64::NEG_INFINITY, f64::INFINITY);
+        let (mut top, mut bottom) = (f64::NEG_INFINITY, f64::INFINITY);
+        for i in 0..=N {
+            let t = i as f64 / N as f64;
+            let (u, v) = (u0 + t * (u1 - u0), v0 + t * (v1 - v0));
+            left = left.max(cam.ray(u0, v).x);
+            right = right.min(cam.ray(u1, v).x);
+            top = top.max(cam.ray(u, v0).y);
+            bottom = bottom.min(cam.ray(u, v1).y);
+        }
+        Footprint {
+            across_m: d * (right - left).max(0.0),
+            down_m: d * (bottom - top).max(0.0),
+        }
+    }
 }
 
 #[cfg(test)]
@@ -123,6 +168,43 @@ mod tests {
 
     fn sensor() -> Sensor {
         Sensor::test_640x480(0.08)
+    }
+
+    #[test]
+    fn footprint_is_the_pinhole_one_or_the_rectangle_inside_the_lens_image() {
+        let pinhole = sensor();
+        let f = pinhole.footprint_m(0.75);
+        assert_eq!(f.across_m, 0.75 * (640.0 - 8.0) / 525.0);
+        assert_eq!(f.down_m, 0.75 * (480.0 - 8.0) / 525.0);
+        for (k1, wider) in [(-0.2, true), (0.15, false)] {
+            let mut lens = pinhole;
+            lens.camera = lens
+                .camera
+                .with_distortion(crate::frame::LensDistortion::plumb_bob([
+                    k1, 0.0, 0.0, 0.0, 0.0,
+                ]));
+            let g = lens.footprint_m(0.75);
+            // barrel distortion sees more of a plane than the pinhole, pincushion less
+            assert_eq!(g.across_m > f.across_m, wider, "{g:?} vs {f:?}");
+            assert_eq!(g.down_m > f.down_m, wider, "{g:?} vs {f:?}");
+            // the rectangle's corners and edge midpoints project inside the usable image
+            // (pixel edges 3.5 … 635.5 with the 4 px border; principal point at the centre)
+            let (hx, hy) = (g.across_m / 1.5, g.down_m / 1.5);
+            for (x, y) in [
+                (-hx, -hy),
+                (hx, -hy),
+                (-hx, hy),
+                (hx, hy),
+                (hx, 0.0),
+                (0.0, hy),
+            ] {
+                let (u, v) = lens.camera.project(&Point3::new(x, y, 1.0)).unwrap();
+                assert!(
+                    (3.499..=635.501).contains(&u) && (3.499..=475.501).contains(&v),
+                    "k1 {k1}: ({x}, {y}) at ({u}, {v})"
+                );
+            }
+        }
     }
 
     #[test]
