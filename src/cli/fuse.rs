@@ -61,10 +61,12 @@ pub struct Args {
     /// Pixels seen at a larger incidence (degrees) are not fused (new map).
     #[arg(long, conflicts_with = "into", default_value_t = FusionRule::default().max_incidence_deg)]
     max_incidence_deg: f32,
-    /// Colour image topic.
+    /// Colour image topic: sensor_msgs/msg/Image (rgb8, bgr8) or CompressedImage (JPEG or PNG,
+    /// image_transport "compressed"); when it has no message, `<topic>/compressed` is read.
     #[arg(long, default_value_t = Topics::default().color)]
     color_topic: String,
-    /// Depth image topic.
+    /// Depth image topic: sensor_msgs/msg/Image (16UC1 mm, 32FC1 m) or CompressedImage
+    /// (compressedDepth PNG or RVL); when it has no message, `<topic>/compressedDepth` is read.
     #[arg(long, default_value_t = Topics::default().depth)]
     depth_topic: String,
     /// Camera info topic.
@@ -218,6 +220,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     })?;
     bar.finish_and_clear();
     map.write(&args.out)?;
+    println!("colour: {}", report.color_source.describe());
+    println!("depth: {}", report.depth_source.describe());
     let dropped: usize = report.frames_dropped.values().sum();
     let reasons: Vec<String> = report
         .frames_dropped

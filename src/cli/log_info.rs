@@ -12,10 +12,13 @@ use surfmap::robot::RobotModel;
 /// Topic and synchronisation options of a command that reads a log.
 #[derive(clap::Args, Debug, Clone)]
 pub struct LogArgs {
-    /// Colour image topic (sensor_msgs/msg/Image, rgb8 or bgr8).
+    /// Colour image topic: sensor_msgs/msg/Image (rgb8, bgr8) or CompressedImage (JPEG or PNG,
+    /// image_transport "compressed"); when it has no message, `<topic>/compressed` is read.
     #[arg(long, default_value_t = Topics::default().color)]
     pub color_topic: String,
-    /// Depth image topic (16UC1 mm or 32FC1 m, registered to colour).
+    /// Depth image topic, registered to colour: sensor_msgs/msg/Image (16UC1 mm, 32FC1 m) or
+    /// CompressedImage (compressedDepth PNG or RVL); when it has no message,
+    /// `<topic>/compressedDepth` is read.
     #[arg(long, default_value_t = Topics::default().depth)]
     pub depth_topic: String,
     /// Camera info topic of the colour camera.
@@ -155,6 +158,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "end_ns": span.map(|s| s.1),
             "duration_s": duration_s,
             "topics": log.stats,
+            "color_source": log.color_source(),
+            "depth_source": log.depth_source(),
             "color_images": log.color.len(),
             "depth_images": log.depth.len(),
             "label_images": log.labels.len(),
@@ -186,6 +191,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             (s.last_ns - s.first_ns) as f64 * 1e-9
         );
     }
+    println!("colour: {}", log.color_source().describe());
+    println!("depth: {}", log.depth_source().describe());
     println!(
         "colour images: {}, depth images: {}, label images: {}, camera infos: {}{}",
         log.color.len(),

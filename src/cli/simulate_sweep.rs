@@ -1,7 +1,8 @@
 //! `surfmap simulate sweep --robot robots/<arm>.urdf --structure maps/<structure> --out
 //! datasets/<name>.mcap`: render an inspection sweep of a structure from joint configurations
 //! along a boustrophedon of views into a rosbag2 MCAP log, with the ground truth beside it
-//! (`<name>.truth.json`: structure, poses, light).
+//! (`<name>.truth.json`: structure, poses, light). `--image-transport png|jpeg` writes colour and
+//! depth as image_transport's compressed topics instead of raw images.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -9,6 +10,7 @@ use std::time::Instant;
 use anyhow::Context;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use surfmap::frame::LensDistortion;
+use surfmap::log::writer::ImageCompression;
 use surfmap::plan::coverage::CoverageOptions;
 use surfmap::robot::RobotModel;
 use surfmap::sim::render::{RenderOptions, DEFAULT_EXPOSURE};
@@ -108,6 +110,17 @@ pub struct SweepArgs {
     /// Exposure, DN·m².
     #[arg(long, default_value_t = DEFAULT_EXPOSURE)]
     pub exposure: f64,
+    /// How colour and depth are written: `raw` (sensor_msgs/msg/Image on
+    /// /camera/color/image_raw, 16UC1 on /camera/depth/image_raw), or as image_transport's
+    /// compressed topics (sensor_msgs/msg/CompressedImage): `png` (lossless PNG colour on
+    /// /camera/color/image_raw/compressed) or `jpeg` (lossy JPEG colour, 4:2:0, at
+    /// --jpeg-quality), with depth as compressedDepth 16-bit PNG on
+    /// /camera/depth/image_raw/compressedDepth in both.
+    #[arg(long, default_value = "raw")]
+    pub image_transport: String,
+    /// JPEG quality 1–100 of `--image-transport jpeg` (image_transport's default: 95).
+    #[arg(long)]
+    pub jpeg_quality: Option<u8>,
 }
 
 /// Run the command.
@@ -161,6 +174,23 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             anyhow::bail!("--tilts-deg: {t}° must be within ±89°");
         }
     }
+    let image_compression = match (a.image_transport.as_str(), a.jpeg_quality) {
+        ("jpeg", q) => {
+            let quality = q.unwrap_or(95);
+            if !(1..=100).contains(&quality) {
+                anyhow::bail!("--jpeg-quality {quality} must be in 1–100");
+            }
+            ImageCompression::Jpeg { quality }
+        }
+        (_, Some(_)) => {
+            anyhow::bail!("--jpeg-quality needs --image-transport jpeg")
+        }
+        ("raw", None) => ImageCompression::Raw,
+        ("png", None) => ImageCompression::Png,
+        (other, None) => {
+            anyhow::bail!("--image-transport '{other}' is not one of raw, png, jpeg")
+        }
+    };
     if !(a.exposure.is_finite() && a.exposure > 0.0) {
         anyhow::bail!("--exposure {} must be positive", a.exposure);
     }
@@ -220,6 +250,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         render,
         camera_link: a.camera_link.clone(),
         light_link: (a.light_link != "none").then(|| a.light_link.clone()),
+        image_compression,
         ..SweepOptions::default()
     };
     let mut folders = Vec::new();
@@ -261,9 +292,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let span = truth.frames.last().map(|f| f.stamp_ns).unwrap_or(0)
         - truth.frames.first().map(|f| f.stamp_ns).unwrap_or(0);
     println!(
-        "wrote {} ({} images, {} joint states at {} Hz, {:.1} s of sweep; {} views skipped as unreachable) and {} in {:.1} s",
+        "wrote {} ({} {} images, {} joint states at {} Hz, {:.1} s of sweep; {} views skipped as unreachable) and {} in {:.1} s",
         a.out.display(),
         truth.frames.len(),
+        truth.image_transport,
         truth.joint_states,
         truth.joint_rate_hz,
         span as f64 * 1e-9,

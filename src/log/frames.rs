@@ -9,12 +9,10 @@ use std::path::Path;
 
 use nalgebra::Isometry3;
 
-use super::cdr;
-use super::image::ImageMsg;
-use super::reader::{check_channel, mcap_error, open_messages, InspectionLog};
-use super::schema;
+use super::reader::{check_image_channel, mcap_error, open_messages, InspectionLog};
 use super::sync::{PlannedFrame, SyncOptions, SyncPlan};
 use super::topics::Topics;
+use super::transport;
 use crate::error::{Error, Result};
 use crate::frame::{DepthImage, Frame, LabelImage, RgbImage};
 use crate::robot::JointPositions;
@@ -162,27 +160,41 @@ impl SyncedFrames {
         if targets.is_empty() {
             return Ok(true);
         }
-        check_channel(&self.path, &m.channel, schema::IMAGE)?;
+        let t = check_image_channel(&self.path, &m.channel, which != 2)?;
         let bad = |what: String| Error::Log {
             path: self.path.clone(),
             message: format!("topic '{topic}' message {ordinal}: {what}"),
         };
-        let img: ImageMsg = cdr::decode(&m.data).map_err(bad)?;
+        let size = |w: usize, h: usize| {
+            let p = &self.plan[targets[0]];
+            let want = (p.camera.width as usize, p.camera.height as usize);
+            if (w, h) == want {
+                Ok(())
+            } else {
+                Err(bad(format!(
+                    "decodes as {w}x{h} pixels, but the first pass read {}x{} (did the file change?)",
+                    want.0, want.1
+                )))
+            }
+        };
         match which {
             0 => {
-                let rgb = img.to_rgb().map_err(bad)?;
+                let rgb = transport::decode_rgb(t, &m.data).map_err(bad)?;
+                size(rgb.width, rgb.height)?;
                 for i in targets {
                     self.slots.entry(i).or_default().rgb = Some(rgb.clone());
                 }
             }
             1 => {
-                let depth = img.to_depth().map_err(bad)?;
+                let depth = transport::decode_depth(t, &m.data).map_err(bad)?;
+                size(depth.width, depth.height)?;
                 for i in targets {
                     self.slots.entry(i).or_default().depth = Some(depth.clone());
                 }
             }
             _ => {
-                let labels = img.to_labels().map_err(bad)?;
+                let labels = transport::decode_labels(t, &m.data).map_err(bad)?;
+                size(labels.width, labels.height)?;
                 for i in targets {
                     self.slots.entry(i).or_default().labels = Some(labels.clone());
                 }

@@ -2,7 +2,9 @@
 //! camera info and joint states and `tf2_msgs` transforms — read in two streaming passes (an index
 //! of stamps and small messages, then the images of the synchronised frames), synchronised into
 //! RGB-D frames with interpolated joint positions ([`sync`]), and written by the simulator
-//! ([`writer`]). One file per message type. Stamps are nanoseconds; images become the crate's
+//! ([`writer`]). Colour and depth may be raw `sensor_msgs/msg/Image` or image_transport's
+//! compressed topics ([`transport`]: JPEG/PNG colour, [`compressed`]; compressedDepth PNG/RVL
+//! depth, [`compressed_depth`], [`rvl`]). One file per message type. Stamps are nanoseconds; images become the crate's
 //! [`crate::frame`] types (depth in metres).
 //!
 //! ```no_run
@@ -19,19 +21,24 @@
 
 pub mod camera_info;
 pub mod cdr;
+pub mod compressed;
+pub mod compressed_depth;
 pub mod frames;
 pub mod header;
 pub mod image;
 pub mod joint_state;
 pub mod reader;
+pub mod rvl;
 pub mod schema;
 pub mod sync;
 pub mod tf;
 pub mod topics;
+pub mod transport;
 pub mod writer;
 
 pub use frames::{read_frames, SyncedFrame, SyncedFrames};
 pub use reader::{InspectionLog, TopicStats};
 pub use sync::{DropReason, DroppedImage, PlannedFrame, SyncOptions, SyncPlan, SyncReport};
 pub use topics::Topics;
+pub use transport::{ImageSource, ImageTransport, TopicFallback};
 pub use writer::{ChunkCompression, DepthEncoding, LogWriter};

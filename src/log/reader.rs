@@ -3,7 +3,10 @@
 //! transforms) are decoded and kept, and each image is decoded (borrowing its pixels) and checked —
 //! size, encoding, step × height = data length — but only its stamp and size are kept. The result,
 //! [`InspectionLog`], answers `log info`, plans the synchronisation ([`super::sync`]) and drives the
-//! second pass that decodes the images of the planned frames ([`super::frames`]).
+//! second pass that decodes the images of the planned frames ([`super::frames`]). Colour and
+//! depth topics may be raw or compressed ([`super::transport`]: decided per channel by its
+//! schema, with the fallback to image_transport's `<topic>/compressed` and
+//! `<topic>/compressedDepth` when the topic asked for has no message).
 //! Stamps are `header.stamp` in nanoseconds (the MCAP log time when a header stamp is zero).
 
 use std::collections::BTreeMap;
@@ -16,11 +19,12 @@ use serde::Serialize;
 
 use super::camera_info::CameraInfoMsg;
 use super::cdr;
-use super::image::ImageMsg;
+use super::compressed::CompressedColor;
 use super::joint_state::JointStateMsg;
 use super::schema;
 use super::tf::{TfBuffer, TfMessage};
 use super::topics::Topics;
+use super::transport::{self, ImageRole, ImageSource, ImageTransport, TopicFallback};
 use crate::error::{Error, Result};
 use crate::frame::CameraIntrinsics;
 
@@ -56,8 +60,10 @@ pub struct ImageEntry {
     pub width: u32,
     /// Rows.
     pub height: u32,
-    /// Encoding.
+    /// Raw encoding, or the compressed format string.
     pub encoding: String,
+    /// Raw or compressed.
+    pub transport: ImageTransport,
 }
 
 /// A camera info message, reduced to what is used.
@@ -85,8 +91,10 @@ pub struct JointSeries {
 pub struct InspectionLog {
     /// The file.
     pub path: PathBuf,
-    /// The topics read.
+    /// The topics read (with a [`TopicFallback`] applied: the compressed topic read).
     pub topics: Topics,
+    /// Topics read instead of the ones asked for ([`super::transport`]).
+    pub fallbacks: Vec<TopicFallback>,
     /// Every topic of the file, by name.
     pub stats: Vec<TopicStats>,
     /// Colour images in stamp order.
@@ -141,6 +149,13 @@ pub(crate) fn mcap_error(path: &Path, n: u64, e: mcap::McapError) -> Error {
     }
 }
 
+fn fallback_slot(
+    slots: &mut [(Vec<ImageEntry>, Option<Error>); 2],
+    role: ImageRole,
+) -> &mut (Vec<ImageEntry>, Option<Error>) {
+    &mut slots[usize::from(role != ImageRole::Color)]
+}
+
 /// The stamp of a header, or the log time when the header stamp is zero.
 fn stamp_or_log_time(stamp_ns: i64, log_time: u64) -> i64 {
     if stamp_ns == 0 {
@@ -152,9 +167,11 @@ fn stamp_or_log_time(stamp_ns: i64, log_time: u64) -> i64 {
 
 #[derive(Clone, Copy, PartialEq)]
 enum Role {
-    Color,
-    Depth,
-    Labels,
+    /// An image topic; `fallback` for image_transport's compressed topic of the one asked for.
+    Image {
+        role: ImageRole,
+        fallback: bool,
+    },
     CameraInfo,
     JointStates,
     Tf,
@@ -162,42 +179,76 @@ enum Role {
 }
 
 impl Role {
-    fn type_name(self) -> &'static str {
+    fn type_names(self) -> &'static [&'static str] {
         match self {
-            Role::Color | Role::Depth | Role::Labels => schema::IMAGE,
-            Role::CameraInfo => schema::CAMERA_INFO,
-            Role::JointStates => schema::JOINT_STATE,
-            Role::Tf | Role::TfStatic => schema::TF_MESSAGE,
+            Role::Image {
+                role: ImageRole::Labels,
+                ..
+            } => &[schema::IMAGE],
+            Role::Image { .. } => &[schema::IMAGE, schema::COMPRESSED_IMAGE],
+            Role::CameraInfo => &[schema::CAMERA_INFO],
+            Role::JointStates => &[schema::JOINT_STATE],
+            Role::Tf | Role::TfStatic => &[schema::TF_MESSAGE],
         }
     }
 }
 
 impl Topics {
     fn role(&self, topic: &str) -> Option<Role> {
-        [
-            (&self.color, Role::Color),
-            (&self.depth, Role::Depth),
-            (&self.labels, Role::Labels),
+        let image = |role| Role::Image {
+            role,
+            fallback: false,
+        };
+        let asked = [
+            (&self.color, image(ImageRole::Color)),
+            (&self.depth, image(ImageRole::Depth)),
+            (&self.labels, image(ImageRole::Labels)),
             (&self.camera_info, Role::CameraInfo),
             (&self.joint_states, Role::JointStates),
             (&self.tf, Role::Tf),
             (&self.tf_static, Role::TfStatic),
+        ];
+        if let Some((_, r)) = asked.into_iter().find(|(t, _)| t.as_str() == topic) {
+            return Some(r);
+        }
+        [
+            (&self.color, ImageRole::Color),
+            (&self.depth, ImageRole::Depth),
         ]
         .into_iter()
-        .find(|(t, _)| t.as_str() == topic)
-        .map(|(_, r)| r)
+        .find(|(t, role)| role.compressed_topic(t).as_deref() == Some(topic))
+        .map(|(_, role)| Role::Image {
+            role,
+            fallback: true,
+        })
     }
 }
 
-/// Check a channel's encoding and type for the role it plays.
-pub(crate) fn check_channel(path: &Path, ch: &mcap::Channel, want: &str) -> Result<()> {
+/// Check that an image channel is raw or (`compressed_ok`) compressed and CDR; its transport.
+pub(crate) fn check_image_channel(
+    path: &Path,
+    ch: &mcap::Channel,
+    compressed_ok: bool,
+) -> Result<ImageTransport> {
     let schema = ch.schema.as_ref().map(|s| s.name.as_str()).unwrap_or("");
-    if !schema::same_type(schema, want) {
+    if compressed_ok && schema::same_type(schema, schema::COMPRESSED_IMAGE) {
+        check_channel(path, ch, &[schema::COMPRESSED_IMAGE])?;
+        return Ok(ImageTransport::Compressed);
+    }
+    check_channel(path, ch, &[schema::IMAGE])?;
+    Ok(ImageTransport::Raw)
+}
+
+/// Check a channel's encoding and type (one of `want`) for the role it plays.
+pub(crate) fn check_channel(path: &Path, ch: &mcap::Channel, want: &[&str]) -> Result<()> {
+    let schema = ch.schema.as_ref().map(|s| s.name.as_str()).unwrap_or("");
+    if !want.iter().any(|w| schema::same_type(schema, w)) {
         return Err(Error::Log {
             path: path.to_path_buf(),
             message: format!(
-                "topic '{}' has type '{schema}', expected {want} (choose the topic with an option)",
-                ch.topic
+                "topic '{}' has type '{schema}', expected {} (choose the topic with an option)",
+                ch.topic,
+                want.join(" or ")
             ),
         });
     }
@@ -220,6 +271,7 @@ impl InspectionLog {
         let mut log = InspectionLog {
             path: path.to_path_buf(),
             topics: topics.clone(),
+            fallbacks: Vec::new(),
             stats: Vec::new(),
             color: Vec::new(),
             depth: Vec::new(),
@@ -230,7 +282,10 @@ impl InspectionLog {
             message_count: 0,
         };
         let mut stats: BTreeMap<String, TopicStats> = BTreeMap::new();
-        let mut checked: BTreeMap<u16, ()> = BTreeMap::new();
+        let mut checked: BTreeMap<u16, ImageTransport> = BTreeMap::new();
+        // image_transport's compressed topics of the colour and depth topics, used only when the
+        // topic asked for has no message; their first error counts only then
+        let mut fallbacks: [(Vec<ImageEntry>, Option<Error>); 2] = Default::default();
         // a camera publishes the same info with every image: check a lens once, not per message
         let mut last_info: Option<(CameraInfoMsg, CameraIntrinsics)> = None;
         for m in open_messages(path)? {
@@ -256,46 +311,57 @@ impl InspectionLog {
             let Some(role) = topics.role(&ch.topic) else {
                 continue;
             };
-            if checked.insert(ch.id, ()).is_none() {
-                check_channel(path, ch, role.type_name())?;
-            }
             let bad = |what: String| Error::Log {
                 path: path.to_path_buf(),
                 message: format!("topic '{}' message {ordinal}: {what}", ch.topic),
             };
-            match role {
-                Role::Color | Role::Depth | Role::Labels => {
-                    let img: ImageMsg = cdr::decode(&m.data).map_err(bad)?;
-                    img.validate().map_err(bad)?;
-                    let ok = match role {
-                        Role::Color => matches!(img.encoding.as_str(), "rgb8" | "bgr8"),
-                        Role::Depth => {
-                            matches!(img.encoding.as_str(), "16UC1" | "mono16" | "32FC1")
+            let image_transport = match role {
+                Role::Image { role: r, fallback } => {
+                    let checked_transport = match checked.get(&ch.id) {
+                        Some(&t) => Ok(t),
+                        None => check_image_channel(path, ch, r != ImageRole::Labels),
+                    };
+                    let t = match (checked_transport, fallback) {
+                        (Ok(t), _) => t,
+                        (Err(e), false) => return Err(e),
+                        (Err(e), true) => {
+                            let slot = &mut fallback_slot(&mut fallbacks, r).1;
+                            slot.get_or_insert(e);
+                            continue;
                         }
-                        _ => matches!(img.encoding.as_str(), "mono8" | "8UC1"),
                     };
-                    if !ok {
-                        let want = match role {
-                            Role::Color => "rgb8 or bgr8",
-                            Role::Depth => "16UC1 (mm) or 32FC1 (m)",
-                            _ => "mono8",
-                        };
-                        return Err(bad(format!(
-                            "image encoding '{}' cannot be used here; expected {want}",
-                            img.encoding
-                        )));
+                    checked.insert(ch.id, t);
+                    Some(t)
+                }
+                _ => {
+                    if checked.insert(ch.id, ImageTransport::Raw).is_none() {
+                        check_channel(path, ch, role.type_names())?;
                     }
-                    let entry = ImageEntry {
+                    None
+                }
+            };
+            match role {
+                Role::Image { role: r, fallback } => {
+                    let t = image_transport.expect("image channel checked");
+                    let entry = transport::peek(r, t, &m.data).map(|p| ImageEntry {
                         ordinal,
-                        stamp_ns: stamp_or_log_time(img.header.stamp.to_nanos(), m.log_time),
-                        width: img.width,
-                        height: img.height,
-                        encoding: img.encoding.clone(),
-                    };
-                    match role {
-                        Role::Color => log.color.push(entry),
-                        Role::Depth => log.depth.push(entry),
-                        _ => log.labels.push(entry),
+                        stamp_ns: stamp_or_log_time(p.stamp.to_nanos(), m.log_time),
+                        width: p.width,
+                        height: p.height,
+                        encoding: p.encoding,
+                        transport: t,
+                    });
+                    match (entry, fallback) {
+                        (Ok(e), false) => match r {
+                            ImageRole::Color => log.color.push(e),
+                            ImageRole::Depth => log.depth.push(e),
+                            ImageRole::Labels => log.labels.push(e),
+                        },
+                        (Ok(e), true) => fallback_slot(&mut fallbacks, r).0.push(e),
+                        (Err(what), false) => return Err(bad(what)),
+                        (Err(what), true) => {
+                            fallback_slot(&mut fallbacks, r).1.get_or_insert(bad(what));
+                        }
                     }
                 }
                 Role::CameraInfo => {
@@ -327,6 +393,28 @@ impl InspectionLog {
             }
         }
         log.tf.finish();
+        let [color_fallback, depth_fallback] = fallbacks;
+        for (role, (entries, error)) in [
+            (ImageRole::Color, color_fallback),
+            (ImageRole::Depth, depth_fallback),
+        ] {
+            let (images, topic) = match role {
+                ImageRole::Color => (&mut log.color, &mut log.topics.color),
+                _ => (&mut log.depth, &mut log.topics.depth),
+            };
+            if !images.is_empty() || (entries.is_empty() && error.is_none()) {
+                continue;
+            }
+            if let Some(e) = error {
+                return Err(e);
+            }
+            let used = role.compressed_topic(topic).expect("colour or depth");
+            log.fallbacks.push(TopicFallback {
+                asked: std::mem::replace(topic, used.clone()),
+                used,
+            });
+            *images = entries;
+        }
         for v in [&mut log.color, &mut log.depth, &mut log.labels] {
             v.sort_by_key(|e| (e.stamp_ns, e.ordinal));
         }
@@ -348,6 +436,41 @@ impl InspectionLog {
         let first = self.stats.iter().map(|s| s.first_ns).min()?;
         let last = self.stats.iter().map(|s| s.last_ns).max()?;
         Some((first, last))
+    }
+
+    /// How the colour images are stored.
+    pub fn color_source(&self) -> ImageSource {
+        self.image_source(&self.color, &self.topics.color)
+    }
+
+    /// How the depth images are stored.
+    pub fn depth_source(&self) -> ImageSource {
+        self.image_source(&self.depth, &self.topics.depth)
+    }
+
+    fn image_source(&self, entries: &[ImageEntry], topic: &str) -> ImageSource {
+        let mut formats: Vec<String> = Vec::new();
+        for e in entries {
+            if !formats.contains(&e.encoding) {
+                formats.push(e.encoding.clone());
+            }
+        }
+        let transport = entries.first().map(|e| e.transport);
+        let lossy = transport == Some(ImageTransport::Compressed)
+            && formats
+                .iter()
+                .any(|f| CompressedColor::parse(f).is_ok_and(|c| c.lossy()));
+        ImageSource {
+            topic: topic.to_string(),
+            fallback_from: self
+                .fallbacks
+                .iter()
+                .find(|f| f.used == topic)
+                .map(|f| f.asked.clone()),
+            transport,
+            formats,
+            lossy,
+        }
     }
 
     /// Statistics of `topic`, if present.

@@ -4,6 +4,8 @@
 
 /// `sensor_msgs/msg/Image`.
 pub const IMAGE: &str = "sensor_msgs/msg/Image";
+/// `sensor_msgs/msg/CompressedImage` (image_transport's compressed and compressedDepth topics).
+pub const COMPRESSED_IMAGE: &str = "sensor_msgs/msg/CompressedImage";
 /// `sensor_msgs/msg/CameraInfo`.
 pub const CAMERA_INFO: &str = "sensor_msgs/msg/CameraInfo";
 /// `sensor_msgs/msg/JointState`.
@@ -24,6 +26,9 @@ pub fn definition(type_name: &str) -> Option<String> {
             "std_msgs/Header header\nuint32 height\nuint32 width\nstring encoding\n\
              uint8 is_bigendian\nuint32 step\nuint8[] data\n{head_time}"
         ),
+        COMPRESSED_IMAGE => {
+            format!("std_msgs/Header header\nstring format\nuint8[] data\n{head_time}")
+        }
         CAMERA_INFO => format!(
             "std_msgs/Header header\nuint32 height\nuint32 width\nstring distortion_model\n\
              float64[] d\nfloat64[9] k\nfloat64[9] r\nfloat64[12] p\nuint32 binning_x\n\

@@ -2,7 +2,9 @@
 //! schema per message type with encoding `ros2msg` and the message definition text, channels with
 //! message encoding `cdr` and the `offered_qos_profiles` metadata, little-endian CDR messages with
 //! log time = header stamp, zstd (or lz4) compressed chunks, and the summary with statistics and
-//! indexes. The file is written to a temporary file beside the target and renamed when finished,
+//! indexes. Colour and depth are raw `sensor_msgs/msg/Image` or, as image_transport publishes
+//! them, `sensor_msgs/msg/CompressedImage` (JPEG/PNG colour on `<topic>/compressed`,
+//! compressedDepth on `<topic>/compressedDepth`: [`ImageCompression`]). The file is written to a temporary file beside the target and renamed when finished,
 //! so a log is there whole or not at all.
 
 use std::collections::{BTreeMap, HashMap};
@@ -14,6 +16,8 @@ use serde::Serialize;
 
 use super::camera_info::CameraInfoMsg;
 use super::cdr;
+use super::compressed::{self, ColorCodec, CompressedColor, CompressedImageMsg};
+use super::compressed_depth::{CompressedDepth, DepthCodec, DepthValues};
 use super::header::Time;
 use super::image::EncodedImage;
 use super::joint_state::JointStateMsg;
@@ -42,6 +46,45 @@ pub enum DepthEncoding {
     Millimetres16,
     /// `32FC1`, metres (lossless for the crate's f32 depth).
     Metres32,
+}
+
+/// How the colour and depth images of a written log are stored.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ImageCompression {
+    /// `sensor_msgs/msg/Image` (rgb8; 16UC1 or 32FC1) on the raw topics.
+    #[default]
+    Raw,
+    /// PNG colour (lossless) on `<colour>/compressed` and 16-bit compressedDepth PNG depth on
+    /// `<depth>/compressedDepth`.
+    Png,
+    /// JPEG colour at `quality` (1–100, 4:2:0) on `<colour>/compressed`, depth as for `Png`.
+    Jpeg {
+        /// JPEG quality, 1–100 (image_transport's default is 95).
+        quality: u8,
+    },
+}
+
+impl ImageCompression {
+    /// The topics image_transport would publish these images on, from the raw `topics`.
+    pub fn topics(&self, topics: &Topics) -> Topics {
+        match self {
+            ImageCompression::Raw => topics.clone(),
+            _ => Topics {
+                color: format!("{}/compressed", topics.color),
+                depth: format!("{}/compressedDepth", topics.depth),
+                ..topics.clone()
+            },
+        }
+    }
+
+    /// `raw`, `png` or `jpeg q<quality>`.
+    pub fn describe(&self) -> String {
+        match self {
+            ImageCompression::Raw => "raw".into(),
+            ImageCompression::Png => "png".into(),
+            ImageCompression::Jpeg { quality } => format!("jpeg q{quality}"),
+        }
+    }
 }
 
 const QOS_RELIABLE: &str = "- history: 3\n  depth: 0\n  reliability: 1\n  durability: 2\n  deadline:\n    sec: 2147483647\n    nsec: 4294967295\n  lifespan:\n    sec: 2147483647\n    nsec: 4294967295\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: 2147483647\n    nsec: 4294967295\n  avoid_ros_namespace_conventions: false\n";
@@ -198,6 +241,63 @@ impl LogWriter {
     pub fn write_color(&mut self, stamp_ns: i64, rgb: &RgbImage, frame_id: &str) -> Result<()> {
         let topic = self.topics.color.clone();
         self.write_image(&topic, stamp_ns, &EncodedImage::rgb8(rgb), frame_id)
+    }
+
+    /// A `sensor_msgs/msg/CompressedImage` on `topic`.
+    pub fn write_compressed_image(
+        &mut self,
+        topic: &str,
+        stamp_ns: i64,
+        format: &str,
+        data: &[u8],
+        frame_id: &str,
+    ) -> Result<()> {
+        let msg = CompressedImageMsg::new(Time::from_nanos(stamp_ns), frame_id, format, data);
+        self.write_message(topic, schema::COMPRESSED_IMAGE, stamp_ns, &msg)
+    }
+
+    /// A colour image on the colour topic, raw (`rgb8`) or compressed as image_transport's
+    /// "compressed" publisher does (format `rgb8; <codec> compressed bgr8`).
+    pub fn write_color_as(
+        &mut self,
+        stamp_ns: i64,
+        rgb: &RgbImage,
+        compression: ImageCompression,
+        frame_id: &str,
+    ) -> Result<()> {
+        let (codec, data) = match compression {
+            ImageCompression::Raw => return self.write_color(stamp_ns, rgb, frame_id),
+            ImageCompression::Png => (ColorCodec::Png, compressed::encode_png(rgb)),
+            ImageCompression::Jpeg { quality } => {
+                (ColorCodec::Jpeg, compressed::encode_jpeg(rgb, quality))
+            }
+        };
+        let data = data.map_err(|e| io_err(&self.path, e))?;
+        let topic = self.topics.color.clone();
+        let format = CompressedColor::format_for_rgb8(codec);
+        self.write_compressed_image(&topic, stamp_ns, format, &data, frame_id)
+    }
+
+    /// A depth image on the depth topic as compressed_depth_image_transport publishes it
+    /// (`16UC1` or `32FC1`; PNG or RVL after the ConfigHeader).
+    pub fn write_depth_compressed(
+        &mut self,
+        stamp_ns: i64,
+        depth: &DepthImage,
+        encoding: DepthEncoding,
+        codec: DepthCodec,
+        frame_id: &str,
+    ) -> Result<()> {
+        let format = CompressedDepth {
+            values: match encoding {
+                DepthEncoding::Millimetres16 => DepthValues::Millimetres16,
+                DepthEncoding::Metres32 => DepthValues::InverseDepth32,
+            },
+            codec,
+        };
+        let data = format.encode(depth).map_err(|e| io_err(&self.path, e))?;
+        let topic = self.topics.depth.clone();
+        self.write_compressed_image(&topic, stamp_ns, format.format_string(), &data, frame_id)
     }
 
     /// A depth image on the depth topic.

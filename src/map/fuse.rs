@@ -26,7 +26,7 @@ use crate::classify::Classifier;
 use crate::classify::PredictionMode;
 use crate::error::{Error, Result};
 use crate::frame::IGNORE_LABEL;
-use crate::log::{InspectionLog, SyncOptions, SyncedFrame, Topics};
+use crate::log::{ImageSource, InspectionLog, SyncOptions, SyncedFrame, Topics};
 use crate::reflectance::LightSource;
 use crate::robot::RobotModel;
 use crate::single_view::{SingleView, SingleViewAnalyser};
@@ -68,6 +68,10 @@ pub struct FrameReport {
 pub struct FuseReport {
     /// The run name.
     pub run: String,
+    /// Where and how the colour images were read (topic, raw or compressed, lossy).
+    pub color_source: ImageSource,
+    /// Where and how the depth images were read.
+    pub depth_source: ImageSource,
     /// Colour images in the log.
     pub color_images: usize,
     /// Frames fused.
@@ -127,6 +131,7 @@ pub fn fuse_log(
         )
     });
     let log = InspectionLog::open(path, &options.topics)?;
+    let (color_source, depth_source) = (log.color_source(), log.depth_source());
     let mut sync = options.sync.clone();
     let mut needed: Vec<String> = sync.joints.take().unwrap_or_default();
     needed.extend(chain.variable_names().iter().cloned());
@@ -322,6 +327,8 @@ pub fn fuse_log(
     *map = work;
     Ok(FuseReport {
         run,
+        color_source,
+        depth_source,
         color_images: sync_report.color_images,
         frames_used: reports.len(),
         frames_dropped: dropped,

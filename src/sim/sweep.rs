@@ -11,6 +11,10 @@
 //! sees. The arm follows a [`DwellTrajectory`] through the solutions; joint states are written
 //! at `joint_rate_hz`, and each image (rendered from the FK pose of the logged joints, so log and
 //! truth agree exactly) in the middle of its dwell, with camera info and ground-truth labels.
+//! Colour and depth are written raw (`sensor_msgs/msg/Image`) or, with
+//! [`SweepOptions::image_compression`], on image_transport's compressed topics (JPEG or PNG
+//! colour on `/camera/color/image_raw/compressed`, compressedDepth PNG depth on
+//! `/camera/depth/image_raw/compressedDepth`).
 //! The truth sidecar ([`SweepTruth`]) records the structure, the poses and the light.
 
 use std::path::Path;
@@ -24,7 +28,9 @@ use super::truth::PoseJson;
 use super::view::camera_looking_at_up;
 use crate::error::{Error, Result};
 use crate::frame::CameraIntrinsics;
+use crate::log::compressed_depth::DepthCodec;
 use crate::log::tf::TransformStampedMsg;
+use crate::log::writer::ImageCompression;
 use crate::log::{header::Time, DepthEncoding, LogWriter, Topics};
 use crate::reflectance::LightSource;
 use crate::robot::{DwellTrajectory, IkOptions, JointPositions, RobotModel};
@@ -77,6 +83,8 @@ pub struct SweepOptions {
     /// Light link (its pose in the camera frame is the light position); None = the renderer's
     /// default offset.
     pub light_link: Option<String>,
+    /// How colour and depth are stored (raw by default).
+    pub image_compression: ImageCompression,
 }
 
 impl Default for SweepOptions {
@@ -99,6 +107,7 @@ impl Default for SweepOptions {
             start_ns: 1_750_000_000_000_000_000,
             camera_link: "camera_color_optical_frame".into(),
             light_link: Some("light_link".into()),
+            image_compression: ImageCompression::Raw,
         }
     }
 }
@@ -168,10 +177,17 @@ pub struct SweepTruth {
     pub depth_noise: bool,
     /// Depth holes on.
     pub depth_holes: bool,
+    /// How the images are stored: `raw`, `png` or `jpeg q<quality>` (older sidecars: raw).
+    #[serde(default = "raw_transport")]
+    pub image_transport: String,
     /// The images.
     pub frames: Vec<SweepFrameTruth>,
     /// Views skipped as unreachable.
     pub skipped: Vec<SkippedView>,
+}
+
+fn raw_transport() -> String {
+    ImageCompression::Raw.describe()
 }
 
 struct View {
@@ -411,7 +427,7 @@ pub fn simulate_sweep_with_progress(
         o.max_joint_speed,
     )?;
     let names = chain.variable_names().to_vec();
-    let topics = Topics::default();
+    let topics = o.image_compression.topics(&Topics::default());
     let frame_id = o.camera_link.clone();
     let mut w = LogWriter::create(out, &topics)?;
     w.write_tf(
@@ -445,13 +461,23 @@ pub fn simulate_sweep_with_progress(
             let ro = o.render.with_seed(o.render.seed.wrapping_add(i as u64));
             let r = render(scene, &o.camera, &camera_to_world, &light, &ro);
             w.write_camera_info(stamp, &o.camera, &frame_id)?;
-            w.write_color(stamp, &r.frame.rgb, &frame_id)?;
-            w.write_depth(
-                stamp,
-                &r.frame.depth,
-                DepthEncoding::Millimetres16,
-                &frame_id,
-            )?;
+            w.write_color_as(stamp, &r.frame.rgb, o.image_compression, &frame_id)?;
+            if o.image_compression == ImageCompression::Raw {
+                w.write_depth(
+                    stamp,
+                    &r.frame.depth,
+                    DepthEncoding::Millimetres16,
+                    &frame_id,
+                )?;
+            } else {
+                w.write_depth_compressed(
+                    stamp,
+                    &r.frame.depth,
+                    DepthEncoding::Millimetres16,
+                    DepthCodec::Png,
+                    &frame_id,
+                )?;
+            }
             let mut counts = vec![0u64; scene.class_names().len()];
             if let Some(l) = &r.frame.labels {
                 w.write_labels(stamp, l, &frame_id)?;
@@ -504,6 +530,7 @@ pub fn simulate_sweep_with_progress(
         rgb_noise: o.render.rgb_noise,
         depth_noise: o.render.depth_noise,
         depth_holes: o.render.depth_holes,
+        image_transport: o.image_compression.describe(),
         frames,
         skipped,
     };
