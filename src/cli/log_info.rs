@@ -184,7 +184,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     println!("topics:");
     for s in &log.stats {
         println!(
-            "  {:<34} {:<28} {:>7} msgs  {:.3} s",
+            "  {:<40} {:<32} {:>7} msgs  {:.3} s",
             s.topic,
             s.schema,
             s.count,

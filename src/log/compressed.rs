@@ -106,9 +106,11 @@ impl CompressedColor {
         };
         let codec = match codec_of(codec) {
             Some(c) => c,
-            None if codec == "tiff" || codec == "qoi" => return Err(format!(
+            None if codec == "tiff" || codec == "qoi" => {
+                return Err(format!(
                 "compressed colour format '{format}': {codec} is not supported (only jpeg and png)"
-            )),
+            ))
+            }
             None => return Err(unknown()),
         };
         let swapped = match words.next() {
