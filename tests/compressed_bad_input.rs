@@ -101,7 +101,7 @@ fn bad_compressed_images_are_one_line_errors() {
     let grey_png = {
         let mut v = Vec::new();
         image::codecs::png::PngEncoder::new(&mut v)
-            .write_image(&vec![7u8; W * H], W as u32, H as u32, ExtendedColorType::L8)
+            .write_image(&[7u8; W * H], W as u32, H as u32, ExtendedColorType::L8)
             .unwrap();
         v
     };
