@@ -1,18 +1,23 @@
 //! Read and decode a 30-frame 640×480 colour + depth log (16UC1 depth, zstd chunks, joint states
 //! at 100 Hz), both passes: index, synchronise, decode every frame. Goal ≤ 0.5 s.
 //! The images are noisy (a hash per pixel), so zstd cannot shrink them much: a worst case.
+//! The same images also as image_transport's compressed topics (PNG colour + compressedDepth PNG
+//! depth; JPEG q95 colour + compressedDepth PNG depth), read through the default topics'
+//! fallback: the cost of decoding PNG and JPEG.
 // criterion_group! generates an undocumented pub fn
 #![allow(missing_docs)]
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use surfmap::frame::{CameraIntrinsics, DepthImage, RgbImage};
+use surfmap::log::compressed_depth::DepthCodec;
+use surfmap::log::writer::ImageCompression;
 use surfmap::log::{read_frames, DepthEncoding, LogWriter, SyncOptions, Topics};
 use surfmap::robot::JointPositions;
 use surfmap::sim::rng::mix64 as hash;
 
-fn write_log(path: &std::path::Path) {
+fn write_log(path: &std::path::Path, compression: ImageCompression) {
     let (w, h) = (640usize, 480usize);
-    let mut wr = LogWriter::create(path, &Topics::default()).unwrap();
+    let mut wr = LogWriter::create(path, &compression.topics(&Topics::default())).unwrap();
     let cam = CameraIntrinsics::centred(w as u32, h as u32, 525.0);
     let t0 = 1_700_000_000_000_000_000i64;
     let names = ["j1", "j2", "j3", "j4", "j5", "j6"];
@@ -33,29 +38,43 @@ fn write_log(path: &std::path::Path) {
             *z = (700 + (hash(i as u64 ^ (k << 40)) % 8)) as f32 * 1e-3;
         }
         wr.write_camera_info(t, &cam, "c").unwrap();
-        wr.write_color(t, &rgb, "c").unwrap();
-        wr.write_depth(t, &depth, DepthEncoding::Millimetres16, "c")
-            .unwrap();
+        wr.write_color_as(t, &rgb, compression, "c").unwrap();
+        if compression == ImageCompression::Raw {
+            wr.write_depth(t, &depth, DepthEncoding::Millimetres16, "c")
+                .unwrap();
+        } else {
+            let (e, codec) = (DepthEncoding::Millimetres16, DepthCodec::Png);
+            wr.write_depth_compressed(t, &depth, e, codec, "c").unwrap();
+        }
     }
     wr.finish().unwrap();
 }
 
 fn bench(c: &mut Criterion) {
     let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("bench.mcap");
-    write_log(&path);
-    let size = std::fs::metadata(&path).unwrap().len();
-    eprintln!("log: {} bytes", size);
     let mut g = c.benchmark_group("log_read");
     g.sample_size(10);
-    g.bench_function("read_decode_30_frames_640x480", |b| {
-        b.iter(|| {
-            let (frames, _) =
-                read_frames(&path, &Topics::default(), &SyncOptions::default()).unwrap();
-            assert_eq!(frames.len(), 30);
-            frames
-        })
-    });
+    for (name, compression) in [
+        ("read_decode_30_frames_640x480", ImageCompression::Raw),
+        ("read_decode_30_frames_640x480_png", ImageCompression::Png),
+        (
+            "read_decode_30_frames_640x480_jpeg",
+            ImageCompression::Jpeg { quality: 95 },
+        ),
+    ] {
+        let path = dir.path().join(format!("{name}.mcap"));
+        write_log(&path, compression);
+        let size = std::fs::metadata(&path).unwrap().len();
+        eprintln!("{name}: log of {size} bytes");
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                let (frames, _) =
+                    read_frames(&path, &Topics::default(), &SyncOptions::default()).unwrap();
+                assert_eq!(frames.len(), 30);
+                frames
+            })
+        });
+    }
     g.finish();
 }
 
