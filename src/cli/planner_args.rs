@@ -17,7 +17,9 @@ pub struct PlannerArgs {
     /// Calibrated light (light.json); default: the URDF's light_link under the camera frame.
     #[arg(long)]
     pub light: Option<PathBuf>,
-    /// The measured observation model.
+    /// The measured observation model (what one view does to the map's belief; `simulate inspect
+    /// --measure-model` writes one). The default is the repository's file, relative to the working
+    /// directory: run from the repository's top folder or give the path.
     #[arg(long, default_value = "datasets/observation_model.json")]
     pub observation_model: PathBuf,
     /// Channels of the surfels at an edge of the structure: `pooled` (one channel per bin for
