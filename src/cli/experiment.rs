@@ -12,7 +12,9 @@ pub struct Args {
     /// Folder with plane.json and multi_planes.json.
     #[arg(long, default_value = "maps")]
     pub maps: PathBuf,
-    /// Output folder for experiment.json, experiment.md and observation_model.json.
+    /// Output folder (created) for experiment.json, experiment.md (the tables) and
+    /// observation_model.json (per feature and Experiment 1 sample: distance, incidence, accuracy,
+    /// coverage; not the planner's model of the same name). Without it the tables are only printed.
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Image width, pixels.
