@@ -1,7 +1,7 @@
 //! Bounded random-input fuzzing of the compressed image decoders on stable Rust: mutations (bit
 //! flips, extreme bytes, truncations, insertions, huge size fields) of valid CDR
 //! `sensor_msgs/msg/CompressedImage` messages — PNG and JPEG colour, compressedDepth PNG and
-//! RVL of 16UC1 and 32FC1 depth — peeked and decoded as colour and as depth exactly as the log
+//! RVL of 16UC1 and 32FC1 depth, the plain transport's 16-bit depth PNG — peeked and decoded as colour and as depth exactly as the log
 //! reader's two passes do. Any input must give Ok or Err: a panic fails the test. A fixed number
 //! of inputs from a fixed seed (deterministic, a few seconds).
 
@@ -46,6 +46,8 @@ fn seeds() -> Vec<Vec<u8>> {
         ),
         msg("jpeg", &encode_jpeg(&rgb, 40).unwrap()),
     ];
+    let bare = CompressedDepth::parse("16UC1; png compressed ").unwrap();
+    out.push(msg(bare.format_string(), &bare.encode(&depth).unwrap()));
     for values in [DepthValues::Millimetres16, DepthValues::InverseDepth32] {
         for codec in [DepthCodec::Png, DepthCodec::Rvl] {
             let f = CompressedDepth { values, codec };

@@ -2,8 +2,8 @@
 //! written raw and written with PNG colour + compressedDepth PNG depth fuses to the same map
 //! (PNG is lossless: every surfel's belief bit for bit); a JPEG sweep fuses and `surfmap log`
 //! and `surfmap fuse` name the compressed topics, the fallback from the default raw topics and
-//! the JPEG caveat; hand-made logs with RVL and 32FC1 inverse-depth compressedDepth read back as
-//! written.
+//! the JPEG caveat; hand-made logs with RVL and 32FC1 inverse-depth compressedDepth, and a 16UC1
+//! depth topic in the plain "compressed" transport's PNG, read back as written.
 
 mod common;
 
@@ -163,14 +163,29 @@ fn jpeg_sweep_fuses_and_the_reports_name_the_compressed_topics() {
 fn rvl_and_inverse_depth_read_back_as_written() {
     let dir = tempfile::tempdir().unwrap();
     let (w, h) = (16, 12);
-    for (name, encoding, codec) in [
-        ("rvl16.mcap", DepthEncoding::Millimetres16, DepthCodec::Rvl),
-        ("png32.mcap", DepthEncoding::Metres32, DepthCodec::Png),
-        ("rvl32.mcap", DepthEncoding::Metres32, DepthCodec::Rvl),
+    let (cd, c) = (
+        "/camera/depth/image_raw/compressedDepth",
+        "/camera/depth/image_raw/compressed",
+    );
+    for (name, encoding, codec, topic) in [
+        (
+            "rvl16.mcap",
+            DepthEncoding::Millimetres16,
+            DepthCodec::Rvl,
+            cd,
+        ),
+        ("png32.mcap", DepthEncoding::Metres32, DepthCodec::Png, cd),
+        ("rvl32.mcap", DepthEncoding::Metres32, DepthCodec::Rvl, cd),
+        (
+            "bare16.mcap",
+            DepthEncoding::Millimetres16,
+            DepthCodec::BarePng,
+            c,
+        ),
     ] {
         let path = dir.path().join(name);
         let topics = Topics {
-            depth: "/camera/depth/image_raw/compressedDepth".into(),
+            depth: topic.into(),
             ..Topics::default()
         };
         let mut wr = LogWriter::create(&path, &topics).unwrap();
@@ -186,7 +201,13 @@ fn rvl_and_inverse_depth_read_back_as_written() {
         wr.write_depth_compressed(t, &depth, encoding, codec, "c")
             .unwrap();
         wr.finish().unwrap();
-        let (frames, plan) = read_frames(&path, &Topics::default(), &SyncOptions::default())
+        // compressedDepth through the default topic's fallback, the plain PNG by its name
+        let read = if topic == cd {
+            Topics::default()
+        } else {
+            topics
+        };
+        let (frames, plan) = read_frames(&path, &read, &SyncOptions::default())
             .unwrap_or_else(|e| panic!("{name}: {e}"));
         assert!(plan.dropped.is_empty(), "{name}: {:?}", plan.dropped);
         let back = &frames[0].frame.depth;

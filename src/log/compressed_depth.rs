@@ -18,6 +18,11 @@
 //! - RVL (`compressedDepth rvl`, [`super::rvl`]): after the header, `uint32 cols`, `uint32 rows`,
 //!   then the RVL stream of the same 16-bit values.
 //!
+//! A 16UC1 depth topic published through the plain "compressed" transport instead
+//! (`compressed_publisher.cpp` with format `png`: `"16UC1; png compressed "`, a 16-bit grey PNG
+//! of the millimetres with no ConfigHeader) is read too, as [`DepthCodec::BarePng`]; its JPEG
+//! (8-bit `mono8`) is refused.
+//!
 //! Every step checks sizes: the header, the PNG's size and bit depth (an 8-bit PNG cannot hold
 //! depth and is refused), the quantisation parameters (finite, `A > 0`, `B < 1`, so every
 //! `v ≥ 1` gives a positive depth), the RVL size and stream. Errors are one line saying what is
@@ -62,7 +67,8 @@ impl ConfigHeader {
                 "compressedDepth ConfigHeader has compression format {format}, expected \
                  {INV_DEPTH} (INV_DEPTH){}",
                 if data.starts_with(&[0x89, b'P', b'N', b'G']) {
-                    "; the data is a bare PNG: is this a 'compressed' topic, not 'compressedDepth'?"
+                    "; the data is a bare PNG without the header, as the plain 'compressed' \
+                     transport writes with format '16UC1; png compressed '"
                 } else {
                     ""
                 }
@@ -161,6 +167,8 @@ pub enum DepthCodec {
     Png,
     /// RVL ([`super::rvl`]).
     Rvl,
+    /// A 16-bit grey PNG without ConfigHeader (the "compressed" transport's `png` of 16UC1).
+    BarePng,
 }
 
 /// What the `format` string of a compressedDepth image says.
@@ -182,6 +190,7 @@ impl CompressedDepth {
         let codec = match rest {
             None | Some("compressedDepth") | Some("compressedDepth png") => DepthCodec::Png,
             Some("compressedDepth rvl") => DepthCodec::Rvl,
+            Some("png compressed") | Some("png compressed mono16") => DepthCodec::BarePng,
             Some(r) if r.contains("jpeg") => {
                 return Err(format!(
                     "compressed depth format '{format}': JPEG cannot carry depth (lossy, 8-bit)"
@@ -205,6 +214,12 @@ impl CompressedDepth {
                 ))
             }
         };
+        if (values, codec) == (DepthValues::InverseDepth32, DepthCodec::BarePng) {
+            return Err(format!(
+                "compressed depth format '{format}': 32FC1 depth has no plain PNG form (use \
+                 compressedDepth)"
+            ));
+        }
         Ok(CompressedDepth { values, codec })
     }
 
@@ -215,11 +230,15 @@ impl CompressedDepth {
             (DepthValues::Millimetres16, DepthCodec::Rvl) => "16UC1; compressedDepth rvl",
             (DepthValues::InverseDepth32, DepthCodec::Png) => "32FC1; compressedDepth png",
             (DepthValues::InverseDepth32, DepthCodec::Rvl) => "32FC1; compressedDepth rvl",
+            (_, DepthCodec::BarePng) => "16UC1; png compressed ",
         }
     }
 
     /// Check the header (and, for 32FC1, its parameters); the quantisation and the rest.
     fn split<'a>(&self, data: &'a [u8]) -> Result<(InverseDepthQuantisation, &'a [u8]), String> {
+        if self.codec == DepthCodec::BarePng {
+            return Ok((InverseDepthQuantisation { a: 0.0, b: 0.0 }, data));
+        }
         let header = ConfigHeader::parse(data)?;
         if self.values == DepthValues::InverseDepth32 {
             header.quantisation.check()?;
@@ -231,11 +250,11 @@ impl CompressedDepth {
     pub fn size(&self, data: &[u8]) -> Result<(u32, u32), String> {
         let (_, body) = self.split(data)?;
         match self.codec {
-            DepthCodec::Png => {
+            DepthCodec::Png | DepthCodec::BarePng => {
                 let d = png_decoder(body)?;
                 if d.color_type() != ColorType::L16 {
                     return Err(format!(
-                        "the compressedDepth PNG holds {:?} pixels; depth needs 16-bit grey (L16)",
+                        "the depth PNG holds {:?} pixels; depth needs 16-bit grey (L16)",
                         d.color_type()
                     ));
                 }
@@ -251,11 +270,11 @@ impl CompressedDepth {
         let (w, h) = self.size(data)?;
         let mut codes = vec![0u16; w as usize * h as usize];
         match self.codec {
-            DepthCodec::Png => {
+            DepthCodec::Png | DepthCodec::BarePng => {
                 let d = png_decoder(body)?;
                 let mut bytes = vec![0u8; 2 * codes.len()];
                 d.read_image(&mut bytes)
-                    .map_err(|e| format!("corrupt compressedDepth PNG: {e}"))?;
+                    .map_err(|e| format!("corrupt depth PNG: {e}"))?;
                 // image gives 16-bit samples in native byte order
                 for (c, b) in codes.iter_mut().zip(bytes.chunks_exact(2)) {
                     *c = u16::from_ne_bytes([b[0], b[1]]);
@@ -276,6 +295,9 @@ impl CompressedDepth {
 
     /// Encode `depth` as the publisher does (32FC1 with its default quantisation).
     pub fn encode(&self, depth: &DepthImage) -> Result<Vec<u8>, String> {
+        if (self.values, self.codec) == (DepthValues::InverseDepth32, DepthCodec::BarePng) {
+            return Err("32FC1 depth has no plain PNG form".into());
+        }
         let (q, codes) = match self.values {
             DepthValues::Millimetres16 => (
                 InverseDepthQuantisation { a: 0.0, b: 0.0 },
@@ -286,15 +308,18 @@ impl CompressedDepth {
                 (q, depth.data.iter().map(|&z| q.quantise(z)).collect())
             }
         };
-        let mut out = ConfigHeader {
-            format: INV_DEPTH,
-            quantisation: q,
-        }
-        .to_bytes()
-        .to_vec();
+        let mut out = match self.codec {
+            DepthCodec::BarePng => Vec::new(),
+            _ => ConfigHeader {
+                format: INV_DEPTH,
+                quantisation: q,
+            }
+            .to_bytes()
+            .to_vec(),
+        };
         let (w, h) = (depth.width as u32, depth.height as u32);
         match self.codec {
-            DepthCodec::Png => {
+            DepthCodec::Png | DepthCodec::BarePng => {
                 let native: Vec<u8> = codes.iter().flat_map(|v| v.to_ne_bytes()).collect();
                 PngEncoder::new_with_quality(&mut out, CompressionType::Fast, FilterType::Adaptive)
                     .write_image(&native, w, h, ExtendedColorType::L16)
@@ -410,6 +435,16 @@ mod tests {
                 codec: DepthCodec::Rvl
             })
         );
+        assert_eq!(
+            p("16UC1; png compressed "),
+            Ok(CompressedDepth {
+                values: DepthValues::Millimetres16,
+                codec: DepthCodec::BarePng
+            })
+        );
+        assert!(p("32FC1; png compressed ")
+            .unwrap_err()
+            .contains("no plain PNG"));
         assert!(p("16UC1; compressedDepth zstd")
             .unwrap_err()
             .contains("unknown"));
@@ -424,6 +459,13 @@ mod tests {
     #[test]
     fn round_trips() {
         let z = depth();
+        let bare = CompressedDepth::parse("16UC1; png compressed ").unwrap();
+        let data = bare.encode(&z).unwrap();
+        assert!(data.starts_with(&[0x89, b'P', b'N', b'G']), "no header");
+        assert_eq!(
+            bare.decode(&data).unwrap().to_millimetres(),
+            z.to_millimetres()
+        );
         for codec in [DepthCodec::Png, DepthCodec::Rvl] {
             let mm = CompressedDepth {
                 values: DepthValues::Millimetres16,

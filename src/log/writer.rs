@@ -279,7 +279,8 @@ impl LogWriter {
     }
 
     /// A depth image on the depth topic as compressed_depth_image_transport publishes it
-    /// (`16UC1` or `32FC1`; PNG or RVL after the ConfigHeader).
+    /// (`16UC1` or `32FC1`; PNG or RVL after the ConfigHeader), or with [`DepthCodec::BarePng`]
+    /// as the plain "compressed" transport's `png` of 16UC1.
     pub fn write_depth_compressed(
         &mut self,
         stamp_ns: i64,
