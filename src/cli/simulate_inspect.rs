@@ -51,7 +51,8 @@ pub struct InspectArgs {
     #[arg(long, default_value = "camera_color_optical_frame")]
     pub camera_frame: String,
     /// Classifier model (model.json of `surfmap train`, K_d); default: train one on the
-    /// simulator's plane at 500 mm, 0° (paper 1's protocol) and save it in --out.
+    /// simulator's plane at 500 mm, 0° (paper 1's protocol; its sensor noise drawn with --seed, so
+    /// each seed trains its own model) and save it in --out.
     #[arg(long)]
     pub model: Option<PathBuf>,
     /// The scene the default classifier is trained on.
@@ -60,7 +61,8 @@ pub struct InspectArgs {
     /// Measure the observation model into this file instead of running the policies.
     #[arg(long)]
     pub measure_model: Option<PathBuf>,
-    /// Frames rendered to measure the observation model.
+    /// Frames rendered to measure the observation model (the repository's
+    /// datasets/observation_model.json was measured with 200).
     #[arg(long, default_value_t = 40)]
     pub measure_frames: usize,
     /// Output folder for inspect.json, inspect.csv, inspect.png (and model.json when trained).
