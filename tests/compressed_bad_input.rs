@@ -331,3 +331,55 @@ fn a_broken_compressed_topic_beside_good_raw_images_is_not_read() {
     ]);
     assert_eq!(code, 0, "{err}");
 }
+
+#[test]
+fn simulate_sweep_refuses_bad_image_transport_options() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("s.mcap");
+    let o = out.to_str().unwrap();
+    let base = [
+        "simulate",
+        "sweep",
+        "--robot",
+        "robots/ur5e_camera.urdf",
+        "--structure",
+        "maps/bridge_channel.json",
+        "--columns",
+        "1",
+        "--rows",
+        "1",
+        "--width",
+        "32",
+        "--height",
+        "24",
+        "--focal-px",
+        "26",
+        "--out",
+        o,
+    ];
+    for (extra, says) in [
+        (
+            &["--image-transport", "h264"][..],
+            "--image-transport 'h264'",
+        ),
+        (
+            &["--image-transport", "jpeg", "--jpeg-quality", "0"],
+            "--jpeg-quality 0",
+        ),
+        (
+            &["--image-transport", "png", "--jpeg-quality", "80"],
+            "--jpeg-quality needs",
+        ),
+        (&["--jpeg-quality", "80"], "--jpeg-quality needs"),
+        (
+            &["--image-transport", "jpeg", "--jpeg-quality", "300"],
+            "--jpeg-quality",
+        ),
+    ] {
+        let args: Vec<&str> = base.iter().chain(extra).copied().collect();
+        let (code, err) = run_surfmap(&args);
+        assert_eq!(code, 2, "{extra:?}: {err}");
+        assert!(err.contains(says), "{extra:?}: {err}");
+        assert!(!out.exists(), "{extra:?} wrote the log");
+    }
+}
