@@ -35,6 +35,7 @@ fn reachable(
             proposals: 1500,
             seed: 1 ^ 0x9001,
             cone_fraction: 1.0,
+            workspace: None,
         },
     );
     let (pool, _) = feasible_candidates(&poses, surfels, sensor, occ, rules, arm);

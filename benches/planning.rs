@@ -74,7 +74,38 @@ fn bench(c: &mut Criterion) {
         "UR5e IK on every pose (no reach bound): {all_ik:?} in {:?}",
         t.elapsed()
     );
+    // what `surfmap plan` and the closed loop's NBV propose: only where the arm can put the camera
+    let workspace = surfmap::plan::reach::Reachability::workspace(&arm);
+    let ws_poses = propose_poses(
+        surfels,
+        &rules,
+        &CandidateOptions {
+            proposals: 500,
+            workspace,
+            ..Default::default()
+        },
+    );
+    let t = std::time::Instant::now();
+    let (_, ws_stats) = feasible_candidates(&ws_poses, surfels, &sensor, &occ, &rules, &arm);
+    eprintln!(
+        "UR5e IK, proposals in the arm's workspace {workspace:?}: {ws_stats:?} in {:?}",
+        t.elapsed()
+    );
     let mut g = c.benchmark_group("planning");
+    g.bench_function("plan_500_workspace_candidates_ur5e_ik_and_greedy_10", |b| {
+        b.iter(|| {
+            let (cands, _) = feasible_candidates(&ws_poses, surfels, &sensor, &occ, &rules, &arm);
+            select_greedy(
+                &cands,
+                surfels,
+                &model,
+                &GreedyOptions {
+                    views: 10,
+                    ..Default::default()
+                },
+            )
+        })
+    });
     g.bench_function("plan_500_candidates_ur5e_ik_and_greedy_10", |b| {
         b.iter(|| {
             let (cands, _) = feasible_candidates(&poses, surfels, &sensor, &occ, &rules, &arm);

@@ -128,6 +128,7 @@ fn main() -> anyhow::Result<()> {
             proposals: pool,
             seed: seed ^ 0x0_7ac1e,
             cone_fraction: 1.0,
+            workspace: None,
         },
     );
     let (random, _) = feasible_candidates(

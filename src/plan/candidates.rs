@@ -12,7 +12,7 @@
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
 use rayon::prelude::*;
 
-use super::reach::{Reachability, Reached};
+use super::reach::{Reachability, Reached, Workspace};
 use super::surfels::PlanSurfel;
 use super::view::{look_at, Sensor, SurfelInView};
 use super::visibility::{camera_is_clear, visible_split, Occluder, VisibilityRules};
@@ -66,6 +66,10 @@ pub struct CandidateOptions {
     pub cone_fraction: f64,
     /// Seed of the sampler.
     pub seed: u64,
+    /// Where the camera can be at all ([`Reachability::workspace`]): targets no camera in it
+    /// sees within the working range get no proposal, and a drawn camera position outside it
+    /// is drawn again (within the attempts). `None`: anywhere.
+    pub workspace: Option<Workspace>,
 }
 
 impl Default for CandidateOptions {
@@ -74,6 +78,7 @@ impl Default for CandidateOptions {
             proposals: 500,
             cone_fraction: 0.8,
             seed: 1,
+            workspace: None,
         }
     }
 }
@@ -98,25 +103,37 @@ pub fn propose_poses_weighted(
     rules: &VisibilityRules,
     options: &CandidateOptions,
 ) -> Vec<Isometry3<f64>> {
-    let total: f64 = weights.iter().sum();
-    if surfels.is_empty() || weights.len() != surfels.len() || total.is_nan() || total <= 0.0 {
+    let range = &rules.range;
+    let in_sight = |s: &PlanSurfel| {
+        options
+            .workspace
+            .is_none_or(|w| w.may_see(&s.position, range.max_distance_m))
+    };
+    if surfels.is_empty() || weights.len() != surfels.len() {
         return Vec::new();
     }
     let mut cumulative = Vec::with_capacity(weights.len());
     let mut acc = 0.0;
-    for w in weights {
-        acc += w;
+    for (w, s) in weights.iter().zip(surfels) {
+        if in_sight(s) {
+            acc += w;
+        }
         cumulative.push(acc);
     }
+    let total = acc;
+    if total.is_nan() || total <= 0.0 {
+        return Vec::new();
+    }
     let mut rng = SplitMix64::new(options.seed);
-    let range = &rules.range;
     let cos_max = (range.max_incidence_deg * options.cone_fraction)
         .to_radians()
         .cos();
     let down = -Vector3::z();
     let mut poses = Vec::with_capacity(options.proposals);
     let mut attempts = 0;
-    while poses.len() < options.proposals && attempts < options.proposals * 10 {
+    // a workspace turns most draws near the edge of reach away: they cost only the draw
+    let max_attempts = options.proposals * if options.workspace.is_some() { 200 } else { 10 };
+    while poses.len() < options.proposals && attempts < max_attempts {
         attempts += 1;
         let x = rng.uniform() * total;
         let i = cumulative
@@ -140,6 +157,9 @@ pub fn propose_poses_weighted(
         let d = rng.range(range.min_distance_m + margin, range.max_distance_m - margin);
         let eye = s.position + dir * d;
         let roll = rng.below(4) as f64 * std::f64::consts::FRAC_PI_2;
+        if options.workspace.is_some_and(|w| !w.contains(&eye)) {
+            continue;
+        }
         let hint = if dir.z.abs() > 0.95 {
             Vector3::x()
         } else {
@@ -411,6 +431,53 @@ mod tests {
             feasible_candidates(&poses, &surfels, &sensor, &NoOcclusion, &rules, &FreeCamera);
         assert_eq!(stats.kept, 200);
         assert!(cands.iter().all(|c| !c.seen.is_empty()));
+    }
+
+    #[test]
+    fn a_workspace_keeps_every_camera_inside_and_aims_only_at_surfels_it_may_see() {
+        // a plate at z = 0 (x, y from 0 to 1.8 m), a ball 0.7 m above one corner
+        let surfels = plate(10, 0.2);
+        let rules = VisibilityRules::default();
+        let ball = Workspace {
+            centre: Point3::new(0.0, 0.0, 0.7),
+            radius_m: 0.35,
+        };
+        let options = CandidateOptions {
+            proposals: 300,
+            workspace: Some(ball),
+            ..Default::default()
+        };
+        let poses = propose_poses(&surfels, &rules, &options);
+        assert_eq!(poses.len(), 300);
+        let far = |p: &Point3<f64>| !ball.may_see(p, rules.range.max_distance_m);
+        assert!(
+            surfels.iter().any(|s| far(&s.position)),
+            "the test needs far surfels"
+        );
+        for p in &poses {
+            assert!(ball.contains(&Point3::from(p.translation.vector)), "{p:?}");
+            // the optical axis meets the plate at a surfel the ball may see
+            let z = p.rotation * Vector3::z();
+            let eye = p.translation.vector;
+            let hit = Point3::from(eye + z * (-eye.z / z.z));
+            assert!(!far(&hit), "aimed at {hit:?}");
+        }
+        // a ball holding everything changes nothing: the same draws, the same poses
+        let everywhere = CandidateOptions {
+            workspace: Some(Workspace {
+                centre: Point3::origin(),
+                radius_m: 100.0,
+            }),
+            ..options
+        };
+        let plain = CandidateOptions {
+            workspace: None,
+            ..options
+        };
+        assert_eq!(
+            propose_poses(&surfels, &rules, &everywhere),
+            propose_poses(&surfels, &rules, &plain)
+        );
     }
 
     #[test]

@@ -282,6 +282,7 @@ impl InspectWorld {
                 proposals: pool,
                 seed: seed ^ 0x9001,
                 cone_fraction: 1.0,
+                workspace: None,
             },
         );
         let (pool_views, _) = feasible_candidates(
@@ -414,6 +415,7 @@ impl InspectWorld {
                     proposals: 1,
                     seed: rng.next_u64(),
                     cone_fraction: 1.0,
+                    workspace: None,
                 },
             );
             if let Some(c) = poses.first().and_then(|p| self.feasible(p, seed)) {
@@ -570,6 +572,7 @@ impl InspectWorld {
                     let proposal = CandidateOptions {
                         proposals: options.candidates,
                         seed: rng.next_u64(),
+                        workspace: self.arm.workspace(),
                         ..Default::default()
                     };
                     let poses = if options.aimed_proposals {

@@ -1,5 +1,6 @@
 //! The whole next-best-view planning step as one call (what `surfmap plan` runs): propose
-//! candidate views at the uncertain and unseen surfels, keep the feasible ones (IK, collision,
+//! candidate views at the uncertain and unseen surfels (only where the arm can put the camera at
+//! all, [`super::reach::Workspace`]), keep the feasible ones (IK, collision,
 //! ray-cast visibility), add the ready feasible views of a [`CandidateLibrary`] (e.g. the
 //! coverage sweep's pass views, which also steer the proposals towards surfels known to be
 //! reachable and not yet confident), choose N greedily by expected information gain with
@@ -91,9 +92,14 @@ pub fn plan_views_with(
             surfels.len()
         )));
     }
+    // proposals only where the arm can put the camera (unless the options say where)
+    let proposal = CandidateOptions {
+        workspace: options.candidates.workspace.or(arm.workspace()),
+        ..options.candidates
+    };
     let poses = match &options.aimed {
-        Some(steer) => library.propose(&surfels.surfels, rules, &options.candidates, steer),
-        None => propose_poses(&surfels.surfels, rules, &options.candidates),
+        Some(steer) => library.propose(&surfels.surfels, rules, &proposal, steer),
+        None => propose_poses(&surfels.surfels, rules, &proposal),
     };
     let (fresh, mut stats) =
         feasible_candidates(&poses, &surfels.surfels, sensor, occluder, rules, arm);

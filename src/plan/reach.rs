@@ -31,6 +31,28 @@ pub struct Reached {
     pub camera_to_base: Isometry3<f64>,
 }
 
+/// A ball that holds every camera position the arm can reach (metres, the planning frame): a
+/// necessary condition only, used to spend proposals where a view can exist.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Workspace {
+    /// Centre of the ball.
+    pub centre: nalgebra::Point3<f64>,
+    /// Radius, metres.
+    pub radius_m: f64,
+}
+
+impl Workspace {
+    /// True unless the camera certainly cannot be at `eye`.
+    pub fn contains(&self, eye: &nalgebra::Point3<f64>) -> bool {
+        (eye - self.centre).norm() <= self.radius_m
+    }
+
+    /// True unless no camera in the ball sees `target` from at most `max_distance_m`.
+    pub fn may_see(&self, target: &nalgebra::Point3<f64>, max_distance_m: f64) -> bool {
+        (target - self.centre).norm() <= self.radius_m + max_distance_m
+    }
+}
+
 /// Something that knows which camera poses the arm can reach.
 pub trait Reachability: Sync {
     /// Names of the chain's joints, in the order of [`JointValues`].
@@ -44,6 +66,10 @@ pub trait Reachability: Sync {
     /// Speed limit of each joint, in [`JointValues`] order (rad/s, m/s; `f64::INFINITY` where
     /// none is known), for the travel time between views ([`super::travel::TravelCost`]).
     fn speed_limits(&self) -> Vec<f64>;
+    /// A ball holding every reachable camera position, if one is known (`None`: anywhere).
+    fn workspace(&self) -> Option<Workspace> {
+        None
+    }
 }
 
 /// A free-flying camera: every pose is reachable, the "joints" are the pose itself
@@ -214,6 +240,14 @@ impl Reachability for ArmReach {
     fn speed_limits(&self) -> Vec<f64> {
         self.chain.speed_limits().to_vec()
     }
+    /// The shoulder point's ball of radius `max_m` + the camera's distance from the wrist point
+    /// (+ the 1 cm slack of [`Self::reach`]'s pre-check): where [`ReachBound`] admits a camera.
+    fn workspace(&self) -> Option<Workspace> {
+        self.bound.map(|b| Workspace {
+            centre: b.shoulder_in_base,
+            radius_m: b.max_m + b.wrist_in_tip.coords.norm() + 0.01,
+        })
+    }
 }
 
 /// An arm whose base sits at `base_to_world` in a world frame: poses in and out are in the
@@ -249,11 +283,53 @@ impl<R: Reachability> Reachability for PlacedArm<R> {
     fn speed_limits(&self) -> Vec<f64> {
         self.arm.speed_limits()
     }
+    fn workspace(&self) -> Option<Workspace> {
+        self.arm.workspace().map(|w| Workspace {
+            centre: self.base_to_world * w.centre,
+            ..w
+        })
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_reachable_camera_lies_in_the_arms_workspace() {
+        let robot =
+            crate::robot::RobotModel::from_file(std::path::Path::new("robots/ur5e_camera.urdf"))
+                .unwrap();
+        let arm = ArmReach::new(robot.chain("camera_color_optical_frame").unwrap());
+        let ws = arm.workspace().expect("a revolute chain has a workspace");
+        let mut rng = crate::rng::SplitMix64::new(7);
+        let mut farthest = 0f64;
+        for _ in 0..5000 {
+            let q = JointValues(
+                (0..6)
+                    .map(|_| rng.range(-std::f64::consts::PI, std::f64::consts::PI))
+                    .collect(),
+            );
+            let eye = nalgebra::Point3::from(arm.forward(&q).translation.vector);
+            assert!(ws.contains(&eye), "{eye:?} outside {ws:?}");
+            farthest = farthest.max((eye - ws.centre).norm());
+        }
+        // not a vacuous ball: stretched-out arms come within 10 cm of its surface
+        assert!(
+            farthest > ws.radius_m - 0.1,
+            "{farthest} of {}",
+            ws.radius_m
+        );
+        // placed in a world frame, the ball moves with the base
+        let placed = PlacedArm {
+            arm: arm.clone(),
+            base_to_world: Isometry3::translation(1.0, 2.0, 3.0),
+        };
+        let w = placed.workspace().unwrap();
+        assert_eq!(w.radius_m, ws.radius_m);
+        assert!((w.centre - ws.centre - nalgebra::Vector3::new(1.0, 2.0, 3.0)).norm() < 1e-12);
+        assert_eq!(FreeCamera.workspace(), None);
+    }
 
     #[test]
     fn travel_is_the_largest_joint_change() {

@@ -303,6 +303,7 @@ fn coverage_views(
             proposals: 600,
             seed: 0x5eed,
             cone_fraction: 1.0,
+            workspace: None,
         },
     );
     let (pool, _) = feasible_candidates(&poses, surfels, &sensor, &occluder, &rules, &arm);
