@@ -231,10 +231,12 @@ pub fn score(world: &InspectWorld, map: &SurfelMap, confident: f64) -> (f64, f64
                 None => (1, 0, 0, 0, log_k),
             },
         )
-        .reduce(
-            || (0, 0, 0, 0, 0.0),
-            |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2, a.3 + b.3, a.4 + b.4),
-        );
+        // summed in surfel order (not rayon's tree), so the entropy is the same in every run
+        .collect::<Vec<_>>()
+        .into_iter()
+        .fold((0, 0, 0, 0, 0.0), |a, b| {
+            (a.0 + b.0, a.1 + b.1, a.2 + b.2, a.3 + b.3, a.4 + b.4)
+        });
     let n = n.max(1) as f64;
     (
         right as f64 / seen.max(1) as f64,

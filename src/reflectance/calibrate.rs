@@ -221,7 +221,11 @@ fn mean_var(samples: &[DiffuseSample], n: &Vector3<f64>, s: &Vector3<f64>) -> (f
                 (0.0, 0.0, 0.0)
             }
         })
-        .reduce(|| (0.0, 0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2));
+        // summed in sample order (not rayon's tree, which depends on the thread timing), so a
+        // calibration gives the same light in every run
+        .collect::<Vec<_>>()
+        .into_iter()
+        .fold((0.0, 0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2));
     if k < samples.len() as f64 {
         return (f64::NAN, f64::INFINITY);
     }
