@@ -18,7 +18,7 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run the whole offline job on the bundled structure (simulate, calibrate, train, fuse, export).
+    /// Run the whole offline job on the bundled structure (simulate, calibrate, train, fuse, export, evaluate, plan, report).
     Demo(cli::demo::Args),
     /// Locate the near-field light from a frame of a glossy plane (paper 1, eqs. 5–9).
     Calibrate(cli::calibrate::Args),
