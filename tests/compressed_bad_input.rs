@@ -1,8 +1,9 @@
 //! Wrong compressed image data in a log, through the real binary: every case is a one-line error
 //! on stderr naming the log, the topic and what is wrong, exit status 2, no panic, and no map
 //! written. Errors in the file headers (format string, signature, PNG header, ConfigHeader, bit
-//! depth, quantisation) are found by the first pass (`surfmap log info`); errors inside the
-//! pixel data (a cut PNG or RVL stream) by the second (`surfmap fuse`). A compressed image whose
+//! depth, quantisation) and cut files (a PNG without IEND, a JPEG without its end marker) are
+//! found by the first pass (`surfmap log info`); errors inside the pixel data (corrupt PNG data,
+//! a cut RVL stream) by the second (`surfmap fuse`). A compressed image whose
 //! size differs from the camera info's is dropped with its reason, as a raw one is, and a log
 //! left without a frame is the fuse error. A broken `<topic>/compressed` beside a good raw topic
 //! is not read at all.
@@ -109,6 +110,12 @@ fn bad_compressed_images_are_one_line_errors() {
     bad_ihdr[12..16].copy_from_slice(b"XXXX"); // the IHDR chunk's type
     let mut cut_png = good_png.clone();
     cut_png.truncate(good_png.len() - 30); // inside the pixel data, header intact
+    let mut flipped_png = good_png.clone();
+    let mid = good_png.len() / 2; // inside IDAT: the header reads, the pixels do not
+    flipped_png[mid] ^= 0x55;
+    let (rgb, _, _) = images(0, W, H);
+    let jpg = surfmap::log::compressed::encode_jpeg(&rgb, 90).unwrap();
+    let cut_jpg = jpg[..jpg.len() / 2].to_vec();
     let mut cut_rvl = rvl_depth();
     cut_rvl.truncate(30);
     let c = |f: &str, b: Vec<u8>| Payload(f.into(), b);
@@ -161,8 +168,22 @@ fn bad_compressed_images_are_one_line_errors() {
             "cut colour png",
             c(png_c, cut_png),
             png_depth(),
+            "log",
+            &[COLOR, "message 0", "PNG of", "cut short"],
+        ),
+        case(
+            "corrupt colour png data",
+            c(png_c, flipped_png),
+            png_depth(),
             "fuse",
             &[COLOR, "message 0", "corrupt PNG"],
+        ),
+        case(
+            "cut jpeg",
+            c("rgb8; jpeg compressed bgr8", cut_jpg),
+            png_depth(),
+            "log",
+            &[COLOR, "end-of-image marker FF D9"],
         ),
         case(
             "8-bit depth png",

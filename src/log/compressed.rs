@@ -151,6 +151,7 @@ impl CompressedColor {
         let (w, h) = match self.codec {
             ColorCodec::Jpeg => {
                 check_signature(data, ColorCodec::Jpeg)?;
+                check_complete(data, ColorCodec::Jpeg)?;
                 let f = jpeg_frame(data)?;
                 if f.components != 3 {
                     return Err(format!(
@@ -162,6 +163,7 @@ impl CompressedColor {
             }
             ColorCodec::Png => {
                 let d = png_decoder(data)?;
+                check_complete(data, ColorCodec::Png)?;
                 check_png_colour(&d)?;
                 d.dimensions()
             }
@@ -244,6 +246,28 @@ pub(crate) fn check_signature(data: &[u8], codec: ColorCodec) -> Result<(), Stri
             "with nothing".to_string()
         } else {
             head.join(" ")
+        }
+    ))
+}
+
+/// Check that the file ends as a complete one does: a JPEG with its end-of-image marker
+/// `FF D9` (the decoder fills a cut JPEG's missing blocks without an error), a PNG with its
+/// `IEND` chunk. Both are found in the first pass, before any pixel is decoded.
+pub(crate) fn check_complete(data: &[u8], codec: ColorCodec) -> Result<(), String> {
+    const IEND: [u8; 12] = [0, 0, 0, 0, b'I', b'E', b'N', b'D', 0xae, 0x42, 0x60, 0x82];
+    let (ok, what) = match codec {
+        ColorCodec::Jpeg => (data.ends_with(&[0xff, 0xd9]), "JPEG"),
+        ColorCodec::Png => (data.ends_with(&IEND), "PNG"),
+    };
+    if ok {
+        return Ok(());
+    }
+    Err(format!(
+        "the {what} of {} bytes is cut short: it does not end with its {} (truncated data)",
+        data.len(),
+        match codec {
+            ColorCodec::Jpeg => "end-of-image marker FF D9",
+            ColorCodec::Png => "IEND chunk",
         }
     ))
 }
@@ -476,7 +500,15 @@ mod tests {
         assert!(p.size(&[]).unwrap_err().contains("with nothing"));
         let mut cut = png.clone();
         cut.truncate(png.len() / 2);
-        assert!(p.decode(&cut).unwrap_err().contains("corrupt PNG"));
+        assert!(p.size(&cut).unwrap_err().contains("cut short"));
+        // A cut JPEG decodes without an error (its missing blocks filled): refused by its end.
+        let jpg = encode_jpeg(&rgb, 90).unwrap();
+        let j = CompressedColor::parse("jpeg").unwrap();
+        assert!(j.decode(&jpg).is_ok());
+        for cut in [jpg.len() - 1, jpg.len() - 2, jpg.len() / 2] {
+            let e = j.size(&jpg[..cut]).unwrap_err();
+            assert!(e.contains("end-of-image marker"), "{e}");
+        }
         // A grey PNG on the colour topic.
         let mut grey = Vec::new();
         PngEncoder::new(&mut grey)

@@ -31,7 +31,7 @@
 use image::codecs::png::{CompressionType, FilterType, PngEncoder};
 use image::{ColorType, ExtendedColorType, ImageDecoder, ImageEncoder};
 
-use super::compressed::{check_side, png_decoder};
+use super::compressed::{check_complete, check_side, png_decoder, ColorCodec};
 use super::rvl;
 use crate::frame::DepthImage;
 
@@ -252,6 +252,7 @@ impl CompressedDepth {
         match self.codec {
             DepthCodec::Png | DepthCodec::BarePng => {
                 let d = png_decoder(body)?;
+                check_complete(body, ColorCodec::Png)?;
                 if d.color_type() != ColorType::L16 {
                     return Err(format!(
                         "the depth PNG holds {:?} pixels; depth needs 16-bit grey (L16)",
@@ -502,9 +503,17 @@ mod tests {
         let z = depth();
         let mm = CompressedDepth::parse("16UC1; compressedDepth png").unwrap();
         let good = mm.encode(&z).unwrap();
-        // a cut PNG
+        // a cut PNG: refused by its missing IEND before decoding; corrupt pixel data when decoded
         let cut = &good[..good.len() - 20];
-        assert!(mm.decode(cut).unwrap_err().contains("corrupt"));
+        assert!(mm.size(cut).unwrap_err().contains("cut short"));
+        let mut flipped = good.clone();
+        let mid = CONFIG_HEADER_BYTES + (good.len() - CONFIG_HEADER_BYTES) / 2;
+        flipped[mid] ^= 0x55;
+        assert!(mm.size(&flipped).is_ok());
+        assert!(mm
+            .decode(&flipped)
+            .unwrap_err()
+            .contains("corrupt depth PNG"));
         // an 8-bit PNG after the header
         let mut eight = good[..CONFIG_HEADER_BYTES].to_vec();
         PngEncoder::new(&mut eight)
