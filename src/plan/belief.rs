@@ -148,6 +148,9 @@ pub struct Channel {
     p: Vec<f64>,
     /// Row-major M×K: the factors of outcome `o`, largest 1.
     factor: Vec<f64>,
+    /// `log2` of `factor` (−∞ for a zero factor), for the posterior entropies of
+    /// [`expected_information_gain`] without a logarithm per class and outcome.
+    log2_factor: Vec<f64>,
 }
 
 impl Channel {
@@ -163,7 +166,18 @@ impl Channel {
                 factor[o * k + c] = if max > 0.0 { col[c] / max } else { 1.0 };
             }
         }
-        Channel { k, m: k, p, factor }
+        Channel::new(k, k, p, factor)
+    }
+
+    fn new(k: usize, m: usize, p: Vec<f64>, factor: Vec<f64>) -> Self {
+        let log2_factor = factor.iter().map(|f| f.log2()).collect();
+        Channel {
+            k,
+            m,
+            p,
+            factor,
+            log2_factor,
+        }
     }
 
     /// A channel from outcome probabilities `prob_rows[c][o]` (each row normalised) and the mean
@@ -190,7 +204,7 @@ impl Channel {
             let max = u.iter().copied().fold(f64::NEG_INFINITY, f64::max);
             factor.extend(u.iter().map(|x| (x - max).exp()));
         }
-        Some(Channel { k, m, p, factor })
+        Some(Channel::new(k, m, p, factor))
     }
 
     /// The channel without the outcomes that no class returns with probability `min_prob` or
@@ -213,12 +227,7 @@ impl Channel {
             .iter()
             .flat_map(|&o| self.factors(o).iter().copied())
             .collect();
-        Channel {
-            k: self.k,
-            m,
-            p,
-            factor,
-        }
+        Channel::new(self.k, m, p, factor)
     }
 
     /// Number of classes.
@@ -288,14 +297,39 @@ impl From<Confusion> for Channel {
 /// `H(b) − Σ_o P(o) H(b'_o)`. For a label channel this is the mutual information between the
 /// class and the label; for a fused channel it is the expected entropy reduction of the *map's*
 /// belief (never below zero).
+///
+/// The posterior after outcome `o` is `u / s` with `u_k = b_k f_o[k]` and `s = Σ u_k`, so its
+/// entropy is `log2 s − (Σ_k u_k (log2 b_k + log2 f_o[k])) / s`: one logarithm per outcome, the
+/// class logarithms taken once per belief and once per channel (the planner's greedy loop spends
+/// most of its time here).
 pub fn expected_information_gain(belief: &[f64], channel: &Channel) -> f64 {
+    let (k, m) = (channel.k, channel.m);
     let h0 = entropy_bits(belief);
-    let expected_h = with_scratch(belief.len(), |post| {
+    let expected_h = with_scratch(k, |log2_b| {
+        for (l, &b) in log2_b.iter_mut().zip(belief) {
+            *l = b.log2();
+        }
         let mut expected_h = 0.0;
-        for o in 0..channel.outcomes() {
-            let po = channel.posterior_into(belief, o, post);
+        for o in 0..m {
+            let f = &channel.factor[o * k..(o + 1) * k];
+            let lf = &channel.log2_factor[o * k..(o + 1) * k];
+            let (mut s, mut t, mut po) = (0.0, 0.0, 0.0);
+            for c in 0..k {
+                let u = belief[c] * f[c];
+                if u > 0.0 {
+                    s += u;
+                    t += u * (log2_b[c] + lf[c]);
+                }
+                po += belief[c] * channel.p[c * m + o];
+            }
             if po > 0.0 {
-                expected_h += po * entropy_bits(post);
+                // a posterior with no mass is left as the prior (as `posterior_into` does)
+                let h = if s > 0.0 {
+                    (s.log2() - t / s).max(0.0)
+                } else {
+                    h0
+                };
+                expected_h += po * h;
             }
         }
         expected_h
@@ -687,6 +721,27 @@ mod tests {
             // With no planned view, the evidence form equals the mutual information.
             let ev = PlannedOutcomes::none();
             prop_assert!((ev.gain_of(&b, &c) - g).abs() < 1e-12);
+        }
+
+        /// The one-logarithm-per-outcome form equals `H(b) − Σ_o P(o) H(posterior)` computed
+        /// the direct way, for label channels and for fused channels with uneven factors.
+        #[test]
+        fn gain_equals_the_direct_entropy_sum(b in belief_strategy(), acc in 0.25f64..1.0,
+                                              ev in proptest::collection::vec(-6.0f64..0.0, 12)) {
+            let rows: Vec<Vec<f64>> = (0..4)
+                .map(|c| (0..3).map(|o| 0.2 + ((c + 2 * o) % 3) as f64).collect())
+                .collect();
+            let log_evidence: Vec<Vec<f64>> = ev.chunks(4).map(|r| r.to_vec()).collect();
+            let fused = Channel::fused(&rows, &log_evidence).unwrap();
+            for c in [Channel::bayes(&Confusion::symmetric(4, acc)), fused] {
+                let mut post = [0.0; 4];
+                let direct = entropy_bits(&b)
+                    - (0..c.outcomes())
+                        .map(|o| c.posterior_into(&b, o, &mut post) * entropy_bits(&post))
+                        .sum::<f64>();
+                let g = expected_information_gain(&b, &c);
+                prop_assert!((g - direct.max(0.0)).abs() < 1e-12, "{} vs {}", g, direct);
+            }
         }
 
         #[test]
