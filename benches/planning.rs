@@ -91,34 +91,25 @@ fn bench(c: &mut Criterion) {
         "UR5e IK, proposals in the arm's workspace {workspace:?}: {ws_stats:?} in {:?}",
         t.elapsed()
     );
+    // one planning step: the feasible views of `proposals`, then 10 of them greedily
+    let plan_10 = |proposals: &[nalgebra::Isometry3<f64>]| {
+        let (cands, _) = feasible_candidates(proposals, surfels, &sensor, &occ, &rules, &arm);
+        select_greedy(
+            &cands,
+            surfels,
+            &model,
+            &GreedyOptions {
+                views: 10,
+                ..Default::default()
+            },
+        )
+    };
     let mut g = c.benchmark_group("planning");
     g.bench_function("plan_500_workspace_candidates_ur5e_ik_and_greedy_10", |b| {
-        b.iter(|| {
-            let (cands, _) = feasible_candidates(&ws_poses, surfels, &sensor, &occ, &rules, &arm);
-            select_greedy(
-                &cands,
-                surfels,
-                &model,
-                &GreedyOptions {
-                    views: 10,
-                    ..Default::default()
-                },
-            )
-        })
+        b.iter(|| plan_10(&ws_poses))
     });
     g.bench_function("plan_500_candidates_ur5e_ik_and_greedy_10", |b| {
-        b.iter(|| {
-            let (cands, _) = feasible_candidates(&poses, surfels, &sensor, &occ, &rules, &arm);
-            select_greedy(
-                &cands,
-                surfels,
-                &model,
-                &GreedyOptions {
-                    views: 10,
-                    ..Default::default()
-                },
-            )
-        })
+        b.iter(|| plan_10(&poses))
     });
     let _ = arm_cands;
     g.sample_size(10);
