@@ -91,18 +91,18 @@ fn bench(c: &mut Criterion) {
         "UR5e IK, proposals in the arm's workspace {workspace:?}: {ws_stats:?} in {:?}",
         t.elapsed()
     );
+    // 10 views chosen greedily from `cands` through `model`
+    let greedy_10 = |cands: &[surfmap::plan::candidates::Candidate], model: &ObservationModel| {
+        let options = GreedyOptions {
+            views: 10,
+            ..Default::default()
+        };
+        select_greedy(cands, surfels, model, &options)
+    };
     // one planning step: the feasible views of `proposals`, then 10 of them greedily
     let plan_10 = |proposals: &[nalgebra::Isometry3<f64>]| {
         let (cands, _) = feasible_candidates(proposals, surfels, &sensor, &occ, &rules, &arm);
-        select_greedy(
-            &cands,
-            surfels,
-            &model,
-            &GreedyOptions {
-                views: 10,
-                ..Default::default()
-            },
-        )
+        greedy_10(&cands, &model)
     };
     let mut g = c.benchmark_group("planning");
     g.bench_function("plan_500_workspace_candidates_ur5e_ik_and_greedy_10", |b| {
@@ -116,31 +116,9 @@ fn bench(c: &mut Criterion) {
     g.bench_function("feasible_500_free_camera", |b| {
         b.iter(|| feasible_candidates(&poses, surfels, &sensor, &occ, &rules, &FreeCamera))
     });
-    g.bench_function("greedy_10_of_500", |b| {
-        b.iter(|| {
-            select_greedy(
-                &cands,
-                surfels,
-                &model,
-                &GreedyOptions {
-                    views: 10,
-                    ..Default::default()
-                },
-            )
-        })
-    });
+    g.bench_function("greedy_10_of_500", |b| b.iter(|| greedy_10(&cands, &model)));
     g.bench_function("greedy_10_of_500_label_confusion", |b| {
-        b.iter(|| {
-            select_greedy(
-                &cands,
-                surfels,
-                &label,
-                &GreedyOptions {
-                    views: 10,
-                    ..Default::default()
-                },
-            )
-        })
+        b.iter(|| greedy_10(&cands, &label))
     });
     g.finish();
 }
