@@ -14,7 +14,7 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use common::{fuse_args, model_and_light, succeeds, surfmap, write_log};
+use common::{fuse_args, model_and_light, succeeds, surfmap, write_log, SMALL_CAMERA};
 use surfmap::log::{ChunkCompression, DepthEncoding};
 
 /// One bad command line: what stderr's one line must name, which files must keep their bytes
@@ -113,15 +113,8 @@ fn frame(dir: &Path, material: &str) {
                 "--material",
                 material,
             ])
-            .args([
-                "--width",
-                "64",
-                "--height",
-                "48",
-                "--focal-px",
-                "52",
-                "--out",
-            ])
+            .args(SMALL_CAMERA)
+            .arg("--out")
             .arg(dir),
     );
 }

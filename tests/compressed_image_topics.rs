@@ -10,7 +10,9 @@ mod common;
 use std::path::Path;
 use std::process::Command;
 
-use common::{fuse_args, images, model_and_light, succeeds, succeeds_json, surfmap, T0};
+use common::{
+    fuse_args, images, model_and_light, succeeds, succeeds_json, surfmap, SMALL_CAMERA, T0,
+};
 use surfmap::frame::CameraIntrinsics;
 use surfmap::log::compressed_depth::{DepthCodec, InverseDepthQuantisation};
 use surfmap::log::{read_frames, DepthEncoding, LogWriter, SyncOptions, Topics};
@@ -22,17 +24,9 @@ fn sweep(out: &Path, transport: &[&str]) {
     c.args(["simulate", "sweep", "--robot", "robots/ur5e_camera.urdf"])
         .args(["--structure", "maps/bridge_channel.json", "--out"])
         .arg(out)
-        .args([
-            "--columns",
-            "3",
-            "--rows",
-            "1",
-            "--width",
-            "64",
-            "--height",
-            "48",
-        ])
-        .args(["--focal-px", "52", "--seed", "7", "--image-transport"])
+        .args(["--columns", "3", "--rows", "1"])
+        .args(SMALL_CAMERA)
+        .args(["--seed", "7", "--image-transport"])
         .args(transport);
     succeeds(&mut c);
 }

@@ -9,7 +9,7 @@ mod common;
 use std::path::Path;
 use std::process::Command;
 
-use common::{succeeds, succeeds_json, surfmap};
+use common::{succeeds, succeeds_json, surfmap, SMALL_CAMERA};
 
 use surfmap::log::{read_frames, SyncOptions, Topics};
 use surfmap::robot::RobotModel;
@@ -36,18 +36,8 @@ fn sweep_log_reads_back_as_rendered() {
     let out = dir.path().join("sweep.mcap");
     succeeds(
         sweep(Path::new("maps/bridge_channel.json"), &out)
-            .args([
-                "--columns",
-                "3",
-                "--rows",
-                "1",
-                "--width",
-                "64",
-                "--height",
-                "48",
-                "--focal-px",
-                "52",
-            ])
+            .args(["--columns", "3", "--rows", "1"])
+            .args(SMALL_CAMERA)
             .args(["--seed", "7", "--base-pose", "0.05,0,0,0,0,0.1"]),
     );
     let truth: SweepTruth =

@@ -140,6 +140,11 @@ pub fn write_log(
     wr.finish().unwrap();
 }
 
+/// The small camera the tests' simulated frames and sweeps use: 64×48 px at f = 52 px (about the
+/// field of view of the default 640×480 at 525 px).
+#[allow(dead_code)] // not every test binary uses it
+pub const SMALL_CAMERA: [&str; 6] = ["--width", "64", "--height", "48", "--focal-px", "52"];
+
 /// A command running the `surfmap` binary under test.
 pub fn surfmap() -> Command {
     Command::new(env!("CARGO_BIN_EXE_surfmap"))
