@@ -294,6 +294,22 @@ fn export_adds_brdf_fit_properties_and_report_section() {
     ascii_args.push("--ascii");
     let (ascii_ply, _) = export(&ascii_args, "a.ply");
     let (plain, _) = export(&["--no-brdf"], "n.ply");
+    // without a light intensity the fit is in K_d units, which the header says in ASCII (a PLY
+    // header must be ASCII: plyfile refused the `·m²` it once held)
+    let (unit, _) = export(&[], "u.ply");
+    let bytes = std::fs::read(dir.path().join("u.ply")).unwrap();
+    let end = bytes
+        .windows(10)
+        .position(|w| w == b"end_header")
+        .expect("a header");
+    assert!(bytes[..end].is_ascii(), "non-ASCII PLY header");
+    assert!(
+        unit.comments
+            .iter()
+            .any(|c| c.starts_with("brdf light_intensity_source") && c.contains("intensity*m^2")),
+        "{:?}",
+        unit.comments
+    );
     // the existing properties keep their names and order; the fit's follow them
     assert_eq!(bin_ply.names[..plain.names.len()], plain.names[..]);
     assert_eq!(

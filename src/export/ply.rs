@@ -50,6 +50,26 @@ pub fn property_name(class: &str) -> String {
         .collect()
 }
 
+/// A comment line's text in ASCII, as a PLY header must be (plyfile refuses anything else):
+/// line breaks become spaces, `·` `*`, `²` `^2`, `³` `^3`, `µ` `u`, `°` ` deg`, any other
+/// non-ASCII character `?`.
+pub fn ascii_comment(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for c in text.chars() {
+        match c {
+            '\n' | '\r' => out.push(' '),
+            '·' => out.push('*'),
+            '²' => out.push_str("^2"),
+            '³' => out.push_str("^3"),
+            'µ' | 'μ' => out.push('u'),
+            '°' => out.push_str(" deg"),
+            c if c.is_ascii() => out.push(c),
+            _ => out.push('?'),
+        }
+    }
+    out
+}
+
 fn schema(classes: &[String], brdf: bool) -> Vec<(String, Ty)> {
     let mut p: Vec<(String, Ty)> = ["x", "y", "z", "nx", "ny", "nz"]
         .iter()
@@ -166,10 +186,10 @@ pub fn write_with_brdf(
             "comment surfmap {} surface-type map",
             env!("CARGO_PKG_VERSION")
         )?;
-        writeln!(w, "comment classes {}", classes.join(" "))?;
+        writeln!(w, "comment classes {}", ascii_comment(&classes.join(" ")))?;
         if let Some(b) = brdf {
             for c in b.ply_comments() {
-                writeln!(w, "comment {c}")?;
+                writeln!(w, "comment {}", ascii_comment(&c))?;
             }
         }
         writeln!(w, "element vertex {}", rows.len())?;
@@ -338,4 +358,22 @@ pub fn read(path: &Path) -> Result<PlyVertices> {
         comments,
         rows,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn comments_are_made_ascii() {
+        assert_eq!(
+            ascii_comment("R_d in K_d units, intensity·m²\nnext"),
+            "R_d in K_d units, intensity*m^2 next"
+        );
+        assert_eq!(
+            ascii_comment("10 µm at 45°, Größe"),
+            "10 um at 45 deg, Gr??e"
+        );
+        assert!(ascii_comment("ü·²³µ°\r").is_ascii());
+    }
 }
