@@ -1,6 +1,7 @@
 //! `surfmap export --map MAP --ply OUT.ply [--report OUT.json]`: the map as a PLY point cloud
 //! (binary little-endian, or ASCII with `--ascii`), the per-class area report as JSON and CSV, and
-//! pictures of the main views coloured by class and by confidence (`--pictures DIR`). By default
+//! pictures of the main views coloured by class and by confidence (`--pictures DIR`), and a ROS 2
+//! MCAP log of the surfel cloud and the fused camera poses (`--mcap OUT.mcap`). By default
 //! every surfel's Ashikhmin–Shirley parameters are fitted from its reflectance samples (paper 2;
 //! rule, tangent frames and light units in `surfmap::brdf::surfel`) and written as extra PLY
 //! properties and per-class distributions in the report; `--no-brdf` skips the fit.
@@ -9,7 +10,9 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Context};
 use surfmap::brdf::surfel::{LightScale, SurfelFitOptions};
-use surfmap::export::{picture, ply, surfel_table, AreaReport, BrdfReport, BrdfSettings, MapBrdf};
+use surfmap::export::{
+    picture, ply, ros_log, surfel_table, AreaReport, BrdfReport, BrdfSettings, MapBrdf,
+};
 use surfmap::map::SurfelMap;
 
 /// Options of the per-surfel BRDF fit (shared by `export` and `report`).
@@ -125,6 +128,16 @@ pub struct Args {
     /// Width of the pictures, pixels.
     #[arg(long, default_value_t = 1000)]
     picture_width: usize,
+    /// ROS 2 log (MCAP, rosbag2 profile) for RViz and Foxglove: the surfels as a
+    /// sensor_msgs/PointCloud2 on /surfmap/surfels (the PLY's values as fields, rgb = class
+    /// colour) and the fused frames' camera poses as a geometry_msgs/PoseArray on
+    /// /surfmap/frame_poses, both latched, in the map's frame.
+    #[arg(long)]
+    mcap: Option<PathBuf>,
+    /// Frame of the --mcap messages (default: the frame the map was fused in, which `fuse`
+    /// records; needed for maps fused before it did).
+    #[arg(long, requires = "mcap")]
+    frame_id: Option<String>,
     /// The per-surfel BRDF fit.
     #[command(flatten)]
     brdf: BrdfArgs,
@@ -132,9 +145,13 @@ pub struct Args {
 
 /// Run the command.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    if args.ply.is_none() && args.report.is_none() && args.csv.is_none() && args.pictures.is_none()
+    if args.ply.is_none()
+        && args.report.is_none()
+        && args.csv.is_none()
+        && args.pictures.is_none()
+        && args.mcap.is_none()
     {
-        bail!("nothing to export: give --ply, --report, --csv or --pictures");
+        bail!("nothing to export: give --ply, --report, --csv, --pictures or --mcap");
     }
     if !(args.uncertain_below > 0.0 && args.uncertain_below <= 1.0) {
         bail!(
@@ -159,6 +176,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let mut outputs = vec![
         ("--ply", args.ply.as_deref()),
+        ("--mcap", args.mcap.as_deref()),
         ("--report", args.report.as_deref()),
         (
             if args.csv.is_some() {
@@ -181,6 +199,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     )?;
     let settings = args.brdf.settings()?;
     let map = SurfelMap::read(&args.map)?;
+    let frame_id = match (&args.mcap, &args.frame_id) {
+        (Some(_), Some(f)) if f.trim().is_empty() => bail!("--frame-id must not be empty"),
+        (Some(_), Some(f)) => Some(f.clone()),
+        (Some(_), None) => Some(
+            ros_log::map_frame(&map).map_err(|e| anyhow::anyhow!("{}: {e}", args.map.display()))?,
+        ),
+        (None, _) => None,
+    };
     let rows = surfel_table(&map);
     let brdf = settings.map(|s| {
         let t = std::time::Instant::now();
@@ -203,6 +229,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         };
         ply::write_with_brdf(p, &rows, map.classes(), format, brdf.as_ref())?;
         println!("{}: {} surfels", p.display(), rows.len());
+    }
+    if let (Some(p), Some(frame_id)) = (&args.mcap, &frame_id) {
+        let s = ros_log::write(p, &map, &rows, brdf.as_ref(), frame_id)?;
+        println!(
+            "{}: {} surfels on {} ({} bytes a point), {} camera poses on {}, frame '{}'",
+            p.display(),
+            s.points,
+            ros_log::SURFELS_TOPIC,
+            s.point_step,
+            s.frame_poses,
+            ros_log::FRAME_POSES_TOPIC,
+            s.frame_id
+        );
     }
     let mut report = AreaReport::new(&map, &rows, args.uncertain_below);
     if let Some(b) = &brdf {

@@ -12,6 +12,12 @@ pub const CAMERA_INFO: &str = "sensor_msgs/msg/CameraInfo";
 pub const JOINT_STATE: &str = "sensor_msgs/msg/JointState";
 /// `tf2_msgs/msg/TFMessage`.
 pub const TF_MESSAGE: &str = "tf2_msgs/msg/TFMessage";
+/// `sensor_msgs/msg/PointCloud2` (the exported map).
+pub const POINT_CLOUD2: &str = "sensor_msgs/msg/PointCloud2";
+/// `geometry_msgs/msg/PoseArray` (fused frames' and planned views' camera poses).
+pub const POSE_ARRAY: &str = "geometry_msgs/msg/PoseArray";
+/// `trajectory_msgs/msg/JointTrajectory` (planned views as a joint trajectory).
+pub const JOINT_TRAJECTORY: &str = "trajectory_msgs/msg/JointTrajectory";
 
 const SEP: &str =
     "================================================================================\n";
@@ -47,6 +53,28 @@ pub fn definition(type_name: &str) -> Option<String> {
              geometry_msgs/Quaternion rotation\n{SEP}MSG: geometry_msgs/Vector3\nfloat64 x\n\
              float64 y\nfloat64 z\n{SEP}MSG: geometry_msgs/Quaternion\nfloat64 x\nfloat64 y\n\
              float64 z\nfloat64 w\n"
+        ),
+        POINT_CLOUD2 => format!(
+            "std_msgs/Header header\nuint32 height\nuint32 width\nsensor_msgs/PointField[] fields\n\
+             bool is_bigendian\nuint32 point_step\nuint32 row_step\nuint8[] data\nbool is_dense\n\
+             {head_time}{SEP}MSG: sensor_msgs/PointField\nuint8 INT8=1\nuint8 UINT8=2\n\
+             uint8 INT16=3\nuint8 UINT16=4\nuint8 INT32=5\nuint8 UINT32=6\nuint8 FLOAT32=7\n\
+             uint8 FLOAT64=8\nstring name\nuint32 offset\nuint8 datatype\nuint32 count\n"
+        ),
+        POSE_ARRAY => format!(
+            "std_msgs/Header header\ngeometry_msgs/Pose[] poses\n{head_time}{SEP}\
+             MSG: geometry_msgs/Pose\ngeometry_msgs/Point position\n\
+             geometry_msgs/Quaternion orientation\n{SEP}MSG: geometry_msgs/Point\nfloat64 x\n\
+             float64 y\nfloat64 z\n{SEP}MSG: geometry_msgs/Quaternion\nfloat64 x\nfloat64 y\n\
+             float64 z\nfloat64 w\n"
+        ),
+        JOINT_TRAJECTORY => format!(
+            "std_msgs/Header header\nstring[] joint_names\n\
+             trajectory_msgs/JointTrajectoryPoint[] points\n{head_time}{SEP}\
+             MSG: trajectory_msgs/JointTrajectoryPoint\nfloat64[] positions\n\
+             float64[] velocities\nfloat64[] accelerations\nfloat64[] effort\n\
+             builtin_interfaces/Duration time_from_start\n{SEP}MSG: builtin_interfaces/Duration\n\
+             int32 sec\nuint32 nanosec\n"
         ),
         _ => return None,
     })

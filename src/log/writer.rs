@@ -97,6 +97,7 @@ pub struct LogWriter {
     topics: Topics,
     schemas: HashMap<&'static str, u16>,
     channels: HashMap<String, u16>,
+    latched: Vec<String>,
     sequence: u32,
 }
 
@@ -149,8 +150,16 @@ impl LogWriter {
             topics: topics.clone(),
             schemas: HashMap::new(),
             channels: HashMap::new(),
+            latched: Vec::new(),
             sequence: 0,
         })
+    }
+
+    /// Offer `topic` latched (QoS durability transient local, depth 1, as `/tf_static` is), so
+    /// that a subscriber joining after `ros2 bag play` started still gets its last message. Call
+    /// before the topic's first message.
+    pub fn latch(&mut self, topic: &str) {
+        self.latched.push(topic.to_string());
     }
 
     /// The topics this writer uses.
@@ -174,7 +183,7 @@ impl LogWriter {
                 id
             }
         };
-        let qos = if topic == self.topics.tf_static {
+        let qos = if topic == self.topics.tf_static || self.latched.iter().any(|t| t == topic) {
             QOS_RELIABLE
                 .replace("durability: 2", "durability: 1")
                 .replace("depth: 0", "depth: 1")

@@ -131,6 +131,16 @@ pub fn fuse_log(
             map.classes()
         )));
     }
+    let map_frame = match &options.sync.base_frame {
+        Some(_) => options.sync.world_frame.clone(),
+        None => inputs.robot.root.clone(),
+    };
+    if let Some(why) = map.frame_conflict(&map_frame) {
+        return Err(Error::InvalidInput(format!(
+            "cannot fuse {} into this map: {why}",
+            path.display()
+        )));
+    }
     let chain = inputs.robot.chain(inputs.camera_frame)?;
     let run = options.run_name.clone().unwrap_or_else(|| {
         path.file_name().map_or_else(
@@ -327,6 +337,8 @@ pub fn fuse_log(
         .insert("feature".into(), model.feature.to_string());
     info.provenance
         .insert("camera_frame".into(), inputs.camera_frame.to_string());
+    info.provenance
+        .insert(super::map_frame::MAP_FRAME_KEY.into(), map_frame);
     info.provenance.insert(
         "light_position_m".into(),
         format!("{:?}", inputs.light.position_m.as_slice()),

@@ -10,8 +10,8 @@ use super::{RunInfo, SurfelMap};
 use crate::error::{Error, Result};
 
 impl SurfelMap {
-    /// Why `other` cannot be merged into `self`, if it cannot (classes, cell size, sample bound
-    /// or fusion rule differ).
+    /// Why `other` cannot be merged into `self`, if it cannot (classes, cell size, sample bound,
+    /// map frame or fusion rule differ).
     pub fn incompatibility(&self, other: &SurfelMap) -> Option<String> {
         if self.classes != other.classes {
             return Some(format!(
@@ -30,6 +30,13 @@ impl SurfelMap {
                 "it keeps {} samples per surfel, not {}",
                 other.config.max_samples, self.config.max_samples
             ));
+        }
+        if let Some(why) = other
+            .recorded_frames()
+            .iter()
+            .find_map(|f| self.frame_conflict(f))
+        {
+            return Some(why);
         }
         if self.config.rule != other.config.rule {
             return Some(format!(

@@ -21,6 +21,7 @@ pub mod evaluate;
 pub mod file;
 pub mod fuse;
 pub mod integrate;
+pub mod map_frame;
 pub mod merge;
 pub mod record;
 pub mod same_pixel;
