@@ -1,6 +1,7 @@
 //! `surfmap plan`: the next views of an inspection, chosen by expected information gain over a
 //! fused map (and the unseen parts of a prior structure, with `--structure`), reachable by the
-//! arm, written to `views.json` in visiting order.
+//! arm, written to `views.json` in visiting order (and, with `--mcap`, as a joint trajectory and
+//! camera poses in a ROS 2 log).
 
 use std::path::PathBuf;
 
@@ -10,12 +11,14 @@ use surfmap::plan::coverage::{feasible_pass_views, CoverageOptions};
 use surfmap::plan::from_map::{surfels_of_map, update_from_map};
 use surfmap::plan::planner::{plan_views_with, PlanOptions};
 use surfmap::plan::prior::{occluder_of, prior_from_scene};
-use surfmap::plan::reach::ArmReach;
+use surfmap::plan::reach::{ArmReach, JointValues, Reachability};
+use surfmap::plan::route::{self, RouteOptions};
+use surfmap::plan::trajectory::{self, TrajectoryTiming};
 use surfmap::plan::visibility::MeshOccluder;
 use surfmap::plan::{
     output, CandidateLibrary, CandidateOptions, GreedyOptions, Sensor, TravelCost,
 };
-use surfmap::robot::RobotModel;
+use surfmap::robot::{JointPositions, RobotModel};
 use surfmap::sim::Scene;
 use surfmap::{CameraIntrinsics, LightSource};
 
@@ -49,6 +52,33 @@ pub struct Args {
     /// The planner options shared with `simulate inspect`.
     #[command(flatten)]
     pub planner: PlannerArgs,
+    /// Also write the views as a ROS 2 log (MCAP) for the arm's controller and for viewers: a
+    /// trajectory_msgs/JointTrajectory on /surfmap/planned_trajectory (each view two waypoints
+    /// at rest, --view-time apart; moves timed so that joint_trajectory_controller's cubic
+    /// spline peaks at --speed-scale × the URDF's velocity limits) and the camera poses as a
+    /// geometry_msgs/PoseArray on /surfmap/planned_views, in the URDF root frame.
+    #[arg(long)]
+    pub mcap: Option<PathBuf>,
+    /// Fraction of the URDF's joint velocity limits the trajectory's moves may reach, (0, 1].
+    #[arg(long, default_value_t = 0.5, requires = "mcap")]
+    pub speed_scale: f64,
+    /// The arm's joints before the first view, NAME=VALUE,... (radians or metres): the first
+    /// move is then timed like the others.
+    #[arg(long, allow_hyphen_values = true, requires = "mcap")]
+    pub start_joints: Option<String>,
+    /// Write the --mcap trajectory even when no move keeping the camera clear of the structure
+    /// was found for some view (with a warning naming it).
+    #[arg(long, requires = "mcap")]
+    pub allow_blocked_moves: bool,
+    /// Without --start-joints: seconds the controller is given to reach the first view from
+    /// wherever the arm is (make sure that move is clear).
+    #[arg(
+        long,
+        default_value_t = 5.0,
+        requires = "mcap",
+        allow_negative_numbers = true
+    )]
+    pub lead_in_s: f64,
 }
 
 /// Run the command.
@@ -57,8 +87,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         bail!("--views must be at least 1");
     }
     let p = &args.planner;
+    if !(args.speed_scale > 0.0 && args.speed_scale <= 1.0) {
+        bail!("--speed-scale {} must be in (0, 1]", args.speed_scale);
+    }
+    if !(args.lead_in_s > 0.0 && args.lead_in_s.is_finite()) {
+        bail!(
+            "--lead-in-s {} must be a positive number of seconds",
+            args.lead_in_s
+        );
+    }
     super::outputs::check(
-        &[("--out", Some(&args.out))],
+        &[("--out", Some(&args.out)), ("--mcap", args.mcap.as_deref())],
         &[
             ("--map", Some(&args.map)),
             ("--robot", Some(&args.robot)),
@@ -73,7 +112,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let layout = p.pass_layout(&rules.range)?;
     let map = SurfelMap::read(&args.map)?;
     let robot = RobotModel::from_file(&args.robot)?;
+    if let Some(why) = map.frame_conflict(&robot.root) {
+        bail!(
+            "{}: the views are planned in {}'s root frame '{}', but {why}",
+            args.map.display(),
+            args.robot.display(),
+            robot.root
+        );
+    }
     let arm = ArmReach::new(robot.chain(&args.camera_frame)?);
+    let start = match &args.start_joints {
+        Some(text) => {
+            let q = JointPositions::parse(text).context("--start-joints")?;
+            Some(JointValues(
+                arm.chain()
+                    .variable_vector(&q)
+                    .with_context(|| format!("{} --start-joints", args.robot.display()))?
+                    .to_vec(),
+            ))
+        }
+        None => None,
+    };
     let light = match &p.light {
         Some(path) => LightSource::read(path)?,
         None => light_from_urdf(&robot, &args.camera_frame)?,
@@ -208,8 +267,104 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             args.views
         );
     }
+    // the trajectory is made (and may fail) before anything is written
+    let ros = match &args.mcap {
+        Some(path) => Some((
+            path,
+            ros_outputs(
+                &args,
+                path,
+                &plan.views,
+                &arm,
+                occluder.as_ref(),
+                &rules,
+                start,
+            )?,
+        )),
+        None => None,
+    };
     output::write_views(&args.out, &plan.views)
         .with_context(|| format!("cannot write {}", args.out.display()))?;
     println!("wrote {} views to {}", plan.views.len(), args.out.display());
+    if let Some((path, (trajectory, poses, route, from_start))) = ros {
+        let seconds = trajectory::write_log(path, &trajectory, &poses)?;
+        println!(
+            "wrote {}: {} waypoints ({} via points) on {} ({:.1} s at {:.0} % of the joint speed limits), {} camera poses on {}; the camera keeps {:.3} m from the structure along the moves (the arm's links are not checked{})",
+            path.display(),
+            trajectory.points.len(),
+            route.vias,
+            trajectory::TRAJECTORY_TOPIC,
+            seconds,
+            100.0 * args.speed_scale,
+            poses.poses.len(),
+            trajectory::VIEWS_TOPIC,
+            route.least_clearance_m,
+            if !from_start { "; nor the move to the first view: give --start-joints" } else { "" }
+        );
+    }
     Ok(())
+}
+
+/// The joint trajectory through the views (with via points where a move would take the camera
+/// into the structure), the views' camera poses, the route, and whether the start was known.
+fn ros_outputs(
+    args: &Args,
+    path: &std::path::Path,
+    plan: &[output::PlannedView],
+    arm: &ArmReach,
+    occluder: &dyn surfmap::plan::Occluder,
+    rules: &surfmap::plan::VisibilityRules,
+    start: Option<JointValues>,
+) -> anyhow::Result<(
+    surfmap::log::joint_trajectory::JointTrajectoryMsg,
+    surfmap::log::pose_array::PoseArrayMsg,
+    route::Route,
+    bool,
+)> {
+    let p = &args.planner;
+    let timing = TrajectoryTiming {
+        speed_limits: arm.speed_limits(),
+        speed_scale: args.speed_scale,
+        view_time_s: p.view_time,
+        start,
+        lead_in_s: args.lead_in_s,
+    };
+    let names = arm.joint_names();
+    let joints = trajectory::view_joints(plan, &names)?;
+    let route = route::route(
+        timing.start.as_ref(),
+        &joints,
+        arm,
+        occluder,
+        arm.chain().limits(),
+        &TravelCost::of(arm, p.view_time),
+        &RouteOptions {
+            clearance_m: rules.camera_radius_m,
+            seed: p.seed,
+            ..RouteOptions::default()
+        },
+    );
+    if !route.blocked.is_empty() && !args.allow_blocked_moves {
+        let which: Vec<String> = route
+            .blocked
+            .iter()
+            .map(|k| format!("view {}", k + 1))
+            .collect();
+        bail!(
+            "{}: no move found that keeps the camera {:.3} m clear of the structure on the way to {} (straight in joint space or through one via point); nothing written (--allow-blocked-moves writes the trajectory anyway)",
+            path.display(),
+            rules.camera_radius_m,
+            which.join(", ")
+        );
+    }
+    for k in &route.blocked {
+        eprintln!(
+            "warning: the move to view {} takes the camera within {:.3} m of the structure: check that path before running the trajectory",
+            k + 1,
+            rules.camera_radius_m
+        );
+    }
+    let trajectory = trajectory::joint_trajectory(&route.waypoints, &names, &timing)?;
+    let poses = trajectory::view_poses(plan, arm.chain().base())?;
+    Ok((trajectory, poses, route, timing.start.is_some()))
 }
