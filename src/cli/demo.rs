@@ -56,6 +56,11 @@ fn step<A: clap::Args>(
     Ok(())
 }
 
+/// The arm's joints before the demo's planned views (the UR5e's usual home pose, camera above
+/// the base, clear of the bridge), so the trajectory's first move is timed and checked too.
+const DEMO_START_JOINTS: &str = "shoulder_pan_joint=0,shoulder_lift_joint=-1.57,elbow_joint=1.57,\
+                                 wrist_1_joint=-1.57,wrist_2_joint=-1.57,wrist_3_joint=0";
+
 /// The file that marks a folder as the demo's output, which a later demo may clear.
 const DEMO_MARKER: &str = ".surfmap-demo";
 
@@ -248,6 +253,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             &s(&out.join("areas.json")),
             "--pictures",
             &s(&out.join("pictures")),
+            "--mcap",
+            &s(&out.join("bridge_map.mcap")),
             "--light",
             &s(&light),
             "--light-albedo",
@@ -286,6 +293,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             &s(&light),
             "--out",
             &s(&views),
+            "--mcap",
+            &s(&out.join("views.mcap")),
+            "--start-joints",
+            DEMO_START_JOINTS,
         ]),
         plan::run,
     )?;
