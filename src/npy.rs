@@ -7,13 +7,14 @@ use std::path::Path;
 
 use crate::error::{Error, Result};
 
-/// An n-dimensional float array read from or written to `.npy`, in C (row-major) order.
+/// An n-dimensional float array read from or written to `.npy`, in C (row-major) order, of
+/// `f32` (images) or `f64` ([`read_f64`]: height maps, which keep a float64 file's precision).
 #[derive(Debug, Clone, PartialEq)]
-pub struct NpyArray {
+pub struct NpyArray<T = f32> {
     /// Shape, outermost first (e.g. `[H, W, C]`).
     pub shape: Vec<usize>,
     /// Values in C order; `data.len()` is the product of `shape`.
-    pub data: Vec<f32>,
+    pub data: Vec<T>,
 }
 
 const MAGIC: &[u8] = b"\x93NUMPY";
@@ -71,8 +72,25 @@ pub fn read(path: &Path) -> Result<NpyArray> {
     decode(&bytes).map_err(|m| Error::invalid_file(path, m))
 }
 
-/// Decode `.npy` bytes; the error is a message without the file name.
+/// Read a little- or big-endian float32 or float64 `.npy` file (C order) as f64: a float64
+/// file's values exactly, a float32 file's widened.
+pub fn read_f64(path: &Path) -> Result<NpyArray<f64>> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    decode_f64(&bytes).map_err(|m| Error::invalid_file(path, m))
+}
+
+/// Decode `.npy` bytes as f32 (float64 values rounded); the error is a message without the file
+/// name.
 pub fn decode(bytes: &[u8]) -> std::result::Result<NpyArray, String> {
+    let a = decode_f64(bytes)?;
+    Ok(NpyArray {
+        shape: a.shape,
+        data: a.data.into_iter().map(|v| v as f32).collect(),
+    })
+}
+
+/// Decode `.npy` bytes as f64; the error is a message without the file name.
+pub fn decode_f64(bytes: &[u8]) -> std::result::Result<NpyArray<f64>, String> {
     if bytes.len() < 10 || &bytes[..6] != MAGIC {
         return Err("not a NumPy .npy file (bad magic)".into());
     }
@@ -145,10 +163,10 @@ pub fn decode(bytes: &[u8]) -> std::result::Result<NpyArray, String> {
     let data = body
         .chunks_exact(size)
         .map(|c| match (is64, little) {
-            (false, true) => f32::from_le_bytes([c[0], c[1], c[2], c[3]]),
-            (false, false) => f32::from_be_bytes([c[0], c[1], c[2], c[3]]),
-            (true, true) => f64::from_le_bytes(c.try_into().unwrap()) as f32,
-            (true, false) => f64::from_be_bytes(c.try_into().unwrap()) as f32,
+            (false, true) => f32::from_le_bytes([c[0], c[1], c[2], c[3]]) as f64,
+            (false, false) => f32::from_be_bytes([c[0], c[1], c[2], c[3]]) as f64,
+            (true, true) => f64::from_le_bytes(c.try_into().unwrap()),
+            (true, false) => f64::from_be_bytes(c.try_into().unwrap()),
         })
         .collect();
     Ok(NpyArray { shape, data })
@@ -191,5 +209,43 @@ mod tests {
         let bytes = encode_f32(&[4], &[1.0, 2.0, 3.0, 4.0]);
         assert!(decode(&bytes[..bytes.len() - 1]).is_err());
         assert!(decode(b"hello").is_err());
+    }
+
+    /// A version-1 `.npy` of `descr` and `shape` around `body`.
+    fn npy(descr: &str, shape: &str, body: &[u8]) -> Vec<u8> {
+        let mut header =
+            format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape}, }}");
+        while (10 + header.len() + 1) % 64 != 0 {
+            header.push(' ');
+        }
+        header.push('\n');
+        let mut out = MAGIC.to_vec();
+        out.extend([1, 0]);
+        out.extend((header.len() as u16).to_le_bytes());
+        out.extend(header.as_bytes());
+        out.extend(body);
+        out
+    }
+
+    #[test]
+    fn float64_values_are_read_exactly_in_both_byte_orders() {
+        // 1 + 1e-12 and 1234.000000001 µm are not f32 values: f32 would round both
+        let values = [1.0 + 1e-12, -0.1, 1234.000000001, f64::NAN];
+        let le: Vec<u8> = values.iter().flat_map(|v| v.to_le_bytes()).collect();
+        let be: Vec<u8> = values.iter().flat_map(|v| v.to_be_bytes()).collect();
+        for bytes in [npy("<f8", "(2, 2)", &le), npy(">f8", "(2, 2)", &be)] {
+            let a = decode_f64(&bytes).unwrap();
+            assert_eq!(a.shape, vec![2, 2]);
+            for (g, w) in a.data.iter().zip(values) {
+                assert!(g.to_bits() == w.to_bits(), "{g} vs {w}");
+            }
+            // the f32 reader rounds them
+            let b = decode(&bytes).unwrap();
+            assert_eq!(b.data[0], 1.0f32);
+        }
+        // a float32 file widens exactly
+        let f: Vec<u8> = [0.1f32, 2.5].iter().flat_map(|v| v.to_le_bytes()).collect();
+        let a = decode_f64(&npy("<f4", "(2,)", &f)).unwrap();
+        assert_eq!(a.data, vec![0.1f32 as f64, 2.5]);
     }
 }

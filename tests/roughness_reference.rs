@@ -6,11 +6,12 @@
 //!
 //! Tolerances and the differences measured (`python3`-free: the figures in the assertions'
 //! messages; worst cases over the four maps, both unfiltered and filtered):
-//! - Sa … Sku unfiltered: 0.5 %, the requirement (measured ≤ 2e-7 relative).
-//! - Sdq, Sdr, and Sa … Sku on the SL-surface: 1e-5 relative. Both sides compute the same
-//!   formulas; the difference is that `surfmap` reads the float64 maps as float32 (`npy::read`,
-//!   6e-8 relative rounding per height). Measured worst: 1.7e-6 (Ssk = 0.0077 of the filtered
-//!   crossed sines), Sdq/Sdr ≤ 2.2e-8.
+//! - Sa … Sku unfiltered: 0.5 %, the requirement; and, like Sdq, Sdr and Sa … Sku on
+//!   the SL-surface, 1e-9 relative: both sides compute the same formulas in float64 on the
+//!   float64 maps (`npy::read_f64`), so only the order of the sums (and the FFT's) differs.
+//!   Measured worst: 3.2e-12 (Ssk = −0.044 of the unfiltered crossed sines, a value near 0),
+//!   filtered 1.3e-14, Sdq/Sdr ≤ 1.2e-13. (When `surfmap` read the maps as float32, 6e-8
+//!   rounding per height, the worst was 1.7e-6.)
 //! - Std, on the maps with a dominant direction (crossed sines, 30° grating): one angular step,
 //!   0.5°. surfalize sums the DFT into sectors `[k·0.5°, (k+1)·0.5°)` labelled by their lower
 //!   edge, `surfmap` integrates along the line at `k·0.5°`, so the peak's label can differ by one
@@ -147,11 +148,11 @@ fn each_case(
 fn hybrid_and_filtered_parameters_agree_with_surfalize() {
     each_case(&[], |what, surface, got, want, _| {
         let keys: &[&str] = match surface {
-            Surface::Unfiltered => &["Sdq", "Sdr"],
+            Surface::Unfiltered => &["Sa", "Sq", "Sp", "Sv", "Sz", "Ssk", "Sku", "Sdq", "Sdr"],
             Surface::Filtered => &["Sa", "Sq", "Sp", "Sv", "Sz", "Ssk", "Sku", "Sdq", "Sdr"],
         };
         for key in keys {
-            close(what, key, got, want, 1e-5);
+            close(what, key, got, want, 1e-9);
         }
     });
 }

@@ -111,7 +111,7 @@ impl HeightMap {
         let map = if is_csv {
             read_csv(path)?
         } else {
-            let a = crate::npy::read(path)?;
+            let a = crate::npy::read_f64(path)?;
             if a.shape.len() != 2 {
                 return Err(Error::invalid_file(
                     path,
@@ -124,7 +124,7 @@ impl HeightMap {
             HeightMap {
                 rows: a.shape[0],
                 cols: a.shape[1],
-                heights_um: a.data.iter().map(|&v| v as f64).collect(),
+                heights_um: a.data,
             }
         };
         if map.rows < 2 || map.cols < 2 {
