@@ -146,6 +146,7 @@ fn bench(c: &mut Criterion) {
         topics: Topics::default(),
         sync: SyncOptions::default(),
         run_name: None,
+        truncated: Default::default(),
     };
     let fuse = || {
         let mut map = SurfelMap::new(MapConfig::default(), classes.clone()).unwrap();

@@ -9,58 +9,11 @@ mod common;
 use std::path::{Path, PathBuf};
 
 use common::{
-    assert_same_map, fuse_1, model_and_light, run_surfmap, succeeds_json, surfmap, write_log,
+    assert_same_map, fuse_1, messages, model_and_light, run_surfmap, split, succeeds_json, surfmap,
+    write_log,
 };
 use surfmap::log::{ChunkCompression, DepthEncoding};
 use surfmap::map::SurfelMap;
-
-/// Every message of `log`, in file order.
-fn messages(log: &Path) -> Vec<mcap::Message<'static>> {
-    let bytes = std::fs::read(log).unwrap();
-    mcap::MessageStream::new(&bytes)
-        .unwrap()
-        .map(|m| {
-            let m = m.unwrap();
-            mcap::Message {
-                channel: m.channel,
-                sequence: m.sequence,
-                log_time: m.log_time,
-                publish_time: m.publish_time,
-                data: std::borrow::Cow::Owned(m.data.into_owned()),
-            }
-        })
-        .collect()
-}
-
-/// Split `log` into a rosbag2 folder `dir` of files of `per_file` messages, named as rosbag2
-/// names them, with its metadata.yaml when `metadata`.
-fn split(log: &Path, dir: &Path, per_file: usize, metadata: bool) -> usize {
-    std::fs::create_dir(dir).unwrap();
-    let all = messages(log);
-    let stem = dir.file_name().unwrap().to_string_lossy().to_string();
-    let mut names = Vec::new();
-    for (k, part) in all.chunks(per_file).enumerate() {
-        let name = format!("{stem}_{k}.mcap");
-        let file = std::io::BufWriter::new(std::fs::File::create(dir.join(&name)).unwrap());
-        let mut w = mcap::Writer::new(file).unwrap();
-        for m in part {
-            w.write(m).unwrap();
-        }
-        w.finish().unwrap();
-        names.push(name);
-    }
-    if metadata {
-        let list: String = names.iter().map(|n| format!("    - {n}\n")).collect();
-        let yaml = format!(
-            "rosbag2_bagfile_information:\n  version: 8\n  storage_identifier: mcap\n  \
-             relative_file_paths:\n{list}  message_count: {}\n  compression_format: \"\"\n  \
-             compression_mode: \"\"\n",
-            all.len()
-        );
-        std::fs::write(dir.join("metadata.yaml"), yaml).unwrap();
-    }
-    names.len()
-}
 
 /// `log` fused on one thread under one run name (the default is the file or folder name).
 fn fuse(log: &Path, model: &Path, light: &Path, map: &Path) -> SurfelMap {

@@ -101,6 +101,11 @@ pub struct Args {
     /// from /tf; the URDF root link must be in tf.
     #[arg(long)]
     world_frame: Option<String>,
+    /// Fuse a log whose (last) file was cut before the bag was closed (robot lost power,
+    /// `ros2 bag record` killed): every message read whole is used, the frames the cut left
+    /// incomplete are dropped (`truncated`), and the summary says where the file was cut.
+    #[arg(long)]
+    allow_truncated: bool,
 }
 
 /// Run the command.
@@ -200,6 +205,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             ..SyncOptions::default()
         },
         run_name: args.run_name.clone(),
+        truncated: super::log_info::truncated_policy(args.allow_truncated),
     };
     let inputs = FuseInputs {
         robot: &robot,
@@ -235,6 +241,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     })?;
     bar.finish_and_clear();
     map.write(&args.out)?;
+    if let Some(t) = &report.truncated {
+        println!("truncated: {}", t.describe());
+    }
     println!("colour: {}", report.color_source.describe());
     println!("depth: {}", report.depth_source.describe());
     if report.registered_depth_frames > 0 {

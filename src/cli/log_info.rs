@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use surfmap::log::{InspectionLog, SyncOptions, Topics};
+use surfmap::log::{InspectionLog, SyncOptions, Topics, TruncatedLog};
 use surfmap::robot::RobotModel;
 
 /// Topic and synchronisation options of a command that reads a log.
@@ -57,9 +57,19 @@ pub struct LogArgs {
     /// The structure's frame in tf (for the robot base pose from /tf, /tf_static).
     #[arg(long, default_value_t = SyncOptions::default().world_frame)]
     pub world_frame: String,
+    /// Read a log whose (last) file was cut before the bag was closed (robot lost power,
+    /// `ros2 bag record` killed): use every message read whole, drop the frames the cut left
+    /// incomplete (`truncated`), and say where the file was cut.
+    #[arg(long)]
+    pub allow_truncated: bool,
 }
 
 impl LogArgs {
+    /// What to do with a file cut before it was closed.
+    pub fn truncated(&self) -> TruncatedLog {
+        truncated_policy(self.allow_truncated)
+    }
+
     /// The topics.
     pub fn topics(&self) -> Topics {
         Topics {
@@ -95,6 +105,15 @@ impl LogArgs {
             require_base_pose: false,
             assume_registered_depth: self.assume_registered,
         })
+    }
+}
+
+/// `--allow-truncated` as the reader's policy.
+pub fn truncated_policy(allow_truncated: bool) -> TruncatedLog {
+    if allow_truncated {
+        TruncatedLog::UseCompleteMessages
+    } else {
+        TruncatedLog::Refuse
     }
 }
 
@@ -144,7 +163,7 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let topics = args.log_args.topics();
     let mut options = args.log_args.sync_options()?;
-    let log = InspectionLog::open(&args.log, &topics)?;
+    let log = InspectionLog::open_with(&args.log, &topics, args.log_args.truncated())?;
     if let Some(robot_path) = &args.robot {
         let (robot, vars) = check_joints_against_robot(&log, robot_path, &args.camera_link)?;
         options.joints = Some(vars);
@@ -187,11 +206,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "dropped_by_reason": report.as_ref().map(|r| r.dropped_by_reason.clone()).unwrap_or_default(),
             "dropped": report.as_ref().map(|r| r.dropped_images.clone()).unwrap_or_default(),
             "sync_error": sync_error,
+            "truncated": log.truncated,
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
     println!("log: {}", args.log.display());
+    if let Some(t) = &log.truncated {
+        println!("truncated: {}", t.describe());
+    }
     println!(
         "messages: {}, time span {duration_s:.3} s",
         log.message_count

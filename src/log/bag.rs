@@ -14,6 +14,7 @@ use std::path::{Path, PathBuf};
 use mcap::sans_io::LinearReaderOptions;
 
 use super::reader::MAX_RECORD_BYTES;
+use super::truncation::{TruncatedLog, Truncation};
 use crate::error::{Error, Result};
 
 /// The MCAP files of the log at `path`, in reading order: `path` itself when it is a file, the
@@ -160,11 +161,28 @@ fn split_index(name: &str) -> Option<u64> {
     stem.rsplit_once('_')?.1.parse().ok()
 }
 
+/// A file's message stream.
+type FileMessages = mcap::io::MessageReader<BufReader<File>>;
+
+/// Every message of a log (a file or a bag folder), file after file, as [`open_messages`]
+/// streams it; a cut last file ends the stream when [`TruncatedLog::UseCompleteMessages`] says
+/// so, and [`LogMessages::truncation`] then says where it was cut.
+pub(crate) struct LogMessages {
+    /// The files not started yet, in reading order.
+    files: std::vec::IntoIter<(PathBuf, FileMessages)>,
+    /// The file being read and the messages read from it.
+    current: Option<(PathBuf, FileMessages, u64)>,
+    policy: TruncatedLog,
+    /// Messages read from every file so far.
+    total: u64,
+    truncation: Option<Truncation>,
+    done: bool,
+}
+
 /// Stream every message of the log at `path` (a file or a bag folder), in file order; the
-/// errors are the crate's, naming the file that failed.
-pub(crate) fn open_messages(
-    path: &Path,
-) -> Result<impl Iterator<Item = Result<mcap::Message<'static>>>> {
+/// errors are the crate's, naming the file that failed. A file that ends before it was closed
+/// is an error unless it is the log's last file and `policy` uses its complete messages.
+pub(crate) fn open_messages(path: &Path, policy: TruncatedLog) -> Result<LogMessages> {
     let files = log_files(path)?;
     // open every file now: a missing or unreadable one fails before anything is read
     let mut readers = Vec::with_capacity(files.len());
@@ -179,35 +197,113 @@ pub(crate) fn open_messages(
         );
         readers.push((f, reader));
     }
-    Ok(readers.into_iter().flat_map(|(f, reader)| {
-        let mut n = 0u64;
-        let mut failed = false;
-        reader.map_while(move |m| {
-            if failed {
-                return None;
-            }
-            match m {
-                Ok(m) => {
-                    n += 1;
-                    Some(Ok(m))
-                }
-                Err(e) => {
-                    failed = true;
-                    Some(Err(mcap_error(&f, n, e)))
-                }
-            }
-        })
-    }))
+    Ok(LogMessages {
+        files: readers.into_iter(),
+        current: None,
+        policy,
+        total: 0,
+        truncation: None,
+        done: false,
+    })
 }
 
-/// The error for a failure of the MCAP stream of `path` after `n` of its messages.
+impl LogMessages {
+    /// Where the log's last file was cut, once the stream has ended at that cut (None for a
+    /// log whose files are whole).
+    pub(crate) fn truncation(&self) -> Option<&Truncation> {
+        self.truncation.as_ref()
+    }
+
+    /// The end of a file's stream at `UnexpectedEof` after `n` of its messages: the stream's
+    /// end (salvage of the last file) or the error.
+    fn cut(&mut self, file: &Path, n: u64) -> Result<()> {
+        let at = super::truncation::cut_point(file)?;
+        let log_error = |message: String| Error::Log {
+            path: file.to_path_buf(),
+            message,
+        };
+        if at.bytes_total < 8 {
+            return Err(log_error(format!(
+                "not an MCAP file ({} bytes, fewer than the 8 of the MCAP magic: empty, or cut \
+                 inside its magic)",
+                at.bytes_total
+            )));
+        }
+        let lost = if at.data_complete {
+            format!("in its summary, after all its {n} messages")
+        } else {
+            format!("inside a record after {n} messages")
+        };
+        if let Some((next, _)) = self.files.as_slice().first() {
+            let next = next.file_name().unwrap_or_default().to_string_lossy();
+            return Err(log_error(format!(
+                "truncated MCAP: the file ends {lost}, but it is not the last file of the bag \
+                 ('{next}' follows): a recording stopped before it was closed is cut in its last \
+                 file only (was the folder copied incompletely?); --allow-truncated uses a cut \
+                 last file only"
+            )));
+        }
+        match self.policy {
+            TruncatedLog::UseCompleteMessages => {
+                self.truncation = Some(Truncation::new(file, n, at));
+                Ok(())
+            }
+            TruncatedLog::Refuse => Err(log_error(format!(
+                "truncated MCAP: the file ends {lost} (was the recording stopped before the bag \
+                 was closed?); pass --allow-truncated to use the {} complete messages",
+                self.total
+            ))),
+        }
+    }
+}
+
+impl Iterator for LogMessages {
+    type Item = Result<mcap::Message<'static>>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        while !self.done {
+            let Some((file, reader, n)) = &mut self.current else {
+                match self.files.next() {
+                    Some((f, r)) => self.current = Some((f, r, 0)),
+                    None => self.done = true,
+                }
+                continue;
+            };
+            match reader.next() {
+                Some(Ok(m)) => {
+                    *n += 1;
+                    self.total += 1;
+                    return Some(Ok(m));
+                }
+                None => self.current = None,
+                Some(Err(mcap::McapError::UnexpectedEof)) => {
+                    let (file, n) = (file.clone(), *n);
+                    self.current = None;
+                    if let Err(e) = self.cut(&file, n) {
+                        self.done = true;
+                        return Some(Err(e));
+                    }
+                    // the salvaged last file ends the log
+                    self.done = true;
+                }
+                Some(Err(e)) => {
+                    self.done = true;
+                    return Some(Err(mcap_error(file, *n, e)));
+                }
+            }
+        }
+        None
+    }
+}
+
+/// The error for a failure of the MCAP stream of `path` after `n` of its messages (other than
+/// its end inside a record, [`LogMessages`]).
 fn mcap_error(path: &Path, n: u64, e: mcap::McapError) -> Error {
     let what = match &e {
         mcap::McapError::BadMagic if n == 0 => "not an MCAP file (bad magic)".to_string(),
-        mcap::McapError::UnexpectedEof | mcap::McapError::UnexpectedEoc => format!(
-            "truncated MCAP: the file ends inside a record after {n} messages \
-             (was the recording stopped before the bag was closed?)"
-        ),
+        mcap::McapError::UnexpectedEoc => {
+            format!("corrupt MCAP after {n} messages: a chunk ends inside one of its records")
+        }
         other => format!("corrupt MCAP after {n} messages: {other}"),
     };
     Error::Log {
@@ -275,6 +371,142 @@ mod tests {
         assert!(metadata_files("relative_file_paths:\nx: 1\n")
             .unwrap_err()
             .contains("lists no file"));
+    }
+
+    /// An MCAP file of `n` messages of 100 bytes, one uncompressed chunk each after a chunk
+    /// of the channel record; the end of every message's chunk (from its summary).
+    fn write_small(path: &Path, n: u64) -> Vec<u64> {
+        let mut w = mcap::WriteOptions::new()
+            .compression(None)
+            .chunk_size(Some(1))
+            .create(std::io::BufWriter::new(File::create(path).unwrap()))
+            .unwrap();
+        let ch = w.add_channel(0, "/x", "cdr", &Default::default()).unwrap();
+        for i in 0..n {
+            let header = mcap::records::MessageHeader {
+                channel_id: ch,
+                sequence: i as u32,
+                log_time: i,
+                publish_time: i,
+            };
+            w.write_to_known_channel(&header, &[i as u8; 100]).unwrap();
+        }
+        w.finish().unwrap();
+        drop(w);
+        let bytes = std::fs::read(path).unwrap();
+        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        summary
+            .chunk_indexes
+            .iter()
+            .skip(1)
+            .map(|c| c.chunk_start_offset + c.chunk_length)
+            .collect()
+    }
+
+    fn cut_to(path: &Path, len: u64) {
+        let bytes = std::fs::read(path).unwrap();
+        std::fs::write(path, &bytes[..len as usize]).unwrap();
+    }
+
+    fn read_all(path: &Path, policy: TruncatedLog) -> (Result<Vec<u64>>, Option<Truncation>) {
+        let mut m = open_messages(path, policy).unwrap();
+        let r = m.by_ref().map(|m| m.map(|m| m.log_time)).collect();
+        (r, m.truncation().cloned())
+    }
+
+    #[test]
+    fn a_cut_file_gives_its_whole_messages_only_when_asked() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("r.mcap");
+        let ends = write_small(&p, 6);
+        // one byte short of the end of message 3's chunk: messages 0, 1, 2 are whole
+        cut_to(&p, ends[3] - 1);
+        let (r, t) = read_all(&p, TruncatedLog::Refuse);
+        let e = r.unwrap_err().to_string();
+        assert!(
+            e.contains("r.mcap: truncated MCAP: the file ends inside a record after 3 messages")
+                && e.ends_with("pass --allow-truncated to use the 3 complete messages"),
+            "{e}"
+        );
+        assert!(t.is_none());
+        let (r, t) = read_all(&p, TruncatedLog::UseCompleteMessages);
+        assert_eq!(r.unwrap(), vec![0, 1, 2]);
+        let t = t.unwrap();
+        // whole records up to the cut chunk: message 2's chunk and its message index
+        assert_eq!(t.complete_messages, 3);
+        assert!(t.bytes_read > ends[2]);
+        assert_eq!(t.bytes_read, t.cut_record.as_ref().unwrap().offset);
+        assert_eq!(t.bytes_total, ends[3] - 1);
+        assert_eq!(t.cut_record.as_ref().unwrap().kind, "chunk");
+        assert!(!t.data_complete);
+        assert!(
+            t.describe().contains("3 complete messages used"),
+            "{}",
+            t.describe()
+        );
+    }
+
+    #[test]
+    fn a_cut_summary_loses_no_message() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("r.mcap");
+        write_small(&p, 4);
+        // 5 bytes into the summary, after the data end record
+        let summary = mcap::read::footer(&std::fs::read(&p).unwrap())
+            .unwrap()
+            .summary_start;
+        cut_to(&p, summary + 5);
+        let (r, _) = read_all(&p, TruncatedLog::Refuse);
+        let e = r.unwrap_err().to_string();
+        assert!(
+            e.contains("ends in its summary, after all its 4 messages"),
+            "{e}"
+        );
+        let (r, t) = read_all(&p, TruncatedLog::UseCompleteMessages);
+        assert_eq!(r.unwrap().len(), 4);
+        assert!(t.unwrap().data_complete);
+    }
+
+    #[test]
+    fn only_the_last_file_of_a_bag_may_be_cut() {
+        let dir = tempfile::tempdir().unwrap();
+        let bag = dir.path().join("run");
+        std::fs::create_dir(&bag).unwrap();
+        let (a, b) = (bag.join("run_0.mcap"), bag.join("run_1.mcap"));
+        let ends_a = write_small(&a, 3);
+        let ends_b = write_small(&b, 3);
+        cut_to(&b, ends_b[1] + 4);
+        let (r, t) = read_all(&bag, TruncatedLog::UseCompleteMessages);
+        assert_eq!(r.unwrap(), vec![0, 1, 2, 0, 1]);
+        assert_eq!(t.unwrap().file, b);
+        let (r, _) = read_all(&bag, TruncatedLog::Refuse);
+        let e = r.unwrap_err().to_string();
+        assert!(
+            e.contains("run_1.mcap") && e.contains("use the 5 complete messages"),
+            "{e}"
+        );
+        cut_to(&a, ends_a[0] + 20);
+        for policy in [TruncatedLog::Refuse, TruncatedLog::UseCompleteMessages] {
+            let (r, t) = read_all(&bag, policy);
+            let e = r.unwrap_err().to_string();
+            assert!(
+                e.contains("run_0.mcap: truncated MCAP: the file ends inside a record after 1 \
+                            messages, but it is not the last file of the bag ('run_1.mcap' follows)"),
+                "{e}"
+            );
+            assert!(t.is_none());
+        }
+    }
+
+    #[test]
+    fn a_file_shorter_than_the_magic_is_not_mcap() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("r.mcap");
+        write_small(&p, 1);
+        cut_to(&p, 5);
+        let (r, _) = read_all(&p, TruncatedLog::UseCompleteMessages);
+        let e = r.unwrap_err().to_string();
+        assert!(e.contains("r.mcap: not an MCAP file (5 bytes"), "{e}");
     }
 
     #[test]

@@ -86,7 +86,7 @@ impl InspectionLog {
         Ok(SyncedFrames {
             path: self.path.clone(),
             topics: self.topics.clone(),
-            messages: Box::new(open_messages(&self.path)?),
+            messages: Box::new(open_messages(&self.path, self.truncated_policy)?),
             plan: plan.frames.clone(),
             by_color,
             by_depth,

@@ -4,7 +4,8 @@
 //! RGB-D frames with interpolated joint positions ([`sync`]), and written by the simulator
 //! ([`writer`]). Colour and depth may be raw `sensor_msgs/msg/Image` or image_transport's
 //! compressed topics ([`transport`]: JPEG/PNG colour, [`compressed`]; compressedDepth PNG/RVL
-//! depth, [`compressed_depth`], [`rvl`]). One file per message type. Stamps are nanoseconds; images become the crate's
+//! depth, [`compressed_depth`], [`rvl`]). A recording that was not closed (killed, power lost) is an error
+//! unless its complete messages are asked for ([`truncation`]). One file per message type. Stamps are nanoseconds; images become the crate's
 //! [`crate::frame`] types (depth in metres).
 //!
 //! ```no_run
@@ -38,6 +39,7 @@ pub mod sync;
 pub mod tf;
 pub mod topics;
 pub mod transport;
+pub mod truncation;
 pub mod writer;
 
 pub use frames::{read_frames, SyncedFrame, SyncedFrames};
@@ -46,4 +48,5 @@ pub use reader::{InspectionLog, TopicStats};
 pub use sync::{DropReason, DroppedImage, PlannedFrame, SyncOptions, SyncPlan, SyncReport};
 pub use topics::Topics;
 pub use transport::{ImageSource, ImageTransport, TopicFallback};
+pub use truncation::{TruncatedLog, Truncation};
 pub use writer::{ChunkCompression, DepthEncoding, LogWriter};

@@ -26,6 +26,7 @@ use super::schema;
 use super::tf::{TfBuffer, TfMessage};
 use super::topics::Topics;
 use super::transport::{self, ImageRole, ImageSource, ImageTransport, TopicFallback};
+use super::truncation::{TruncatedLog, Truncation};
 use crate::error::{Error, Result};
 use crate::frame::CameraIntrinsics;
 
@@ -118,6 +119,10 @@ pub struct InspectionLog {
     pub tf: TfBuffer,
     /// Total number of messages.
     pub message_count: u64,
+    /// What was done with a file cut before it was closed (read again by the second pass).
+    pub truncated_policy: TruncatedLog,
+    /// Where the log's last file was cut (None: every file is whole).
+    pub truncated: Option<Truncation>,
 }
 
 fn fallback_slot(
@@ -239,8 +244,19 @@ pub(crate) fn check_channel(path: &Path, ch: &mcap::Channel, want: &[&str]) -> R
 
 impl InspectionLog {
     /// First pass over the log at `path`, reading `topics`. Errors name the file and, for a bad
-    /// message, its topic and index.
+    /// message, its topic and index; a file cut before it was closed is one of them.
     pub fn open(path: &Path, topics: &Topics) -> Result<InspectionLog> {
+        Self::open_with(path, topics, TruncatedLog::Refuse)
+    }
+
+    /// [`InspectionLog::open`], with `truncated` saying what to do with a last file that was
+    /// cut before it was closed ([`super::truncation`]; where it was cut is then
+    /// [`InspectionLog::truncated`]).
+    pub fn open_with(
+        path: &Path,
+        topics: &Topics,
+        truncated: TruncatedLog,
+    ) -> Result<InspectionLog> {
         let mut log = InspectionLog {
             path: path.to_path_buf(),
             topics: topics.clone(),
@@ -254,6 +270,8 @@ impl InspectionLog {
             joints: BTreeMap::new(),
             tf: TfBuffer::default(),
             message_count: 0,
+            truncated_policy: truncated,
+            truncated: None,
         };
         let mut stats: BTreeMap<String, TopicStats> = BTreeMap::new();
         let mut checked: BTreeMap<u16, ImageTransport> = BTreeMap::new();
@@ -263,7 +281,8 @@ impl InspectionLog {
         // a camera publishes the same info with every image: check a lens once, not per message
         // (colour, depth)
         let mut last_info: [Option<(CameraInfoMsg, CameraIntrinsics)>; 2] = [None, None];
-        for m in open_messages(path)? {
+        let mut messages = open_messages(path, truncated)?;
+        for m in messages.by_ref() {
             let m = m?;
             log.message_count += 1;
             let ch = &m.channel;
@@ -376,6 +395,7 @@ impl InspectionLog {
                 }
             }
         }
+        log.truncated = messages.truncation().cloned();
         log.tf.finish();
         let [color_fallback, depth_fallback] = fallbacks;
         for (role, (entries, error)) in [

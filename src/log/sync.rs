@@ -162,6 +162,13 @@ pub enum DropReason {
         /// Its speed, rad/s or m/s.
         speed: f64,
     },
+    /// The log's last file was cut before it was closed ([`super::truncation`]) and the image
+    /// needs a message of `topic` that may have been after the cut: no message of the topic
+    /// was read at or after the image's stamp (after it, for joint states and /tf).
+    Truncated {
+        /// The topic whose messages around the image were cut off.
+        topic: String,
+    },
     /// tf gives no pose of the base frame in the world frame at the image's stamp (only with
     /// [`SyncOptions::require_base_pose`]).
     NoBasePose {
@@ -186,6 +193,7 @@ impl DropReason {
             DropReason::JointGap { .. } => "joint_gap",
             DropReason::Moving { .. } => "moving",
             DropReason::NoBasePose { .. } => "no_base_pose",
+            DropReason::Truncated { .. } => "truncated",
         }
     }
 }
@@ -380,6 +388,83 @@ fn interpolate(
     ))
 }
 
+/// For a log whose last file was cut before it was closed: the latest stamp read on each stream
+/// a frame depends on. The messages of one topic are recorded in the order of their stamps (one
+/// publisher, one subscription), so a message lost after the cut is stamped at or after the
+/// latest one read on its topic. An image is kept only where no such message could change what
+/// the complete log would give it: its nearest depth image, camera info and label image (a
+/// tie goes to the earlier message) need t ≤ the latest read; joint interpolation (and the
+/// speed on a sample, from both neighbours) and a dynamic tf lookup (the latest transform not
+/// after t) need t < the latest read. Otherwise the image is dropped as
+/// [`DropReason::Truncated`], naming the topic.
+struct CutHorizon<'a> {
+    log: &'a InspectionLog,
+    depth: i64,
+    camera_info: i64,
+    labels: Option<i64>,
+    depth_camera_info: i64,
+    /// Latest dynamic transform (None: no `/tf` message was read).
+    tf: Option<i64>,
+    joints: Vec<(&'a str, i64)>,
+}
+
+impl<'a> CutHorizon<'a> {
+    /// The horizon of a cut log (None for a whole one), for the joints a frame needs.
+    fn of(log: &'a InspectionLog, joints: &[(&'a str, &JointSeries)]) -> Option<Self> {
+        log.truncated.as_ref()?;
+        let last = |stamps: &mut dyn Iterator<Item = i64>| stamps.max().unwrap_or(i64::MIN);
+        Some(CutHorizon {
+            log,
+            depth: last(&mut log.depth.iter().map(|e| e.stamp_ns)),
+            camera_info: last(&mut log.camera_info.iter().map(|c| c.stamp_ns)),
+            labels: log.labels.iter().map(|e| e.stamp_ns).max(),
+            depth_camera_info: last(&mut log.depth_camera_info.iter().map(|c| c.stamp_ns)),
+            tf: log.tf.last_dynamic_ns(),
+            joints: joints
+                .iter()
+                .map(|(n, s)| (*n, last(&mut s.stamps_ns.iter().copied())))
+                .collect(),
+        })
+    }
+
+    /// The topic whose lost messages could change the frame of a colour image at `t` (its
+    /// base pose looked up in tf when `base_pose`).
+    fn cut_off(&self, t: i64, base_pose: bool) -> Option<String> {
+        let topics = &self.log.topics;
+        if t > self.depth {
+            return Some(topics.depth.clone());
+        }
+        if t > self.camera_info {
+            return Some(topics.camera_info.clone());
+        }
+        if self.labels.is_some_and(|l| t > l) {
+            return Some(topics.labels.clone());
+        }
+        if self.joints.iter().any(|&(_, last)| t >= last) {
+            return Some(topics.joint_states.clone());
+        }
+        if base_pose {
+            return self.tf_cut_off(t);
+        }
+        None
+    }
+
+    /// For depth registered through the depth camera info (nearest to the depth stamp
+    /// `t_depth`) and tf at `t`.
+    fn registration_cut_off(&self, t: i64, t_depth: i64) -> Option<String> {
+        if t_depth > self.depth_camera_info {
+            return Some(self.log.topics.depth_camera_info.clone());
+        }
+        self.tf_cut_off(t)
+    }
+
+    fn tf_cut_off(&self, t: i64) -> Option<String> {
+        self.tf
+            .is_some_and(|last| t >= last)
+            .then(|| self.log.topics.tf.clone())
+    }
+}
+
 impl InspectionLog {
     /// Plan the synchronised frames. Fails when the log has no colour or no depth images, or
     /// lacks every sample of a joint listed in `options.joints`.
@@ -428,6 +513,7 @@ impl InspectionLog {
             frames: Vec::new(),
             dropped: Vec::new(),
         };
+        let horizon = CutHorizon::of(self, &joints);
         'images: for c in &self.color {
             let t = c.stamp_ns;
             let drop = |plan: &mut SyncPlan, reason| {
@@ -437,6 +523,11 @@ impl InspectionLog {
                     reason,
                 })
             };
+            let base_pose = options.base_frame.is_some();
+            if let Some(topic) = horizon.as_ref().and_then(|h| h.cut_off(t, base_pose)) {
+                drop(&mut plan, DropReason::Truncated { topic });
+                continue;
+            }
             let d = nearest(&self.depth, t).expect("depth not empty");
             let offset = d.stamp_ns - t;
             if offset.abs() > options.depth_tolerance_ns {
@@ -461,6 +552,13 @@ impl InspectionLog {
                     continue;
                 }
             } else {
+                if let Some(topic) = horizon
+                    .as_ref()
+                    .and_then(|h| h.registration_cut_off(t, d.stamp_ns))
+                {
+                    drop(&mut plan, DropReason::Truncated { topic });
+                    continue;
+                }
                 let unregistered = |missing| DropReason::UnregisteredDepth {
                     depth_frame: d.frame_id.clone(),
                     color_frame: c.frame_id.clone(),
@@ -594,6 +692,117 @@ impl InspectionLog {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::log::transport::ImageTransport;
+    use crate::log::{Topics, TruncatedLog, Truncation};
+
+    const S: i64 = 1_000_000_000;
+
+    /// A log with colour images at 1–4 s, depth at 1, 2 and 3.005 s, camera infos at the
+    /// `info` stamps, one joint sampled every 0.1 s from 0 to `joints_until` s (at rest).
+    fn log(info: &[i64], joints_until: i64, cut: bool) -> InspectionLog {
+        let image = |(ordinal, stamp_ns): (usize, i64)| ImageEntry {
+            ordinal,
+            stamp_ns,
+            width: 4,
+            height: 3,
+            encoding: "rgb8".into(),
+            transport: ImageTransport::Raw,
+            frame_id: String::new(),
+        };
+        let stamps: Vec<i64> = (0..=10 * joints_until / S).map(|k| k * S / 10).collect();
+        InspectionLog {
+            path: "r.mcap".into(),
+            topics: Topics::default(),
+            fallbacks: Vec::new(),
+            stats: Vec::new(),
+            color: [S, 2 * S, 3 * S, 4 * S]
+                .into_iter()
+                .enumerate()
+                .map(image)
+                .collect(),
+            depth: [S, 2 * S, 3 * S + 5_000_000]
+                .into_iter()
+                .enumerate()
+                .map(image)
+                .collect(),
+            labels: Vec::new(),
+            camera_info: info
+                .iter()
+                .map(|&stamp_ns| CameraInfoEntry {
+                    stamp_ns,
+                    intrinsics: CameraIntrinsics::centred(4, 3, 3.0),
+                    distorted: false,
+                    frame_id: String::new(),
+                })
+                .collect(),
+            depth_camera_info: Vec::new(),
+            joints: BTreeMap::from([(
+                "j".to_string(),
+                JointSeries {
+                    positions: vec![0.0; stamps.len()],
+                    stamps_ns: stamps,
+                },
+            )]),
+            tf: Default::default(),
+            message_count: 0,
+            truncated_policy: TruncatedLog::UseCompleteMessages,
+            truncated: cut.then(|| Truncation {
+                file: "r.mcap".into(),
+                complete_messages: 0,
+                bytes_read: 0,
+                bytes_total: 0,
+                cut_record: None,
+                data_complete: false,
+            }),
+        }
+    }
+
+    /// (colour ordinal, drop key and topic) of the dropped images.
+    fn dropped(log: &InspectionLog) -> Vec<(usize, String)> {
+        let plan = log.synchronise(&SyncOptions::default()).unwrap();
+        plan.dropped
+            .iter()
+            .map(|d| {
+                let topic = match &d.reason {
+                    DropReason::Truncated { topic } => format!(" {topic}"),
+                    _ => String::new(),
+                };
+                (d.color_ordinal, format!("{}{topic}", d.reason.key()))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_cut_log_drops_the_images_whose_partners_may_be_lost() {
+        let infos = [S, 2 * S, 3 * S];
+        // whole: the 4 s image has no depth within 20 ms; the 3 s one sits on the last joint
+        // sample and is kept
+        assert_eq!(
+            dropped(&log(&infos, 3 * S, false)),
+            vec![(3, "no_depth".into())]
+        );
+        // cut: the 4 s image is after the last depth image; the 3 s one needs a joint sample
+        // after it (its speed and a later sample may be lost)
+        let t = Topics::default();
+        assert_eq!(
+            dropped(&log(&infos, 3 * S, true)),
+            vec![
+                (2, format!("truncated {}", t.joint_states)),
+                (3, format!("truncated {}", t.depth)),
+            ]
+        );
+        // a joint sample after 3 s keeps it: its nearest depth (3.005 s) and camera info (3 s,
+        // a tie with a later one goes to the earlier) cannot change
+        assert_eq!(
+            dropped(&log(&infos, 3 * S + S / 10, true)),
+            vec![(3, format!("truncated {}", t.depth))]
+        );
+        // its camera info may be lost when the last one read is before it
+        assert_eq!(
+            dropped(&log(&infos[..2], 3 * S + S / 10, true))[0],
+            (2, format!("truncated {}", t.camera_info))
+        );
+    }
 
     #[test]
     fn interpolation_and_speed() {

@@ -153,6 +153,15 @@ impl TfBuffer {
         }
     }
 
+    /// The latest stamp of a dynamic (`/tf`) transform, ns (None without one).
+    pub fn last_dynamic_ns(&self) -> Option<i64> {
+        self.edges
+            .values()
+            .filter(|e| !e.is_static)
+            .filter_map(|e| e.samples.iter().map(|s| s.0).max())
+            .max()
+    }
+
     /// Number of distinct child frames.
     pub fn len(&self) -> usize {
         self.edges.len()

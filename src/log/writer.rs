@@ -89,6 +89,9 @@ impl ImageCompression {
 
 const QOS_RELIABLE: &str = "- history: 3\n  depth: 0\n  reliability: 1\n  durability: 2\n  deadline:\n    sec: 2147483647\n    nsec: 4294967295\n  lifespan:\n    sec: 2147483647\n    nsec: 4294967295\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: 2147483647\n    nsec: 4294967295\n  avoid_ros_namespace_conventions: false\n";
 
+/// Chunk size of [`LogWriter::create`], bytes of uncompressed records.
+pub const DEFAULT_CHUNK_BYTES: u64 = 4 << 20;
+
 /// A log being written.
 pub struct LogWriter {
     path: PathBuf,
@@ -120,6 +123,18 @@ impl LogWriter {
         topics: &Topics,
         compression: ChunkCompression,
     ) -> Result<Self> {
+        Self::create_with_chunk_size(path, topics, compression, DEFAULT_CHUNK_BYTES)
+    }
+
+    /// Start a log whose chunks are closed once they hold more than `chunk_bytes` of
+    /// (uncompressed) records ([`LogWriter::create`]: [`DEFAULT_CHUNK_BYTES`]); small chunks
+    /// make many chunks of a small log, as a recorder's file has.
+    pub fn create_with_chunk_size(
+        path: &Path,
+        topics: &Topics,
+        compression: ChunkCompression,
+        chunk_bytes: u64,
+    ) -> Result<Self> {
         let dir = match path.parent() {
             Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
             _ => PathBuf::from("."),
@@ -139,7 +154,7 @@ impl LogWriter {
                 ChunkCompression::Lz4 => Some(mcap::Compression::Lz4),
                 ChunkCompression::None => None,
             })
-            .chunk_size(Some(4 << 20))
+            .chunk_size(Some(chunk_bytes.max(1)))
             .compression_threads(0)
             .create(BufWriter::with_capacity(1 << 20, file))
             .map_err(|e| io_err(path, e))?;

@@ -26,7 +26,9 @@ use crate::classify::Classifier;
 use crate::classify::PredictionMode;
 use crate::error::{Error, Result};
 use crate::frame::IGNORE_LABEL;
-use crate::log::{ImageSource, InspectionLog, SyncOptions, SyncedFrame, Topics};
+use crate::log::{
+    ImageSource, InspectionLog, SyncOptions, SyncedFrame, Topics, TruncatedLog, Truncation,
+};
 use crate::reflectance::LightSource;
 use crate::robot::RobotModel;
 use crate::single_view::{SingleView, SingleViewAnalyser};
@@ -40,6 +42,8 @@ pub struct FuseOptions {
     pub sync: SyncOptions,
     /// Name of the run (frame sources); default: the log's file name.
     pub run_name: Option<String>,
+    /// What to do with a log whose last file was cut before it was closed.
+    pub truncated: TruncatedLog,
 }
 
 /// Statistics of one fused frame.
@@ -92,6 +96,10 @@ pub struct FuseReport {
     pub same_pixel: Option<SamePixelComparison>,
     /// The map afterwards.
     pub summary: MapSummary,
+    /// Where the log's last file was cut before it was closed (absent from the JSON for a
+    /// whole log).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub truncated: Option<Truncation>,
     /// Wall time, s.
     pub seconds: f64,
 }
@@ -148,7 +156,7 @@ pub fn fuse_log(
             |n| n.to_string_lossy().into_owned(),
         )
     });
-    let log = InspectionLog::open(path, &options.topics)?;
+    let log = InspectionLog::open_with(path, &options.topics, options.truncated)?;
     let (color_source, depth_source) = (log.color_source(), log.depth_source());
     let mut sync = options.sync.clone();
     let mut needed: Vec<String> = sync.joints.take().unwrap_or_default();
@@ -343,6 +351,9 @@ pub fn fuse_log(
         "light_position_m".into(),
         format!("{:?}", inputs.light.position_m.as_slice()),
     );
+    if let Some(t) = &log.truncated {
+        info.provenance.insert("truncated".into(), t.describe());
+    }
     info.provenance
         .insert("surfmap_version".into(), env!("CARGO_PKG_VERSION").into());
     if let Ok(t) = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH) {
@@ -365,6 +376,7 @@ pub fn fuse_log(
         same_pixel,
         frames: reports,
         summary: map.summary(),
+        truncated: log.truncated.clone(),
         seconds: start.elapsed().as_secs_f64(),
     })
 }

@@ -79,6 +79,139 @@ pub fn joints_at(t: f64) -> JointPositions {
     )
 }
 
+/// Joint state `step` of [`write_log`]'s 50 Hz stream (stamp, positions): still between 0.2 and
+/// 0.8 of each second, ramping to the next second's pose otherwise.
+pub fn joint_sample(step: usize) -> (i64, JointPositions) {
+    let t = step as f64 * 0.02;
+    let frac = t - t.floor();
+    let q = if (0.2..=0.8).contains(&frac) {
+        joints_at(t)
+    } else {
+        // Linear move from the previous dwell pose to the next over 0.4 s.
+        let (a, b, s) = if frac > 0.8 {
+            (joints_at(t), joints_at(t + 1.0), (frac - 0.8) / 0.4)
+        } else {
+            (joints_at(t - 1.0), joints_at(t), (frac + 0.2) / 0.4)
+        };
+        JointPositions::from_pairs(
+            a.iter()
+                .map(|(k, v)| (k.to_string(), v + s * (b.get(k).unwrap() - v))),
+        )
+    };
+    (T0 + (t * 1e9).round() as i64, q)
+}
+
+/// Stamp of frame `k` of [`write_log`] (colour, camera info, labels; depth 3 ms later).
+pub fn frame_stamp(k: usize) -> i64 {
+    T0 + (k as i64) * 1_000_000_000 + 500_000_000
+}
+
+/// [`write_log`]'s messages (raw rgb8, 16UC1 depth) in time order, as a recorder writes them
+/// when they arrive — the frame `k` right after joint state `50 k + 25` (same stamp) — in
+/// chunks of `chunk_bytes`.
+pub fn write_log_in_time_order(
+    path: &Path,
+    n: usize,
+    w: usize,
+    h: usize,
+    compression: ChunkCompression,
+    chunk_bytes: u64,
+) {
+    let mut wr =
+        LogWriter::create_with_chunk_size(path, &Topics::default(), compression, chunk_bytes)
+            .unwrap();
+    let cam = CameraIntrinsics::centred(w as u32, h as u32, 0.8 * w as f64);
+    let base = nalgebra::Isometry3::translation(0.0, -0.8, 0.0);
+    wr.write_tf(
+        T0,
+        vec![surfmap::log::tf::TransformStampedMsg::new(
+            "world",
+            "base_link",
+            &base,
+            surfmap::log::header::Time::from_nanos(T0),
+        )],
+        true,
+    )
+    .unwrap();
+    let frame = "camera_color_optical_frame";
+    for step in 0..(n * 50 + 1) {
+        let (t, q) = joint_sample(step);
+        wr.write_joint_state(t, &q).unwrap();
+        if step % 50 == 25 && step / 50 < n {
+            let k = step / 50;
+            let t = frame_stamp(k);
+            let (rgb, d, l) = images(k, w, h);
+            wr.write_camera_info(t, &cam, frame).unwrap();
+            wr.write_raw_color(t, &rgb, ColorEncoding::Rgb8, frame)
+                .unwrap();
+            wr.write_labels(t, &l, frame).unwrap();
+            wr.write_depth(t + 3_000_000, &d, DepthEncoding::Millimetres16, frame)
+                .unwrap();
+        }
+    }
+    wr.finish().unwrap();
+}
+
+/// Every message of the MCAP file `log`, in file order.
+pub fn messages(log: &Path) -> Vec<mcap::Message<'static>> {
+    let bytes = std::fs::read(log).unwrap();
+    mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| {
+            let m = m.unwrap();
+            mcap::Message {
+                channel: m.channel,
+                sequence: m.sequence,
+                log_time: m.log_time,
+                publish_time: m.publish_time,
+                data: std::borrow::Cow::Owned(m.data.into_owned()),
+            }
+        })
+        .collect()
+}
+
+/// Split `log` into a rosbag2 folder `dir` of files of `per_file` messages, named as rosbag2
+/// names them (`<folder>_<k>.mcap`, written with `options`), with its metadata.yaml when
+/// `metadata`; the number of files.
+pub fn split_with(
+    log: &Path,
+    dir: &Path,
+    per_file: usize,
+    metadata: bool,
+    options: mcap::WriteOptions,
+) -> usize {
+    std::fs::create_dir(dir).unwrap();
+    let all = messages(log);
+    let stem = dir.file_name().unwrap().to_string_lossy().to_string();
+    let mut names = Vec::new();
+    for (k, part) in all.chunks(per_file).enumerate() {
+        let name = format!("{stem}_{k}.mcap");
+        let file = std::io::BufWriter::new(std::fs::File::create(dir.join(&name)).unwrap());
+        let mut w = options.clone().create(file).unwrap();
+        for m in part {
+            w.write(m).unwrap();
+        }
+        w.finish().unwrap();
+        names.push(name);
+    }
+    if metadata {
+        let list: String = names.iter().map(|n| format!("    - {n}\n")).collect();
+        let yaml = format!(
+            "rosbag2_bagfile_information:\n  version: 8\n  storage_identifier: mcap\n  \
+             relative_file_paths:\n{list}  message_count: {}\n  compression_format: \"\"\n  \
+             compression_mode: \"\"\n",
+            all.len()
+        );
+        std::fs::write(dir.join("metadata.yaml"), yaml).unwrap();
+    }
+    names.len()
+}
+
+/// [`split_with`] the mcap crate's default options (zstd chunks).
+pub fn split(log: &Path, dir: &Path, per_file: usize, metadata: bool) -> usize {
+    split_with(log, dir, per_file, metadata, mcap::WriteOptions::new())
+}
+
 /// Write `n` frames (one per second at t = k + 0.5 s, with the arm still from k + 0.2 to
 /// k + 0.8 s), joint states at 50 Hz, camera info once per frame, a static base transform.
 pub fn write_log(
@@ -118,25 +251,8 @@ pub fn write_log_with_color(
     )
     .unwrap();
     for step in 0..(n * 50 + 1) {
-        let t = step as f64 * 0.02;
-        let frac = t - t.floor();
-        // Still between 0.2 and 0.8 of each second, ramping to the next pose otherwise.
-        let q = if (0.2..=0.8).contains(&frac) {
-            joints_at(t)
-        } else {
-            // Linear move from the previous dwell pose to the next over 0.4 s.
-            let (a, b, s) = if frac > 0.8 {
-                (joints_at(t), joints_at(t + 1.0), (frac - 0.8) / 0.4)
-            } else {
-                (joints_at(t - 1.0), joints_at(t), (frac + 0.2) / 0.4)
-            };
-            JointPositions::from_pairs(
-                a.iter()
-                    .map(|(k, v)| (k.to_string(), v + s * (b.get(k).unwrap() - v))),
-            )
-        };
-        wr.write_joint_state(T0 + (t * 1e9).round() as i64, &q)
-            .unwrap();
+        let (t, q) = joint_sample(step);
+        wr.write_joint_state(t, &q).unwrap();
     }
     for k in 0..n {
         let t = T0 + (k as i64) * 1_000_000_000 + 500_000_000;
