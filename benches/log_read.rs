@@ -7,7 +7,9 @@
 //! `register_depth_640x480`: registering one 640×480 depth image of a D435-like depth camera
 //! (focal length 0.7 × the colour camera's 525 px, 15 mm beside it) into the colour camera
 //! (`frame::DepthRegistration::register`, the ray tables built once beforehand, as the reader
-//! reuses them): a tilted plane at 0.6–0.9 m with 1 mm quantisation and a few holes.
+//! reuses them): a tilted plane at 0.6–0.9 m with 1 mm quantisation and a few holes; with the
+//! fronto-parallel patch model (`register_depth_640x480`, its name from before the mesh) and
+//! the mesh model, the default (`register_depth_mesh_640x480`).
 // criterion_group! generates an undocumented pub fn
 #![allow(missing_docs)]
 
@@ -83,7 +85,7 @@ fn bench(c: &mut Criterion) {
 }
 
 fn bench_registration(c: &mut Criterion) {
-    use surfmap::frame::DepthRegistration;
+    use surfmap::frame::{DepthRegistration, RegistrationModel};
     let (w, h) = (640usize, 480usize);
     let color = CameraIntrinsics::centred(w as u32, h as u32, 525.0);
     let mut depth_camera = CameraIntrinsics::centred(w as u32, h as u32, 0.7 * 525.0);
@@ -101,10 +103,15 @@ fn bench_registration(c: &mut Criterion) {
         };
     }
     let reg = DepthRegistration::new(&depth_camera, &color, &depth_to_color);
+    let patch = reg.clone().with_model(RegistrationModel::FrontoParallel);
+    let mesh = reg.with_model(RegistrationModel::Mesh);
     let mut g = c.benchmark_group("log_read");
     g.sample_size(20);
     g.bench_function("register_depth_640x480", |b| {
-        b.iter(|| reg.register(&depth).unwrap())
+        b.iter(|| patch.register(&depth).unwrap())
+    });
+    g.bench_function("register_depth_mesh_640x480", |b| {
+        b.iter(|| mesh.register(&depth).unwrap())
     });
     g.finish();
 }

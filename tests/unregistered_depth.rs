@@ -17,7 +17,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use common::{fuse_args, images, joints_at, model_and_light, run_surfmap, succeeds, surfmap_1, T0};
-use surfmap::frame::CameraIntrinsics;
+use surfmap::frame::{CameraIntrinsics, RegistrationModel};
 use surfmap::log::header::Time;
 use surfmap::log::tf::TransformStampedMsg;
 use surfmap::log::{read_frames, DepthEncoding, LogWriter, SyncOptions, Topics};
@@ -28,14 +28,22 @@ const DEPTH_FRAME: &str = "camera_depth_optical_frame";
 /// The sweeps' camera: 320×240 at f = 262.5 px (the default 640×480 camera's field of view).
 const SWEEP_CAMERA: [&str; 6] = ["--width", "320", "--height", "240", "--focal-px", "262.5"];
 
+/// The same field of view at half the size: 160×120 at f = 131.25 px.
+const SMALL_CAMERA: [&str; 6] = ["--width", "160", "--height", "120", "--focal-px", "131.25"];
+
 /// A small sweep of the bridge channel (4 views), `extra` options added.
 fn sweep(out: &Path, extra: &[&str]) {
+    sweep_with(out, &SWEEP_CAMERA, extra)
+}
+
+/// [`sweep`] with another camera.
+fn sweep_with(out: &Path, camera: &[&str], extra: &[&str]) {
     let mut c = common::surfmap();
     c.args(["simulate", "sweep", "--robot", "robots/ur5e_camera.urdf"])
         .args(["--structure", "maps/bridge_channel.json", "--out"])
         .arg(out)
         .args(["--columns", "4", "--rows", "1", "--seed", "3"])
-        .args(SWEEP_CAMERA)
+        .args(camera)
         .args(extra);
     succeeds(&mut c);
 }
@@ -92,8 +100,16 @@ fn an_unregistered_sweep_fuses_to_the_registered_sweeps_map() {
     let (acc_u, geo_u, said) = fuse_and_evaluate(&d435, &model, &light, &[]);
     assert!(
         said.contains(&format!(
-            "depth registered to colour (depth camera info on /camera/depth/camera_info, tf) in {frames} frames"
+            "depth registered to colour (depth camera info on /camera/depth/camera_info, tf) in {frames} frames, mesh model (--depth-registration)"
         )),
+        "{said}"
+    );
+    let patch = dir.path().join("patch.mcap");
+    std::fs::copy(&d435, &patch).unwrap();
+    let (acc_p, geo_p, said) =
+        fuse_and_evaluate(&patch, &model, &light, &["--depth-registration", "patch"]);
+    assert!(
+        said.contains(", patch model (--depth-registration)"),
         "{said}"
     );
     let assumed = dir.path().join("assumed.mcap");
@@ -101,80 +117,157 @@ fn an_unregistered_sweep_fuses_to_the_registered_sweeps_map() {
     let (acc_a, geo_a, _) = fuse_and_evaluate(&assumed, &model, &light, &["--assume-registered"]);
     eprintln!(
         "registered sweep: accuracy {:.2} %, median geometric error {geo_r:.3} mm; \
-         d435 sweep registered by the reader: {:.2} %, {geo_u:.3} mm; \
+         d435 sweep registered by the reader, mesh: {:.2} %, {geo_u:.3} mm; \
+         patch: {:.2} %, {geo_p:.3} mm; \
          d435 sweep fused as if registered: {:.2} %, {geo_a:.3} mm",
         100.0 * acc_r,
         100.0 * acc_u,
+        100.0 * acc_p,
         100.0 * acc_a
     );
-    // measured: 97.71 % and 0.983 mm registered, 97.66 % and 1.000 mm registered by the reader
+    // measured: 97.71 % and 0.983 mm registered; registered by the reader 97.91 % and
+    // 0.600 mm as a mesh, 97.69 % and 1.000 mm as patches. The mesh's geometry is better than
+    // the registered sweep's: each colour pixel interpolates between depth pixels (the depth
+    // camera has 0.7 × the focal length) instead of taking one pixel's noise and 1 mm step.
     assert!((acc_u - acc_r).abs() <= 0.005, "{acc_u} vs {acc_r}");
-    assert!((geo_u - geo_r).abs() <= 0.1, "{geo_u} vs {geo_r} mm");
+    assert!(geo_u <= geo_r + 0.05, "{geo_u} vs {geo_r} mm");
+    assert!((acc_p - acc_r).abs() <= 0.005, "{acc_p} vs {acc_r}");
+    assert!((geo_p - geo_r).abs() <= 0.1, "{geo_p} vs {geo_r} mm");
+    assert!(geo_u < geo_p - 0.2, "mesh {geo_u} mm vs patches {geo_p} mm");
     // fusing the offset depth of other intrinsics as if registered is far off (measured
     // 74.39 %, 5.41 mm): the test can tell
     assert!(acc_a < acc_r - 0.1, "{acc_a} vs {acc_r}");
     assert!(geo_a > 4.0 * geo_r, "{geo_a} vs {geo_r} mm");
 }
 
+/// The pixel comparison of a noise-free sweep's registered depth with the depth the colour
+/// camera itself renders.
+#[derive(Debug)]
+struct PixelComparison {
+    /// Pixels with depth in both.
+    both: usize,
+    /// Pixels with depth only in the colour camera's render (lost by the registration).
+    only_colour: usize,
+    /// Pixels with depth only in the registered image.
+    only_registered: usize,
+    /// Median |Δz|, mm.
+    median_mm: f32,
+    /// 95th percentile of |Δz|, mm.
+    p95_mm: f32,
+    /// Share of the pixels with depth in both that are more than 5 mm off.
+    over_5mm: f64,
+}
+
+impl PixelComparison {
+    /// Share of the colour camera's depth pixels the registration leaves without depth.
+    fn lost(&self) -> f64 {
+        self.only_colour as f64 / (self.both + self.only_colour) as f64
+    }
+}
+
+/// Noise-free sweeps of `camera` registered and with a D435-like depth camera, the latter read
+/// with each model, compared pixel by pixel with the former.
+fn compare_pixels(
+    dir: &Path,
+    camera: &[&str],
+    models: &[RegistrationModel],
+) -> Vec<PixelComparison> {
+    let (registered, d435) = (dir.join("reg.mcap"), dir.join("d435.mcap"));
+    sweep_with(&registered, camera, &["--no-noise"]);
+    sweep_with(&d435, camera, &["--no-noise", "--depth-camera", "d435"]);
+    let (a, _) = read_frames(&registered, &Topics::default(), &SyncOptions::default()).unwrap();
+    models
+        .iter()
+        .map(|&model| {
+            let options = SyncOptions {
+                depth_registration: model,
+                ..SyncOptions::default()
+            };
+            let (b, plan) = read_frames(&d435, &Topics::default(), &options).unwrap();
+            assert_eq!(a.len(), b.len());
+            assert_eq!(plan.registered_depth_frames(), b.len());
+            let (mut both, mut only_colour, mut only_registered) = (0usize, 0usize, 0usize);
+            let mut errors_mm = Vec::new();
+            for (fa, fb) in a.iter().zip(&b) {
+                assert_eq!(fa.frame.rgb, fb.frame.rgb);
+                assert_eq!(
+                    (fb.frame.depth.width, fb.frame.depth.height),
+                    (fa.frame.depth.width, fa.frame.depth.height),
+                    "registered to the colour size"
+                );
+                for (&za, &zb) in fa.frame.depth.data.iter().zip(&fb.frame.depth.data) {
+                    match (za > 0.0, zb > 0.0) {
+                        (true, true) => {
+                            both += 1;
+                            errors_mm.push(((zb - za) * 1e3).abs());
+                        }
+                        (true, false) => only_colour += 1,
+                        (false, true) => only_registered += 1,
+                        _ => {}
+                    }
+                }
+            }
+            errors_mm.sort_by(f32::total_cmp);
+            let over = errors_mm.iter().filter(|&&e| e > 5.0).count();
+            let c = PixelComparison {
+                both,
+                only_colour,
+                only_registered,
+                median_mm: errors_mm[errors_mm.len() / 2],
+                p95_mm: errors_mm[errors_mm.len() * 95 / 100],
+                over_5mm: over as f64 / both as f64,
+            };
+            eprintln!(
+                "{} {model}: {} frames, {both} px with depth in both, {only_colour} only in the \
+                 colour camera's render ({:.2} %), {only_registered} only registered; |Δz| median \
+                 {:.3} mm, p95 {:.3} mm, {over} px ({:.2} %) off by more than 5 mm",
+                camera[1..4].join("x").replace("x--height", ""),
+                a.len(),
+                100.0 * c.lost(),
+                c.median_mm,
+                c.p95_mm,
+                100.0 * c.over_5mm
+            );
+            c
+        })
+        .collect()
+}
+
 #[test]
 fn registered_depth_is_the_colour_cameras_depth() {
-    let dir = tempfile::tempdir().unwrap();
-    let (registered, d435) = (dir.path().join("reg.mcap"), dir.path().join("d435.mcap"));
-    sweep(&registered, &["--no-noise"]);
-    sweep(&d435, &["--no-noise", "--depth-camera", "d435"]);
-    let options = SyncOptions::default();
-    let (a, _) = read_frames(&registered, &Topics::default(), &options).unwrap();
-    let (b, plan) = read_frames(&d435, &Topics::default(), &options).unwrap();
-    assert_eq!(a.len(), b.len());
-    assert_eq!(plan.registered_depth_frames(), b.len());
-    let (mut both, mut only_colour, mut only_registered) = (0usize, 0usize, 0usize);
-    let mut errors_mm = Vec::new();
-    for (fa, fb) in a.iter().zip(&b) {
-        assert_eq!(fa.frame.rgb, fb.frame.rgb);
-        assert_eq!(
-            (fb.frame.depth.width, fb.frame.depth.height),
-            (320, 240),
-            "registered to the colour size"
-        );
-        for (&za, &zb) in fa.frame.depth.data.iter().zip(&fb.frame.depth.data) {
-            match (za > 0.0, zb > 0.0) {
-                (true, true) => {
-                    both += 1;
-                    errors_mm.push(((zb - za) * 1e3).abs());
-                }
-                (true, false) => only_colour += 1,
-                (false, true) => only_registered += 1,
-                _ => {}
-            }
+    let models = [RegistrationModel::Mesh, RegistrationModel::FrontoParallel];
+    for (camera, name) in [(&SWEEP_CAMERA, "320x240"), (&SMALL_CAMERA, "160x120")] {
+        let dir = tempfile::tempdir().unwrap();
+        let got = compare_pixels(dir.path(), camera, &models);
+        let (mesh, patch) = (&got[0], &got[1]);
+        // Measured (noise-free, 4 views), mesh / patch:
+        //   320×240: median 0.087 / 0 mm, p95 0.765 / 4 mm, > 5 mm off 0.19 / 2.69 %, lost
+        //            0.14 / 0.26 %, only registered 145 / 145 px of 250 261;
+        //   160×120: median 0.158 / 0 mm, p95 1.231 / 8 mm, > 5 mm off 0.81 / 10.12 %, lost
+        //            0.10 / 0.43 %, only registered 391 / 391 px of 62 584.
+        // The colour camera's own depth is in whole millimetres, the mesh's is not: its median
+        // is the rounding, not an error of the model. The patches are off by up to ½ depth
+        // pixel × tan(incidence) on oblique faces (and scale with the depth pixel's size);
+        // what remains of the mesh's is at depth edges and convex corners (a triangle across a
+        // corner cuts it) and the border patches. "Only registered" are the border patches
+        // (the mesh alone writes none) reaching past a face's edge.
+        let (median, p95, over, lost) = match name {
+            "320x240" => ([0.15, 0.5], [1.0, 4.001], [0.0025, 0.03], [0.002, 0.003]),
+            _ => ([0.25, 0.5], [1.5, 8.001], [0.01, 0.11], [0.0015, 0.005]),
+        };
+        for (k, c) in [mesh, patch].into_iter().enumerate() {
+            let which = ["mesh", "patch"][k];
+            assert!(c.median_mm <= median[k], "{name} {which}: {c:?}");
+            assert!(c.p95_mm <= p95[k], "{name} {which}: {c:?}"); // whole mm in f32
+            assert!(c.over_5mm <= over[k], "{name} {which}: {c:?}");
+            assert!(c.lost() <= lost[k], "{name} {which}: {c:?}");
+            assert!(
+                (c.only_registered as f64) < 0.007 * c.both as f64,
+                "{name} {which}: {c:?}"
+            );
         }
+        assert!(mesh.over_5mm < patch.over_5mm / 10.0, "{name}: {got:?}");
     }
-    errors_mm.sort_by(f32::total_cmp);
-    let median = errors_mm[errors_mm.len() / 2];
-    let p95 = errors_mm[errors_mm.len() * 95 / 100];
-    // Measured (noise-free, 4 views, 320×240): median 0, p95 4 mm, 2.69 % of the pixels off by
-    // more than 5 mm (10.1 % and p95 8 mm at 160×120: the error scales with the depth pixel's
-    // size). Its causes: a depth pixel stands for a fronto-parallel patch of its whole square
-    // (module doc of frame::registration), so on an oblique face its depth is off by up to
-    // ½ depth pixel × tan(incidence) at the patch's sides, and beside a depth edge a colour
-    // pixel up to 0.7 px beyond the true edge gets the other side's depth.
-    let edge = errors_mm.iter().filter(|&&e| e > 5.0).count();
-    let n = (both + only_colour) as f64;
-    let edge_share = edge as f64 / both as f64;
-    eprintln!(
-        "{} frames: {both} px with depth in both, {only_colour} only in the colour camera's \
-         render ({:.2} %), {only_registered} only registered; |Δz| median {median:.3} mm, \
-         p95 {p95:.3} mm, {edge} px ({:.2} %) off by more than 5 mm",
-        a.len(),
-        100.0 * only_colour as f64 / n,
-        100.0 * edge_share
-    );
-    assert!(median <= 0.5, "median {median} mm");
-    assert!(p95 <= 4.001, "p95 {p95} mm"); // depths are whole millimetres in f32
-    assert!(edge_share <= 0.03, "{edge} px off by more than 5 mm");
-    assert!(
-        (only_colour as f64) < 0.005 * n,
-        "{only_colour} of {n} px lost"
-    );
 }
 
 /// A log of `n` frames, the arm still, colour in the colour frame and depth in `depth_frame`;

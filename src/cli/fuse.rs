@@ -7,6 +7,7 @@ use std::path::PathBuf;
 use anyhow::bail;
 use indicatif::{ProgressBar, ProgressStyle};
 use surfmap::classify::{Classifier, SurfaceModel};
+use surfmap::frame::RegistrationModel;
 use surfmap::log::{SyncOptions, Topics};
 use surfmap::map::fuse::{fuse_log, FuseInputs, FuseOptions};
 use surfmap::map::same_pixel::SamePixelComparison;
@@ -85,6 +86,11 @@ pub struct Args {
     /// registration, as before it existed): only for depth that is registered but mislabelled.
     #[arg(long)]
     assume_registered: bool,
+    /// How depth in another frame than colour is resampled into the colour camera: `mesh` (a
+    /// surface mesh through the depth pixel centres, cut at depth discontinuities; exact on
+    /// planes) or `patch` (each depth pixel a fronto-parallel patch, the model before the mesh).
+    #[arg(long, default_value_t = RegistrationModel::default())]
+    depth_registration: RegistrationModel,
     /// Joint state topic.
     #[arg(long, default_value_t = Topics::default().joint_states)]
     joint_states_topic: String,
@@ -202,6 +208,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             base_frame: args.world_frame.as_ref().and(root),
             require_base_pose: args.world_frame.is_some(),
             assume_registered_depth: args.assume_registered,
+            depth_registration: args.depth_registration,
             ..SyncOptions::default()
         },
         run_name: args.run_name.clone(),
@@ -248,8 +255,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     println!("depth: {}", report.depth_source.describe());
     if report.registered_depth_frames > 0 {
         println!(
-            "depth registered to colour (depth camera info on {}, tf) in {} frames",
-            args.depth_camera_info_topic, report.registered_depth_frames
+            "depth registered to colour (depth camera info on {}, tf) in {} frames, {} model (--depth-registration)",
+            args.depth_camera_info_topic, report.registered_depth_frames, args.depth_registration
         );
     }
     let dropped: usize = report.frames_dropped.values().sum();

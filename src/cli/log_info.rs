@@ -6,6 +6,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
+use surfmap::frame::RegistrationModel;
 use surfmap::log::{InspectionLog, SyncOptions, Topics, TruncatedLog};
 use surfmap::robot::RobotModel;
 
@@ -33,6 +34,11 @@ pub struct LogArgs {
     /// frames are then never dropped as unregistered_depth).
     #[arg(long)]
     pub assume_registered: bool,
+    /// How depth in another frame than colour is resampled into the colour camera: `mesh` (a
+    /// surface mesh through the depth pixel centres, cut at depth discontinuities; exact on
+    /// planes) or `patch` (each depth pixel a fronto-parallel patch, the model before the mesh).
+    #[arg(long, default_value_t = RegistrationModel::default())]
+    pub depth_registration: RegistrationModel,
     /// Joint state topic.
     #[arg(long, default_value_t = Topics::default().joint_states)]
     pub joint_states_topic: String,
@@ -104,6 +110,7 @@ impl LogArgs {
             base_frame: None,
             require_base_pose: false,
             assume_registered_depth: self.assume_registered,
+            depth_registration: self.depth_registration,
         })
     }
 }
@@ -199,6 +206,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "color_frame_ids": log.color_frame_ids(),
             "depth_frame_ids": log.depth_frame_ids(),
             "registered_depth_frames": plan.as_ref().map(|p| p.registered_depth_frames()).unwrap_or(0),
+            "depth_registration": args.log_args.depth_registration.name(),
             "joints": log.joints.keys().collect::<Vec<_>>(),
             "tf_frames": log.tf.len(),
             "synchronised_frames": report.as_ref().map(|r| r.frames).unwrap_or(0),
@@ -248,10 +256,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         topics.depth_camera_info,
         log.depth_camera_info.len()
     );
-    println!(
-        "{}",
-        frames_line(&log, plan.as_ref(), args.log_args.assume_registered)
-    );
+    println!("{}", frames_line(&log, plan.as_ref(), &args.log_args));
     println!(
         "joints: {}",
         log.joints
@@ -297,7 +302,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 fn frames_line(
     log: &InspectionLog,
     plan: Option<&surfmap::log::SyncPlan>,
-    assume_registered: bool,
+    log_args: &LogArgs,
 ) -> String {
     let quote = |ids: Vec<String>| {
         ids.iter()
@@ -313,14 +318,15 @@ fn frames_line(
     });
     let what = match (differ, plan) {
         (false, _) => "depth taken as registered to colour".to_string(),
-        (true, _) if assume_registered => {
+        (true, _) if log_args.assume_registered => {
             "depth in another frame than colour, taken as registered (--assume-registered)"
                 .to_string()
         }
         (true, Some(p)) => format!(
-            "depth registered to colour through the depth camera info and tf in {} of {} frames",
+            "depth registered to colour through the depth camera info and tf in {} of {} frames, {} model",
             p.registered_depth_frames(),
-            p.frames.len()
+            p.frames.len(),
+            log_args.depth_registration
         ),
         (true, None) => "depth in another frame than colour".to_string(),
     };

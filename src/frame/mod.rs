@@ -13,7 +13,7 @@ pub use camera::{CameraIntrinsics, MAX_IMAGE_SIDE};
 pub(crate) use images::{decode_png, write_png};
 pub use images::{DepthImage, LabelImage, RgbImage, IGNORE_LABEL};
 pub use lens::{LensDistortion, PixelRays};
-pub use registration::DepthRegistration;
+pub use registration::{DepthRegistration, RegistrationModel};
 
 /// One RGB-D observation, as read from a frame folder or decoded from a log.
 #[derive(Debug, Clone, PartialEq)]

@@ -219,6 +219,7 @@ impl SyncedFrames {
                             let pool = self.registration_pool.as_ref().expect("built above");
                             if !self.registration.as_ref().is_some_and(|g| {
                                 g.is_for(&r.depth_camera, color, &r.depth_to_color)
+                                    && g.model() == r.model
                             }) {
                                 self.registration = Some(pool.install(|| {
                                     DepthRegistration::new(
@@ -226,6 +227,7 @@ impl SyncedFrames {
                                         color,
                                         &r.depth_to_color,
                                     )
+                                    .with_model(r.model)
                                 }));
                             }
                             let g = self.registration.as_ref().expect("built above");

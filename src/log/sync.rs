@@ -13,7 +13,7 @@
 //! [`DepthRegistrationPlan`]: the depth camera's intrinsics from the depth camera info nearest
 //! to the depth stamp (same size as the depth image), and `depth_to_color` from tf at the
 //! colour stamp; the second pass registers the depth into the colour camera
-//! ([`crate::frame::registration`]). Without a depth camera info or a tf path between the two
+//! ([`crate::frame::registration`], with the model of [`SyncOptions::depth_registration`]). Without a depth camera info or a tf path between the two
 //! frames the image is dropped ([`DropReason::UnregisteredDepth`]) rather than fused with the
 //! wrong geometry, unless [`SyncOptions::assume_registered_depth`] says the depth is registered
 //! whatever its frame says.
@@ -25,7 +25,7 @@ use serde::Serialize;
 
 use super::reader::{CameraInfoEntry, ImageEntry, InspectionLog, JointSeries};
 use crate::error::{Error, Result};
-use crate::frame::CameraIntrinsics;
+use crate::frame::{CameraIntrinsics, RegistrationModel};
 use crate::robot::JointPositions;
 
 /// Settings of the synchronisation.
@@ -50,6 +50,8 @@ pub struct SyncOptions {
     /// Treat the depth as registered to colour even when its `frame_id` is another frame
     /// (`surfmap fuse --assume-registered`: the behaviour before depth registration).
     pub assume_registered_depth: bool,
+    /// How depth in another frame is resampled into the colour camera (`--depth-registration`).
+    pub depth_registration: RegistrationModel,
 }
 
 impl Default for SyncOptions {
@@ -63,6 +65,7 @@ impl Default for SyncOptions {
             base_frame: None,
             require_base_pose: false,
             assume_registered_depth: false,
+            depth_registration: RegistrationModel::default(),
         }
     }
 }
@@ -88,6 +91,8 @@ pub struct DepthRegistrationPlan {
     pub depth_camera: CameraIntrinsics,
     /// Pose of the depth optical frame in the colour optical frame (tf at the colour stamp).
     pub depth_to_color: Isometry3<f64>,
+    /// The model of the depth pixels ([`SyncOptions::depth_registration`]).
+    pub model: RegistrationModel,
 }
 
 /// True when depth in `depth_frame` is not registered to colour in `color_frame`: both named
@@ -590,6 +595,7 @@ impl InspectionLog {
                     color_frame: c.frame_id.clone(),
                     depth_camera: di.intrinsics,
                     depth_to_color,
+                    model: options.depth_registration,
                 });
             }
             let Some(ci) = nearest_info(&self.camera_info, t) else {
