@@ -81,6 +81,41 @@ fn two_views_per_policy_are_scored_and_tabled() {
         serde_json::from_str(&std::fs::read_to_string(out.join("inspect.json")).unwrap()).unwrap();
     assert_eq!(json["steps"].as_array().unwrap().len(), 4);
     assert!(out.join("inspect.png").exists());
+    // Robot time: each move's time is its route's (a via point only lengthens it), and the
+    // summary's robot time is the views' fixed time (1 s) plus those moves.
+    for policy in ["nbv", "sweep"] {
+        let steps: Vec<&serde_json::Value> = json["steps"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|s| s["policy"] == policy)
+            .collect();
+        for s in &steps {
+            let (routed, straight) = (
+                s["travel_s"].as_f64().unwrap(),
+                s["travel_straight_s"].as_f64().unwrap(),
+            );
+            match s["via_points"].as_u64().unwrap() {
+                0 => assert_eq!(routed, straight, "{s}"),
+                _ => assert!(routed >= straight - 1e-12, "{s}"),
+            }
+        }
+        let n = json["summary"][format!("{policy}_views_to_target")]
+            .as_u64()
+            .map_or(steps.len(), |n| n as usize);
+        let want: f64 = steps[..n]
+            .iter()
+            .map(|s| 1.0 + s["travel_s"].as_f64().unwrap())
+            .sum();
+        let got = json["summary"][format!("{policy}_robot_time_to_target_s")]
+            .as_f64()
+            .unwrap();
+        assert!((got - want).abs() < 1e-9, "{policy}: {got} vs {want}");
+        assert!(
+            stdout.contains(&format!("robot time {got:.1} s")),
+            "{stdout}"
+        );
+    }
     // --tail-at 2: the per-surfel dump of each policy after view 2, one row per inspectable
     // surfel, and its summary table printed; the kinds add up to the coverage of view 2.
     let inspectable = json["summary"]["inspectable_surfels"].as_u64().unwrap() as usize;

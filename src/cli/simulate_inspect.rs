@@ -191,11 +191,11 @@ fn write_table(
     let json = serde_json::json!({ "summary": summary, "steps": steps });
     surfmap::atomic::write_json(&out.join("inspect.json"), &json)?;
     let mut csv = String::from(
-        "policy,view,accuracy,confident_coverage,mean_entropy_bits,observed,expected_gain_bits,travel_rad,camera_x,camera_y,camera_z,travel_s\n",
+        "policy,view,accuracy,confident_coverage,mean_entropy_bits,observed,expected_gain_bits,travel_rad,camera_x,camera_y,camera_z,travel_s,travel_straight_s,via_points,move_blocked\n",
     );
     for s in steps {
         csv.push_str(&format!(
-            "{},{},{:.5},{:.5},{:.5},{:.5},{},{:.4},{:.4},{:.4},{:.4},{:.4}\n",
+            "{},{},{:.5},{:.5},{:.5},{:.5},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{},{}\n",
             s.policy.name(),
             s.view,
             s.accuracy,
@@ -208,7 +208,10 @@ fn write_table(
             s.camera_position[0],
             s.camera_position[1],
             s.camera_position[2],
-            s.travel_s
+            s.travel_s,
+            s.travel_straight_s,
+            s.via_points,
+            s.move_blocked
         ));
     }
     surfmap::atomic::write_bytes(&out.join("inspect.csv"), csv.as_bytes())?;
@@ -238,6 +241,9 @@ fn chart(runs: &[(Policy, Vec<StepResult>)], views: usize, target: f64, log_k: f
                         expected_gain_bits: None,
                         travel_rad: 0.0,
                         travel_s: 0.0,
+                        travel_straight_s: 0.0,
+                        via_points: 0,
+                        move_blocked: false,
                         camera_position: [0.0; 3],
                     }),
                 ))
@@ -612,7 +618,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     ));
                 }
                 println!(
-                    "{:6} {:4} {:8.2}  {:8.2}  {:7.3}  {:8.2}  {:>9}  {:6.2}  {:6.2}  {:4.0} s",
+                    "{:6} {:4} {:8.2}  {:8.2}  {:7.3}  {:8.2}  {:>9}  {:6.2}  {:6.2}  {:4.0} s{}",
                     s.policy.name(),
                     s.view,
                     s.accuracy * 100.0,
@@ -623,7 +629,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                         .map_or("-".to_string(), |g| format!("{g:.1}")),
                     s.travel_rad,
                     s.travel_s,
-                    t0.elapsed().as_secs_f64()
+                    t0.elapsed().as_secs_f64(),
+                    if s.move_blocked {
+                        "  move blocked: the camera passes the structure closer than its radius"
+                    } else if s.via_points > 0 {
+                        "  via point (the straight move passes through the structure)"
+                    } else {
+                        ""
+                    }
                 );
             },
         )?;
@@ -662,13 +675,32 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     for (p, steps) in &runs {
         let n = inspect::views_to_reach(steps, args.target);
         summary.insert(format!("{}_views_to_target", p.name()), n.into());
+        // robot time up to the target view (all views when not reached): views × view time
+        // plus the routed moves
+        let flown = &steps[..n.unwrap_or(steps.len())];
+        let robot_s =
+            flown.len() as f64 * planner.view_time + flown.iter().map(|s| s.travel_s).sum::<f64>();
+        let vias: usize = flown.iter().map(|s| s.via_points).sum();
+        let blocked = flown.iter().filter(|s| s.move_blocked).count();
+        summary.insert(
+            format!("{}_robot_time_to_target_s", p.name()),
+            robot_s.into(),
+        );
+        summary.insert(format!("{}_via_points_to_target", p.name()), vias.into());
+        summary.insert(
+            format!("{}_blocked_moves_to_target", p.name()),
+            blocked.into(),
+        );
         println!(
-            "{}: {} to reach {:.0} % confident coverage (final {:.2} % after {} views)",
+            "{}: {} to reach {:.0} % confident coverage (final {:.2} % after {} views); robot time {robot_s:.1} s{}, {vias} of {} moves through a via point{}",
             p.name(),
             n.map_or("not enough views".to_string(), |n| format!("{n} views")),
             args.target * 100.0,
             steps.last().map_or(0.0, |s| s.confident_coverage * 100.0),
-            steps.len()
+            steps.len(),
+            if n.is_some() { " to it" } else { "" },
+            flown.len().saturating_sub(1),
+            if blocked > 0 { format!(", {blocked} blocked (no clear via point)") } else { String::new() }
         );
     }
     let all: Vec<StepResult> = runs.iter().flat_map(|(_, s)| s.iter().cloned()).collect();

@@ -25,6 +25,12 @@
 //! probable class is the true one / observed), confident coverage (surfels whose most probable
 //! class is true with probability ≥ `confident` / inspectable surfels), and mean class entropy in
 //! bits (log2 K for an unobserved surfel). The true classes are used only for scoring.
+//!
+//! Each move between two views is routed as `plan --mcap` routes it ([`super::route`]: a via
+//! point when the straight joint-space move takes the camera closer to the structure than the
+//! camera body's radius), and its time is the routed legs' at the joints' speed limits
+//! ([`TravelCost`]); NBV still ranks candidates by the straight move's time (a via point would
+//! cost a route search per candidate).
 
 use nalgebra::Isometry3;
 use serde::Serialize;
@@ -41,6 +47,7 @@ use super::measure::FusedBeliefCounter;
 use super::model::ObservationModel;
 use super::prior::{occluder_of, prior_from_scene, PriorStructure};
 use super::reach::{ArmReach, JointValues, Reachability, Reached};
+use super::route::{self, RouteOptions};
 use super::sweep::SweepOptions;
 use super::travel::TravelCost;
 use super::view::Sensor;
@@ -179,10 +186,20 @@ pub struct StepResult {
     pub observed: f64,
     /// The planner's expected gain of the view (NBV only), bits.
     pub expected_gain_bits: Option<f64>,
-    /// Largest joint change from the previous view, radians.
+    /// Largest joint change from the previous view, radians (of the straight move).
     pub travel_rad: f64,
-    /// Time of the move from the previous view at the joints' speed limits, seconds.
+    /// Time of the move from the previous view at the joints' speed limits, seconds: of the
+    /// route `plan --mcap` would fly ([`super::route`]), with its via point when the straight
+    /// joint-space move takes the camera into the structure.
     pub travel_s: f64,
+    /// Time of the straight joint-space move from the previous view, seconds (what the planner
+    /// ranks by; equal to `travel_s` when the move needs no via point).
+    pub travel_straight_s: f64,
+    /// Via points on the move from the previous view (0 or 1).
+    pub via_points: usize,
+    /// The move from the previous view comes closer to the structure than the camera radius
+    /// and no via point was found (its `travel_s` is the straight move's).
+    pub move_blocked: bool,
     /// Camera position of the view, base frame, metres.
     pub camera_position: [f64; 3],
 }
@@ -638,12 +655,9 @@ impl InspectWorld {
                 FrameId::new(format!("inspect-{}", policy.name()), step as i64),
                 options.seed.wrapping_mul(7919) + step as u64,
             )?;
-            let (travel_rad, travel_s) = previous.as_ref().map_or((0.0, 0.0), |p| {
-                (
-                    p.travel_to(&chosen.joints),
-                    travel.seconds(p, &chosen.joints),
-                )
-            });
+            let moved = previous
+                .as_ref()
+                .map(|p| self.routed_move(p, &chosen.joints, &travel, options.seed));
             flown.push(chosen.camera_to_base);
             let (accuracy, coverage, entropy, observed) = score(self, &map, options.confident);
             let t = chosen.camera_to_base.translation.vector;
@@ -655,8 +669,11 @@ impl InspectWorld {
                 mean_entropy_bits: entropy,
                 observed,
                 expected_gain_bits: gain,
-                travel_rad,
-                travel_s,
+                travel_rad: moved.as_ref().map_or(0.0, |m| m.travel_rad),
+                travel_s: moved.as_ref().map_or(0.0, |m| m.travel_s),
+                travel_straight_s: moved.as_ref().map_or(0.0, |m| m.travel_straight_s),
+                via_points: moved.as_ref().map_or(0, |m| m.via_points),
+                move_blocked: moved.as_ref().is_some_and(|m| m.blocked),
                 camera_position: [t.x, t.y, t.z],
             };
             progress(
@@ -671,6 +688,54 @@ impl InspectWorld {
             previous = Some(chosen.joints);
         }
         Ok(out)
+    }
+}
+
+/// The move between two views of the loop, routed as `plan --mcap` routes it.
+struct RoutedMove {
+    travel_rad: f64,
+    travel_s: f64,
+    travel_straight_s: f64,
+    via_points: usize,
+    blocked: bool,
+}
+
+impl InspectWorld {
+    /// The move `from → to` through [`route::route`] with the camera body's radius as the
+    /// clearance: its time is the sum of its legs' ([`TravelCost::seconds`]).
+    fn routed_move(
+        &self,
+        from: &JointValues,
+        to: &JointValues,
+        travel: &TravelCost,
+        seed: u64,
+    ) -> RoutedMove {
+        let r = route::route(
+            Some(from),
+            std::slice::from_ref(to),
+            &self.arm,
+            &self.occluder,
+            self.arm.chain().limits(),
+            travel,
+            &RouteOptions {
+                clearance_m: self.rules.camera_radius_m,
+                seed,
+                ..RouteOptions::default()
+            },
+        );
+        let mut at = from;
+        let mut travel_s = 0.0;
+        for w in &r.waypoints {
+            travel_s += travel.seconds(at, &w.joints);
+            at = &w.joints;
+        }
+        RoutedMove {
+            travel_rad: from.travel_to(to),
+            travel_s,
+            travel_straight_s: travel.seconds(from, to),
+            via_points: r.vias,
+            blocked: !r.blocked.is_empty(),
+        }
     }
 }
 
