@@ -7,7 +7,9 @@
 //! also runs each frame's pixels in parallel); the frame records are added in log order, so the
 //! map does not depend on the thread count. Frames with label images (simulated logs) are also
 //! tallied per pixel, and once the whole log is fused their pixels are compared with the final
-//! map ([`super::same_pixel`]).
+//! map ([`super::same_pixel`]). [`fuse_log`] is [`sync_options`], reading and synchronising the
+//! log, and [`fuse_plan`], which fuses the frames of a given plan (the whole log's, or the part
+//! of a recording in progress that is decided, [`super::follow`]).
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -27,10 +29,11 @@ use crate::classify::PredictionMode;
 use crate::error::{Error, Result};
 use crate::frame::IGNORE_LABEL;
 use crate::log::{
-    ImageSource, InspectionLog, SyncOptions, SyncedFrame, Topics, TruncatedLog, Truncation,
+    ImageSource, InspectionLog, SyncOptions, SyncPlan, SyncedFrame, Topics, TruncatedLog,
+    Truncation,
 };
 use crate::reflectance::LightSource;
-use crate::robot::RobotModel;
+use crate::robot::{Chain, RobotModel};
 use crate::single_view::{SingleView, SingleViewAnalyser};
 
 /// How to read and fuse a log.
@@ -120,17 +123,60 @@ pub struct FuseInputs<'a> {
     pub light: &'a LightSource,
 }
 
-/// Fuse every usable frame of the log at `path` into `map`. `on_frame(report, total)` is called
-/// after each frame (in the order the frames finish, which is not always the log's order). Fails (leaving `map` unchanged) when the model's classes are not the map's,
-/// or when the log has no usable frame.
-pub fn fuse_log(
-    map: &mut SurfelMap,
+/// The run a log is fused as: its name in the map and the map's frame.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FuseRun {
+    /// The run name ([`run_name`]).
+    pub name: String,
+    /// The frame the map is in: `options.sync.world_frame` when the base pose is looked up in
+    /// tf, else the URDF root.
+    pub map_frame: String,
+}
+
+impl FuseRun {
+    /// The run of the log at `path` fused with `inputs` and `options`.
+    pub fn new(path: &Path, inputs: &FuseInputs<'_>, options: &FuseOptions) -> FuseRun {
+        let map_frame = match &options.sync.base_frame {
+            Some(_) => options.sync.world_frame.clone(),
+            None => inputs.robot.root.clone(),
+        };
+        FuseRun {
+            name: run_name(path, options),
+            map_frame,
+        }
+    }
+}
+
+/// The run name of the log at `path`: `options.run_name`, else the log's file (or folder) name.
+pub fn run_name(path: &Path, options: &FuseOptions) -> String {
+    options.run_name.clone().unwrap_or_else(|| {
+        path.file_name().map_or_else(
+            || path.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        )
+    })
+}
+
+/// The synchronisation options of a fusion: `options.sync` with the joints of the camera's
+/// chain added to the required joints.
+pub fn sync_options(chain: &Chain, options: &FuseOptions) -> SyncOptions {
+    let mut sync = options.sync.clone();
+    let mut needed: Vec<String> = sync.joints.take().unwrap_or_default();
+    needed.extend(chain.variable_names().iter().cloned());
+    needed.sort();
+    needed.dedup();
+    sync.joints = Some(needed);
+    sync
+}
+
+/// Fail unless the log at `path` can be fused into `map` as `run`: the model's classes must be
+/// the map's, and the map's frame `run.map_frame`.
+pub fn check_map(
+    map: &SurfelMap,
     path: &Path,
     inputs: &FuseInputs<'_>,
-    options: &FuseOptions,
-    mut on_frame: impl FnMut(&FrameReport, usize) + Send,
-) -> Result<FuseReport> {
-    let start = Instant::now();
+    run: &FuseRun,
+) -> Result<()> {
     let model = inputs.classifier.model();
     if model.classes != map.classes() {
         return Err(Error::Model(format!(
@@ -139,61 +185,153 @@ pub fn fuse_log(
             map.classes()
         )));
     }
-    let map_frame = match &options.sync.base_frame {
-        Some(_) => options.sync.world_frame.clone(),
-        None => inputs.robot.root.clone(),
-    };
-    if let Some(why) = map.frame_conflict(&map_frame) {
+    if let Some(why) = map.frame_conflict(&run.map_frame) {
         return Err(Error::InvalidInput(format!(
             "cannot fuse {} into this map: {why}",
             path.display()
         )));
     }
+    Ok(())
+}
+
+/// What fusing the frames of one [`SyncPlan`] did ([`fuse_plan`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlanFused {
+    /// Colour images of the plan (frames and dropped images).
+    pub color_images: usize,
+    /// Frames fused.
+    pub frames_used: usize,
+    /// Planned frames whose depth was registered to colour.
+    pub registered_depth_frames: usize,
+    /// Images not fused, by reason: the plan's, and `nothing_classified`.
+    pub frames_dropped: BTreeMap<String, usize>,
+    /// Per fused frame, in plan order.
+    pub frames: Vec<FrameReport>,
+    /// The labelled pixels of the fused frames with labels, by plan index, for
+    /// [`same_pixel::compare`] against the final map.
+    pub tallies: Vec<(usize, PixelTally)>,
+}
+
+/// Fuse every usable frame of the log at `path` into `map`. `on_frame(report, total)` is called
+/// after each frame (in the order the frames finish, which is not always the log's order). Fails (leaving `map` unchanged) when the model's classes are not the map's,
+/// or when the log has no usable frame.
+pub fn fuse_log(
+    map: &mut SurfelMap,
+    path: &Path,
+    inputs: &FuseInputs<'_>,
+    options: &FuseOptions,
+    on_frame: impl FnMut(&FrameReport, usize) + Send,
+) -> Result<FuseReport> {
+    let start = Instant::now();
+    let run = FuseRun::new(path, inputs, options);
+    check_map(map, path, inputs, &run)?;
     let chain = inputs.robot.chain(inputs.camera_frame)?;
-    let run = options.run_name.clone().unwrap_or_else(|| {
-        path.file_name().map_or_else(
-            || path.display().to_string(),
-            |n| n.to_string_lossy().into_owned(),
-        )
-    });
     let log = InspectionLog::open_with(path, &options.topics, options.truncated)?;
     let (color_source, depth_source) = (log.color_source(), log.depth_source());
-    let mut sync = options.sync.clone();
-    let mut needed: Vec<String> = sync.joints.take().unwrap_or_default();
-    needed.extend(chain.variable_names().iter().cloned());
-    needed.sort();
-    needed.dedup();
-    sync.joints = Some(needed);
+    let sync = sync_options(&chain, options);
     let plan = log.synchronise(&sync)?;
-    let sync_report = plan.report();
-    let mut dropped: BTreeMap<String, usize> = sync_report.dropped_by_reason.clone();
-    let total = plan.frames.len();
-    let no_usable = |dropped: &BTreeMap<String, usize>| {
-        let why: Vec<String> = dropped.iter().map(|(k, v)| format!("{k} {v}")).collect();
-        Error::Log {
-            path: path.to_path_buf(),
-            message: format!(
-                "no usable frame ({} colour images; dropped: {})",
-                sync_report.color_images,
-                if why.is_empty() {
-                    "none".to_string()
-                } else {
-                    why.join(", ")
-                }
-            ),
-        }
-    };
-    if total == 0 {
+    let color_images = plan.frames.len() + plan.dropped.len();
+    if plan.frames.is_empty() {
         if let Some(message) = plan.unregistered_depth_error(&log.topics) {
             return Err(Error::Log {
                 path: path.to_path_buf(),
                 message,
             });
         }
-        return Err(no_usable(&dropped));
+        return Err(no_usable_frame(
+            path,
+            color_images,
+            &plan.report().dropped_by_reason,
+        ));
     }
-    let registered_depth_frames = plan.registered_depth_frames();
     let mut work = map.clone();
+    let fused = fuse_plan_into(&mut work, path, &log, &plan, &run, inputs, on_frame)?;
+    if fused.frames.is_empty() {
+        return Err(no_usable_frame(path, color_images, &fused.frames_dropped));
+    }
+    let accuracies: Vec<f64> = fused
+        .frames
+        .iter()
+        .filter_map(|r| r.single_view_accuracy)
+        .collect();
+    let tallies = &fused.tallies;
+    let same_pixel = (!tallies.is_empty()).then(|| same_pixel::compare(&work, tallies));
+    *map = work;
+    Ok(FuseReport {
+        run: run.name,
+        color_source,
+        depth_source,
+        color_images,
+        frames_used: fused.frames_used,
+        registered_depth_frames: fused.registered_depth_frames,
+        frames_dropped: fused.frames_dropped,
+        mean_single_view_accuracy: (!accuracies.is_empty())
+            .then(|| accuracies.iter().sum::<f64>() / accuracies.len() as f64),
+        same_pixel,
+        frames: fused.frames,
+        summary: map.summary(),
+        truncated: log.truncated.clone(),
+        seconds: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// The error of a log without a usable frame: its colour images and why each was dropped.
+pub(crate) fn no_usable_frame(
+    path: &Path,
+    color_images: usize,
+    dropped: &BTreeMap<String, usize>,
+) -> Error {
+    let why: Vec<String> = dropped.iter().map(|(k, v)| format!("{k} {v}")).collect();
+    Error::Log {
+        path: path.to_path_buf(),
+        message: format!(
+            "no usable frame ({color_images} colour images; dropped: {})",
+            if why.is_empty() {
+                "none".to_string()
+            } else {
+                why.join(", ")
+            }
+        ),
+    }
+}
+
+/// Fuse the frames of `plan` (made by [`InspectionLog::synchronise`] of `log`, the log at
+/// `path`, with [`sync_options`], or a part of such a plan) into `map` as `run`: FK, the
+/// single-view core and integration per frame, the records added in plan order, the run's
+/// counts and provenance in the map updated (its fused and dropped frames added to those it
+/// has). A plan without a fused frame only adds its dropped images. `on_frame(report, total)`
+/// is called after each frame, `total` being the plan's frames. On an error `map` is
+/// unchanged. Call [`check_map`] first.
+pub fn fuse_plan(
+    map: &mut SurfelMap,
+    path: &Path,
+    log: &InspectionLog,
+    plan: &SyncPlan,
+    run: &FuseRun,
+    inputs: &FuseInputs<'_>,
+    on_frame: impl FnMut(&FrameReport, usize) + Send,
+) -> Result<PlanFused> {
+    let mut work = map.clone();
+    let fused = fuse_plan_into(&mut work, path, log, plan, run, inputs, on_frame)?;
+    *map = work;
+    Ok(fused)
+}
+
+/// [`fuse_plan`] into a map the caller throws away on an error.
+fn fuse_plan_into(
+    work: &mut SurfelMap,
+    path: &Path,
+    log: &InspectionLog,
+    plan: &SyncPlan,
+    run: &FuseRun,
+    inputs: &FuseInputs<'_>,
+    mut on_frame: impl FnMut(&FrameReport, usize) + Send,
+) -> Result<PlanFused> {
+    let model = inputs.classifier.model();
+    let chain = inputs.robot.chain(inputs.camera_frame)?;
+    let mut dropped: BTreeMap<String, usize> = plan.report().dropped_by_reason;
+    let total = plan.frames.len();
+    let registered_depth_frames = plan.registered_depth_frames();
     let cell_size_m = work.config().cell_size_m;
     let classes = work.class_count();
     let rule = work.config().rule;
@@ -217,7 +355,7 @@ pub fn fuse_log(
             view,
         )?;
         let view = &*view;
-        let id = FrameId::new(run.clone(), synced.stamp_ns);
+        let id = FrameId::new(run.name.clone(), synced.stamp_ns);
         let s = &view.samples;
         let obs = Observation {
             id: &id,
@@ -282,7 +420,7 @@ pub fn fuse_log(
                 .collect::<Vec<_>>()
         });
         let mut read_error = None;
-        for synced in log.frames(&plan)? {
+        for synced in log.frames(plan)? {
             match synced {
                 Ok(f) => {
                     if tx.send(f).is_err() {
@@ -319,20 +457,13 @@ pub fn fuse_log(
     if let Some(e) = read_error {
         return Err(e);
     }
-    if reports.is_empty() {
-        return Err(no_usable(&dropped));
-    }
-    let accuracies: Vec<f64> = reports
-        .iter()
-        .filter_map(|r| r.single_view_accuracy)
-        .collect();
     let mut info = work
         .runs()
         .iter()
-        .find(|r| r.source == run)
+        .find(|r| r.source == run.name)
         .cloned()
         .unwrap_or_else(|| RunInfo {
-            source: run.clone(),
+            source: run.name.clone(),
             ..Default::default()
         });
     info.frames_used += reports.len() as u32;
@@ -345,8 +476,10 @@ pub fn fuse_log(
         .insert("feature".into(), model.feature.to_string());
     info.provenance
         .insert("camera_frame".into(), inputs.camera_frame.to_string());
-    info.provenance
-        .insert(super::map_frame::MAP_FRAME_KEY.into(), map_frame);
+    info.provenance.insert(
+        super::map_frame::MAP_FRAME_KEY.into(),
+        run.map_frame.clone(),
+    );
     info.provenance.insert(
         "light_position_m".into(),
         format!("{:?}", inputs.light.position_m.as_slice()),
@@ -361,22 +494,12 @@ pub fn fuse_log(
             .insert("fused_at_unix_s".into(), t.as_secs().to_string());
     }
     work.set_run_info(info);
-    let same_pixel = (!tallies.is_empty()).then(|| same_pixel::compare(&work, &tallies));
-    *map = work;
-    Ok(FuseReport {
-        run,
-        color_source,
-        depth_source,
-        color_images: sync_report.color_images,
+    Ok(PlanFused {
+        color_images: plan.frames.len() + plan.dropped.len(),
         frames_used: reports.len(),
         registered_depth_frames,
         frames_dropped: dropped,
-        mean_single_view_accuracy: (!accuracies.is_empty())
-            .then(|| accuracies.iter().sum::<f64>() / accuracies.len() as f64),
-        same_pixel,
         frames: reports,
-        summary: map.summary(),
-        truncated: log.truncated.clone(),
-        seconds: start.elapsed().as_secs_f64(),
+        tallies,
     })
 }

@@ -6,7 +6,7 @@
 //! correction by [`SurfelMap::reintegrate_frame`], and maps merge exactly like fusing all their
 //! frames ([`merge`]). Files: [`file`](mod@file). Accuracy: against a known structure per surfel
 //! ([`evaluate`]), and per labelled pixel against the single view of the same pixels
-//! ([`same_pixel`]).
+//! ([`same_pixel`]). Logs are fused by [`fuse`], recordings still being written by [`follow`].
 //!
 //! ```
 //! use surfmap::map::{MapConfig, SurfelMap};
@@ -19,6 +19,7 @@ pub mod contribution;
 pub mod correct;
 pub mod evaluate;
 pub mod file;
+pub mod follow;
 pub mod fuse;
 pub mod integrate;
 pub mod map_frame;

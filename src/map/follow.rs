@@ -1,0 +1,377 @@
+//! Following a recording in progress (`surfmap fuse --follow`): while `ros2 bag record` is still
+//! writing the log, its file is a log cut at its last flushed bytes ([`crate::log::truncation`]).
+//! Every `poll` the follower looks at the size of the log's files; when they grew, it reads the
+//! log again as a cut log ([`TruncatedLog::UseCompleteMessages`]; both passes over the whole
+//! file: simple, and O(file) per read), plans its frames ([`InspectionLog::synchronise`]) and
+//! fuses the colour images whose fate is decided — those before the first image the cut could
+//! still change ([`DropReason::Truncated`]), which are a prefix in stamp order of the finished
+//! log's images, with the same frames — after the ones fused already ([`fuse_plan`]). The
+//! frame records are added in stamp order, so the map at the end is the map [`fuse_log`] makes
+//! of the finished log (the same frames, surfels and beliefs; the run's provenance differs only
+//! in its time stamp). A bag folder between two split files (whole, no `metadata.yaml` yet)
+//! decides nothing: its cut horizon is not known. The map is handed out as a snapshot after a
+//! read brings the frames fused since the last snapshot to `snapshot_every`. Following ends
+//! when the log is closed (the MCAP footer is there; for a bag folder also its
+//! `metadata.yaml`), or when its files have not grown for `idle_timeout`: the log is then
+//! fused as the cut log it is, as `--allow-truncated` fuses it (the images the cut left
+//! incomplete dropped as `truncated`).
+//!
+//! [`fuse_log`]: super::fuse::fuse_log
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use serde::Serialize;
+
+use super::fuse::{
+    check_map, fuse_plan, no_usable_frame, sync_options, FrameReport, FuseInputs, FuseOptions,
+    FuseReport, FuseRun,
+};
+use super::same_pixel::{self, PixelTally};
+use super::SurfelMap;
+use crate::error::{Error, Result};
+use crate::log::{DropReason, InspectionLog, SyncPlan, TruncatedLog};
+
+/// How to follow a recording.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FollowOptions {
+    /// Time between two looks at the log's size.
+    pub poll: Duration,
+    /// Hand out a snapshot of the map once this many frames were fused since the last one
+    /// (≥ 1).
+    pub snapshot_every: usize,
+    /// End when the log has not grown for this long (it is then fused as a cut log); also the
+    /// time the log has to appear.
+    pub idle_timeout: Duration,
+}
+
+/// What following a recording did.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FollowReport {
+    /// What was fused, as [`fuse_log`](super::fuse::fuse_log) reports it (`truncated`: where
+    /// the log was cut when following ended on the idle timeout).
+    #[serde(flatten)]
+    pub fuse: FuseReport,
+    /// Times the log was read because it had grown.
+    pub reads: usize,
+    /// Snapshots handed out before the end.
+    pub snapshots: usize,
+    /// The log was closed when following ended; false after the idle timeout.
+    pub closed: bool,
+}
+
+/// Size of the log's files (and whether a bag folder has its metadata), to see it grow.
+fn log_state(path: &Path) -> (u64, bool) {
+    let size = |p: &Path| std::fs::metadata(p).map_or(0, |m| m.len());
+    if !path.is_dir() {
+        return (size(path), false);
+    }
+    let mut total = 0;
+    if let Ok(entries) = std::fs::read_dir(path) {
+        for e in entries.flatten() {
+            if e.file_name().to_string_lossy().ends_with(".mcap") {
+                total += size(&e.path());
+            }
+        }
+    }
+    (total, path.join("metadata.yaml").is_file())
+}
+
+/// True while the recording has not written its first MCAP bytes yet (no file, a folder
+/// without MCAP data, or fewer bytes than the magic).
+fn not_started(path: &Path) -> bool {
+    !path.exists() || log_state(path).0 < 8
+}
+
+/// The images of `plan` decided after `decided_until_ns`: those before the first image the
+/// cut may still change (all of them when `last`), as a plan of their own; and the stamp of
+/// the last decided image.
+fn decided(plan: &SyncPlan, decided_until_ns: Option<i64>, last: bool) -> (SyncPlan, Option<i64>) {
+    let cutoff = if last {
+        i64::MAX
+    } else {
+        plan.dropped
+            .iter()
+            .filter(|d| matches!(d.reason, DropReason::Truncated { .. }))
+            .map(|d| d.stamp_ns)
+            .min()
+            .unwrap_or(i64::MAX)
+    };
+    let new = |t: i64| decided_until_ns.is_none_or(|u| t > u) && (last || t < cutoff);
+    let batch = SyncPlan {
+        frames: plan
+            .frames
+            .iter()
+            .filter(|f| new(f.stamp_ns))
+            .cloned()
+            .collect(),
+        dropped: plan
+            .dropped
+            .iter()
+            .filter(|d| new(d.stamp_ns))
+            .cloned()
+            .collect(),
+    };
+    let until = batch
+        .frames
+        .iter()
+        .map(|f| f.stamp_ns)
+        .chain(batch.dropped.iter().map(|d| d.stamp_ns))
+        .max()
+        .or(decided_until_ns);
+    (batch, until)
+}
+
+/// The sums of the batches fused so far.
+#[derive(Default)]
+struct Fused {
+    color_images: usize,
+    planned: usize,
+    registered_depth_frames: usize,
+    dropped: BTreeMap<String, usize>,
+    frames: Vec<FrameReport>,
+    tallies: Vec<(usize, PixelTally)>,
+}
+
+/// Fuse `batch` of `log` into `map` and add it to `fused`.
+#[allow(clippy::too_many_arguments)]
+fn fuse_batch(
+    map: &mut SurfelMap,
+    path: &Path,
+    log: &InspectionLog,
+    batch: &SyncPlan,
+    run: &FuseRun,
+    inputs: &FuseInputs<'_>,
+    fused: &mut Fused,
+    on_frame: &mut (impl FnMut(&FrameReport, usize) + Send),
+) -> Result<usize> {
+    if batch.frames.is_empty() && batch.dropped.is_empty() {
+        return Ok(0);
+    }
+    let before = fused.planned;
+    let r = fuse_plan(map, path, log, batch, run, inputs, |f, n| {
+        on_frame(f, before + n)
+    })?;
+    fused.color_images += r.color_images;
+    fused.planned += batch.frames.len();
+    fused.registered_depth_frames += r.registered_depth_frames;
+    for (k, v) in r.frames_dropped {
+        *fused.dropped.entry(k).or_default() += v;
+    }
+    fused.frames.extend(r.frames);
+    fused.tallies.extend(r.tallies);
+    Ok(r.frames_used)
+}
+
+/// Follow the recording at `path` (a file or a bag folder) into `map` (see the module
+/// documentation). `snapshot(map, frames)` is called with the map and the frames fused so far
+/// every `follow.snapshot_every` fused frames while the log is not closed (not at the end: the
+/// caller has the final map), `on_frame(report, planned)` after each fused frame, `planned`
+/// being the frames planned so far. Fails when the log does not appear within the idle
+/// timeout, when it cannot be read, when the model's classes or the frame are not the map's,
+/// or when no frame could be fused; on an error, `map` holds the frames fused before it.
+pub fn follow_log(
+    map: &mut SurfelMap,
+    path: &Path,
+    inputs: &FuseInputs<'_>,
+    options: &FuseOptions,
+    follow: &FollowOptions,
+    mut snapshot: impl FnMut(&SurfelMap, usize) -> Result<()>,
+    mut on_frame: impl FnMut(&FrameReport, usize) + Send,
+) -> Result<FollowReport> {
+    let start = Instant::now();
+    if follow.snapshot_every == 0 {
+        return Err(Error::InvalidInput(
+            "snapshot_every must be at least 1 frame".into(),
+        ));
+    }
+    let run = FuseRun::new(path, inputs, options);
+    check_map(map, path, inputs, &run)?;
+    let chain = inputs.robot.chain(inputs.camera_frame)?;
+    let sync = sync_options(&chain, options);
+    // what the run's provenance says of a cut before: fusing a closed log keeps it
+    let truncated_before = map
+        .runs()
+        .iter()
+        .find(|r| r.source == run.name)
+        .and_then(|r| r.provenance.get("truncated").cloned());
+    let mut fused = Fused::default();
+    let (mut reads, mut snapshots, mut closed) = (0, 0, false);
+    let mut seen: Option<(u64, bool)> = None;
+    let mut last_growth = Instant::now();
+    let mut decided_until: Option<i64> = None;
+    let mut since_snapshot = 0;
+    let mut last_read: Option<(InspectionLog, SyncPlan)> = None;
+    let mut last_error: Option<Error> = None;
+    loop {
+        let state = log_state(path);
+        if seen != Some(state) && !not_started(path) {
+            seen = Some(state);
+            last_growth = Instant::now();
+            reads += 1;
+            let log =
+                InspectionLog::open_with(path, &options.topics, TruncatedLog::UseCompleteMessages)?;
+            closed = log.truncated.is_none() && (!path.is_dir() || state.1);
+            match log.synchronise(&sync) {
+                Ok(plan) => {
+                    last_error = None;
+                    // a whole bag folder not closed is between two files: nothing is decided
+                    if log.truncated.is_some() || closed {
+                        let (batch, until) = decided(&plan, decided_until, closed);
+                        decided_until = until;
+                        since_snapshot += fuse_batch(
+                            map,
+                            path,
+                            &log,
+                            &batch,
+                            &run,
+                            inputs,
+                            &mut fused,
+                            &mut on_frame,
+                        )?;
+                        if !closed && since_snapshot >= follow.snapshot_every {
+                            snapshot(map, fused.frames.len())?;
+                            snapshots += 1;
+                            since_snapshot = 0;
+                        }
+                    }
+                    last_read = Some((log, plan));
+                }
+                // a recording without colour or depth images (or joints) yet
+                Err(e) if !closed => last_error = Some(e),
+                Err(e) => return Err(e),
+            }
+            if closed {
+                break;
+            }
+        }
+        if last_growth.elapsed() >= follow.idle_timeout {
+            break;
+        }
+        std::thread::sleep(follow.poll);
+    }
+    if reads == 0 {
+        return Err(Error::Log {
+            path: path.to_path_buf(),
+            message: format!(
+                "the log did not appear within the idle timeout of {:.1} s (no MCAP data)",
+                follow.idle_timeout.as_secs_f64()
+            ),
+        });
+    }
+    if let Some(e) = last_error {
+        return Err(e);
+    }
+    let (log, plan) = last_read.expect("a log was read without an error");
+    if !closed {
+        // ended on the idle timeout: what the cut held back is final now
+        let (batch, _) = decided(&plan, decided_until, true);
+        fuse_batch(
+            map,
+            path,
+            &log,
+            &batch,
+            &run,
+            inputs,
+            &mut fused,
+            &mut on_frame,
+        )?;
+    }
+    if fused.frames.is_empty() {
+        if let Some(message) = plan.unregistered_depth_error(&log.topics) {
+            return Err(Error::Log {
+                path: path.to_path_buf(),
+                message,
+            });
+        }
+        return Err(no_usable_frame(path, fused.color_images, &fused.dropped));
+    }
+    if closed {
+        // the earlier reads of the cut log marked the run as truncated
+        if let Some(mut info) = map.runs().iter().find(|r| r.source == run.name).cloned() {
+            match &truncated_before {
+                Some(t) => info.provenance.insert("truncated".into(), t.clone()),
+                None => info.provenance.remove("truncated"),
+            };
+            map.set_run_info(info);
+        }
+    }
+    let accuracies: Vec<f64> = fused
+        .frames
+        .iter()
+        .filter_map(|r| r.single_view_accuracy)
+        .collect();
+    let same_pixel = (!fused.tallies.is_empty()).then(|| same_pixel::compare(map, &fused.tallies));
+    Ok(FollowReport {
+        fuse: FuseReport {
+            run: run.name,
+            color_source: log.color_source(),
+            depth_source: log.depth_source(),
+            color_images: fused.color_images,
+            frames_used: fused.frames.len(),
+            registered_depth_frames: fused.registered_depth_frames,
+            frames_dropped: fused.dropped,
+            mean_single_view_accuracy: (!accuracies.is_empty())
+                .then(|| accuracies.iter().sum::<f64>() / accuracies.len() as f64),
+            same_pixel,
+            frames: fused.frames,
+            summary: map.summary(),
+            truncated: if closed { None } else { log.truncated.clone() },
+            seconds: start.elapsed().as_secs_f64(),
+        },
+        reads,
+        snapshots,
+        closed,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::log::DroppedImage;
+
+    fn dropped(stamp_ns: i64, truncated: bool) -> DroppedImage {
+        DroppedImage {
+            color_ordinal: 0,
+            stamp_ns,
+            reason: if truncated {
+                DropReason::Truncated { topic: "/d".into() }
+            } else {
+                DropReason::NoCameraInfo
+            },
+        }
+    }
+
+    #[test]
+    fn only_the_images_before_the_first_undecided_one_are_taken() {
+        // dropped at 1 and 2 (2 held back by the cut), 3 after it: 3 waits too
+        let plan = SyncPlan {
+            frames: Vec::new(),
+            dropped: vec![dropped(1, false), dropped(2, true), dropped(3, false)],
+        };
+        let (batch, until) = decided(&plan, None, false);
+        assert_eq!(batch.dropped, vec![dropped(1, false)]);
+        assert_eq!(until, Some(1));
+        // nothing new until the log grows
+        let (batch, until) = decided(&plan, until, false);
+        assert!(batch.dropped.is_empty());
+        assert_eq!(until, Some(1));
+        // at the end everything after 1 is final
+        let (batch, until) = decided(&plan, until, true);
+        assert_eq!(batch.dropped, vec![dropped(2, true), dropped(3, false)]);
+        assert_eq!(until, Some(3));
+    }
+
+    #[test]
+    fn a_log_has_started_once_its_magic_is_there() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("never.mcap");
+        assert!(not_started(&path));
+        std::fs::write(&path, b"\x89MCAP").unwrap();
+        assert!(not_started(&path), "fewer bytes than the magic");
+        let folder = dir.path().join("bag");
+        std::fs::create_dir(&folder).unwrap();
+        assert!(not_started(&folder), "a folder without MCAP data");
+    }
+}
