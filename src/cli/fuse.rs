@@ -1,15 +1,19 @@
 //! `surfmap fuse --log LOG.mcap --robot ROBOT.urdf --camera-frame LINK --model model.json
 //! --light light.json --out MAP`: fuse a logged inspection run into a surface-type map (or into an
-//! existing one with `--into`), with a progress bar, per-frame statistics and a summary.
+//! existing one with `--into`), with a progress bar, per-frame statistics and a summary; with
+//! `--follow`, of a recording still being written, the map written to `--out` every
+//! `--snapshot-every` fused frames ([`surfmap::map::follow`]).
 
 use std::path::PathBuf;
+use std::time::Duration;
 
 use anyhow::bail;
 use indicatif::{ProgressBar, ProgressStyle};
 use surfmap::classify::{Classifier, SurfaceModel};
 use surfmap::frame::RegistrationModel;
 use surfmap::log::{SyncOptions, Topics};
-use surfmap::map::fuse::{fuse_log, FuseInputs, FuseOptions};
+use surfmap::map::follow::{follow_log, FollowOptions, FollowReport};
+use surfmap::map::fuse::{fuse_log, FuseInputs, FuseOptions, FuseReport};
 use surfmap::map::same_pixel::SamePixelComparison;
 use surfmap::map::{FusionRule, MapConfig, SurfelMap};
 use surfmap::robot::RobotModel;
@@ -112,6 +116,23 @@ pub struct Args {
     /// incomplete are dropped (`truncated`), and the summary says where the file was cut.
     #[arg(long)]
     allow_truncated: bool,
+    /// Follow the recording at --log while `ros2 bag record` is still writing it: fuse each
+    /// frame once the log holds all it needs, write the map to --out every --snapshot-every
+    /// frames, and end when the bag is closed or has not grown for --idle-timeout-s (then fused
+    /// as --allow-truncated fuses a cut log).
+    #[arg(long)]
+    follow: bool,
+    /// With --follow: milliseconds between two looks at the log's size.
+    #[arg(long, requires = "follow", default_value_t = 500)]
+    poll_ms: u64,
+    /// With --follow: write the map to --out (whole, temp file then rename) once this many
+    /// frames were fused since the last snapshot.
+    #[arg(long, requires = "follow", default_value_t = 10)]
+    snapshot_every: usize,
+    /// With --follow: end when the log has not grown for this many seconds (also the time the
+    /// log has to appear).
+    #[arg(long, requires = "follow", default_value_t = 30.0)]
+    idle_timeout_s: f64,
 }
 
 /// Run the command.
@@ -127,6 +148,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "--max-joint-speed {} must be ≥ 0 (rad/s)",
             args.max_joint_speed
         );
+    }
+    if args.follow {
+        if args.poll_ms == 0 {
+            bail!("--poll-ms must be at least 1 (milliseconds between two looks at the log)");
+        }
+        if args.snapshot_every == 0 {
+            bail!("--snapshot-every must be at least 1 (frames between two snapshots of the map)");
+        }
+        if Duration::try_from_secs_f64(args.idle_timeout_s).is_err() {
+            bail!(
+                "--idle-timeout-s {} must be a number of seconds ≥ 0",
+                args.idle_timeout_s
+            );
+        }
     }
     if args
         .run_name
@@ -225,19 +260,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ProgressStyle::with_template("{bar:40} {pos}/{len} frames {elapsed_precise} eta {eta}")
             .expect("valid template"),
     );
-    let report = fuse_log(&mut map, &args.log, &inputs, &options, |f, total| {
+    let on_frame = |f: &surfmap::map::fuse::FrameReport, total: usize| {
         bar.set_length(total as u64);
         bar.inc(1);
-        let acc = f
-            .single_view_accuracy
-            .map_or(String::new(), |a| format!(", single-view accuracy {:.1} %", 100.0 * a));
+        let acc = f.single_view_accuracy.map_or(String::new(), |a| {
+            format!(", single-view accuracy {:.1} %", 100.0 * a)
+        });
         bar.println(format!(
             "frame {:>4} @ {} ns: {} px fused into {} surfels, mean pixel confidence {:.3}{acc}, {:.0} ms",
             f.index, f.stamp_ns, f.pixels_fused, f.surfels, f.mean_pixel_confidence, f.millis
         ));
-    })
-    .map_err(|e| {
-        // Most library errors already name the log; say which log only where they do not.
+    };
+    // Most library errors already name the log; say which log only where they do not.
+    let name_log = |e: surfmap::Error| {
         let log = args.log.display().to_string();
         let message = e.to_string();
         if message.contains(&log) {
@@ -245,9 +280,59 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         } else {
             anyhow::Error::new(e).context(format!("fusing {log}"))
         }
-    })?;
+    };
+    let outcome = if args.follow {
+        let follow = FollowOptions {
+            poll: Duration::from_millis(args.poll_ms),
+            snapshot_every: args.snapshot_every,
+            idle_timeout: Duration::try_from_secs_f64(args.idle_timeout_s)?,
+        };
+        let mut written = 0;
+        let snapshot = |map: &SurfelMap, frames: usize| {
+            map.write(&args.out)?;
+            written += 1;
+            // on stdout, also when the bar is hidden (not a terminal)
+            bar.suspend(|| {
+                println!(
+                    "snapshot {written}: {frames} frames fused so far, {} surfels -> {}",
+                    map.len(),
+                    args.out.display()
+                )
+            });
+            Ok(())
+        };
+        let r = follow_log(
+            &mut map, &args.log, &inputs, &options, &follow, snapshot, on_frame,
+        )
+        .map_err(name_log)?;
+        Outcome::Followed(r)
+    } else {
+        Outcome::Fused(
+            fuse_log(&mut map, &args.log, &inputs, &options, on_frame).map_err(name_log)?,
+        )
+    };
     bar.finish_and_clear();
     map.write(&args.out)?;
+    let report = match &outcome {
+        Outcome::Fused(r) => r,
+        Outcome::Followed(r) => {
+            let how = if r.closed {
+                "the bag was closed".to_string()
+            } else {
+                format!(
+                    "it had not grown for {} s (--idle-timeout-s), fused as a cut log",
+                    args.idle_timeout_s
+                )
+            };
+            println!(
+                "followed {}: ended as {how} ({} reads, {} snapshots before the end)",
+                args.log.display(),
+                r.reads,
+                r.snapshots
+            );
+            &r.fuse
+        }
+    };
     if let Some(t) = &report.truncated {
         println!("truncated: {}", t.describe());
     }
@@ -297,10 +382,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         report.seconds
     );
     if let Some(p) = &args.stats {
-        surfmap::atomic::write_json(p, &report)?;
+        match &outcome {
+            Outcome::Fused(r) => surfmap::atomic::write_json(p, r)?,
+            Outcome::Followed(r) => surfmap::atomic::write_json(p, r)?,
+        }
         println!("{}", p.display());
     }
     Ok(())
+}
+
+/// What the command did: fused a log, or followed a recording.
+enum Outcome {
+    Fused(FuseReport),
+    Followed(FollowReport),
 }
 
 /// The same-pixel comparison, two lines: the classified pixels, then every labelled pixel.

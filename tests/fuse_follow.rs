@@ -1,0 +1,316 @@
+//! `surfmap fuse --follow`: fusing a recording while it is still being written. A small
+//! simulated sweep is copied to the followed path in pieces (chunk ends and half chunks, as a
+//! recorder flushes them) while the real binary follows it: the final map is the map of a plain
+//! `fuse` of the finished log (frames, surfels and beliefs bit for bit, the run's counts and
+//! provenance but its time stamp), a snapshot written while the log grew is a whole map of
+//! fewer frames, and a closed log ends the command without waiting for the idle timeout. A log
+//! that stays cut ends on the idle timeout with the `--allow-truncated` map of the cut log; a
+//! log that never appears, and wrong follow options, are one-line errors with exit status 2
+//! and nothing written.
+
+mod common;
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::Stdio;
+use std::time::{Duration, Instant};
+
+use common::*;
+use surfmap::map::SurfelMap;
+
+/// A simulated sweep (6 views of the bridge channel at 64×48, labels included) rewritten in
+/// uncompressed 8 KB chunks, so that it grows in many pieces; its bytes and chunk extents.
+fn sweep(dir: &Path) -> (Vec<u8>, Vec<(u64, u64)>) {
+    let raw = dir.join("raw.mcap");
+    succeeds(
+        surfmap()
+            .args(["simulate", "sweep", "--robot", "robots/ur5e_camera.urdf"])
+            .args(["--structure", "maps/bridge_channel.json", "--out"])
+            .arg(&raw)
+            .args(["--columns", "4", "--rows", "2"])
+            .args(SMALL_CAMERA),
+    );
+    let mut out = Vec::new();
+    {
+        let mut w = mcap::WriteOptions::new()
+            .compression(None)
+            .chunk_size(Some(8 << 10))
+            .create(std::io::Cursor::new(&mut out))
+            .unwrap();
+        for m in messages(&raw) {
+            w.write(&m).unwrap();
+        }
+        w.finish().unwrap();
+    }
+    let chunks = mcap::Summary::read(&out)
+        .unwrap()
+        .unwrap()
+        .chunk_indexes
+        .iter()
+        .map(|c| (c.chunk_start_offset, c.chunk_length))
+        .collect();
+    (out, chunks)
+}
+
+/// `surfmap fuse --follow` of `log` into `out` on one thread (as [`fuse_1`] fuses), with a
+/// short poll, `extra` added; started, not waited for.
+fn follow(dir: &Path, log: &Path, out: &Path, extra: &[&str]) -> std::process::Child {
+    let (model, light) = (dir.join("model.json"), dir.join("light.json"));
+    let mut args = fuse_args(
+        log.to_str().unwrap(),
+        model.to_str().unwrap(),
+        light.to_str().unwrap(),
+        out.to_str().unwrap(),
+    );
+    args.extend(["--run-name", "run", "--follow", "--poll-ms", "20"]);
+    args.extend_from_slice(extra);
+    surfmap()
+        .args(&args)
+        .env("RAYON_NUM_THREADS", "1")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// Wait for `child`; its standard output, after asserting it succeeded.
+fn finished(child: std::process::Child) -> String {
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "fuse --follow failed: {err}");
+    String::from_utf8(out.stdout).unwrap()
+}
+
+/// A plain `fuse` of `log` (with `extra`) into `out` under the run name `run`.
+fn plain(dir: &Path, log: &Path, out: &str, extra: &[&str]) -> SurfelMap {
+    let (model, light) = (dir.join("model.json"), dir.join("light.json"));
+    let mut args = vec!["--run-name", "run"];
+    args.extend_from_slice(extra);
+    fuse_1(log, &model, &light, &dir.join(out), &args)
+}
+
+/// [`assert_same_map`], and the same run counts and provenance but for the time of fusion
+/// and the log's path (`got` says `log`).
+fn assert_same_run(want: &SurfelMap, got: &SurfelMap, log: &Path, what: &str) {
+    assert_same_map(want, got, what);
+    let strip = |m: &SurfelMap| {
+        let mut runs = m.runs().to_vec();
+        for r in &mut runs {
+            assert!(r.provenance.remove("fused_at_unix_s").is_some(), "{what}");
+            assert!(r.provenance.remove("log").is_some(), "{what}");
+        }
+        runs
+    };
+    assert_eq!(strip(want), strip(got), "{what}: the run infos differ");
+    assert_eq!(got.runs()[0].provenance["log"], log.display().to_string());
+}
+
+/// Append `bytes` to `path`, as a recorder adds to its file.
+fn append(path: &Path, bytes: &[u8]) {
+    let mut f = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .unwrap();
+    f.write_all(bytes).unwrap();
+    f.flush().unwrap();
+}
+
+/// Wait (at most 20 s) until `path` reads as a map.
+fn wait_for_map(path: &Path) -> SurfelMap {
+    let t = Instant::now();
+    loop {
+        if let Ok(m) = SurfelMap::read(path) {
+            return m;
+        }
+        assert!(
+            t.elapsed() < Duration::from_secs(20),
+            "no snapshot at {}",
+            path.display()
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+#[test]
+fn a_growing_log_fuses_to_the_map_of_the_finished_log() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    model_and_light(d);
+    let (bytes, chunks) = sweep(d);
+    assert!(chunks.len() > 10, "{} chunks", chunks.len());
+    let finished_log = d.join("finished.mcap");
+    std::fs::write(&finished_log, &bytes).unwrap();
+    let want = plain(d, &finished_log, "plain.surfmap", &[]);
+    let frames = want.frames().len();
+    assert!(frames >= 6 && want.len() > 100, "{frames} frames");
+
+    // the pieces: every chunk's end and, of every third chunk, its first half
+    let mut ends: Vec<usize> = Vec::new();
+    for (k, (start, length)) in chunks.iter().enumerate() {
+        if k % 3 == 1 {
+            ends.push((start + length / 2) as usize);
+        }
+        ends.push((start + length) as usize);
+    }
+    let half = bytes.len() / 2;
+    let live = d.join("live.mcap");
+    let out = d.join("live.surfmap");
+    let stats = d.join("live.json");
+    let child = follow(
+        d,
+        &live,
+        &out,
+        &[
+            "--snapshot-every",
+            "2",
+            "--idle-timeout-s",
+            "30",
+            "--stats",
+            stats.to_str().unwrap(),
+        ],
+    );
+    let mut written = 0;
+    let mut snapshot = None;
+    for end in ends {
+        append(&live, &bytes[written..end]);
+        written = end;
+        std::thread::sleep(Duration::from_millis(40));
+        // half way: a snapshot is there before the log is finished
+        if snapshot.is_none() && written >= half {
+            snapshot = Some(wait_for_map(&out));
+        }
+    }
+    // the summary and the footer: the recording is closed
+    append(&live, &bytes[written..]);
+    let closed_at = Instant::now();
+    let stdout = finished(child);
+    let after_close = closed_at.elapsed();
+    assert!(
+        after_close < Duration::from_secs(10),
+        "the closed log ended the command only after {after_close:?}"
+    );
+
+    let snapshot = snapshot.unwrap();
+    assert!(
+        (1..frames).contains(&snapshot.frames().len()),
+        "a snapshot of {} of {frames} frames",
+        snapshot.frames().len()
+    );
+    // its frames are the first ones of the final map
+    assert!(snapshot.frames()[..] == want.frames()[..snapshot.frames().len()]);
+    assert!(stdout.contains("snapshot 1: "), "{stdout}");
+    assert!(stdout.contains("ended as the bag was closed"), "{stdout}");
+    assert!(!stdout.contains("truncated:"), "{stdout}");
+
+    let got = SurfelMap::read(&out).unwrap();
+    assert_same_run(&want, &got, &live, "followed while written");
+    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(&stats).unwrap()).unwrap();
+    assert_eq!(s["closed"], true);
+    assert_eq!(s["frames_used"], frames);
+    assert!(s["reads"].as_u64().unwrap() >= 3, "{}", s["reads"]);
+    assert!(s["snapshots"].as_u64().unwrap() >= 1, "{}", s["snapshots"]);
+    assert!(s.get("truncated").is_none(), "{}", s["truncated"]);
+    assert!(s["same_pixel"].is_object(), "the sweep has labels");
+}
+
+#[test]
+fn a_log_that_stays_cut_ends_on_the_idle_timeout() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    model_and_light(d);
+    let (bytes, chunks) = sweep(d);
+    // cut half way through a chunk after the middle of the file
+    let (start, length) = chunks[chunks.len() * 2 / 3];
+    let cut = &bytes[..(start + length / 2) as usize];
+    let cut_log = d.join("cut.mcap");
+    std::fs::write(&cut_log, cut).unwrap();
+    let want = plain(d, &cut_log, "plain.surfmap", &["--allow-truncated"]);
+    assert!(!want.frames().is_empty());
+
+    let live = d.join("live.mcap");
+    let out = d.join("live.surfmap");
+    let t0 = Instant::now();
+    let child = follow(d, &live, &out, &["--idle-timeout-s", "1"]);
+    append(&live, &cut[..cut.len() / 2]);
+    std::thread::sleep(Duration::from_millis(100));
+    append(&live, &cut[cut.len() / 2..]);
+    let stdout = finished(child);
+    assert!(t0.elapsed() >= Duration::from_secs(1), "{stdout}");
+    assert!(
+        stdout.contains("it had not grown for 1 s (--idle-timeout-s), fused as a cut log"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains(&format!(
+            "truncated: {} was cut at byte {}",
+            live.display(),
+            cut.len()
+        )),
+        "{stdout}"
+    );
+    let mut got = SurfelMap::read(&out).unwrap();
+    // the cut file has another name, which its provenance says
+    let mut info = got.runs()[0].clone();
+    let described = info.provenance["truncated"].replace("live.mcap", "cut.mcap");
+    info.provenance.insert("truncated".into(), described);
+    got.set_run_info(info);
+    assert_same_run(&want, &got, &live, "idle timeout on a cut log");
+}
+
+#[test]
+fn a_log_that_never_appears_is_a_one_line_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (model, light) = model_and_light(d);
+    let log = d.join("never.mcap");
+    let out = d.join("never.surfmap");
+    let mut args = fuse_args(
+        log.to_str().unwrap(),
+        model.to_str().unwrap(),
+        light.to_str().unwrap(),
+        out.to_str().unwrap(),
+    );
+    args.extend(["--follow", "--poll-ms", "20", "--idle-timeout-s", "0.3"]);
+    let (code, err) = run_surfmap(&args);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains(log.to_str().unwrap()) && err.contains("did not appear"),
+        "{err}"
+    );
+    assert!(!out.exists(), "a map was written");
+}
+
+#[test]
+fn wrong_follow_options_are_one_line_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (model, light) = model_and_light(d);
+    let (log, out): (PathBuf, PathBuf) = (d.join("a.mcap"), d.join("a.surfmap"));
+    let base = fuse_args(
+        log.to_str().unwrap(),
+        model.to_str().unwrap(),
+        light.to_str().unwrap(),
+        out.to_str().unwrap(),
+    );
+    for (extra, says) in [
+        (
+            &["--follow", "--snapshot-every", "0"][..],
+            "--snapshot-every",
+        ),
+        (&["--follow", "--poll-ms", "0"][..], "--poll-ms"),
+        (&["--follow", "--idle-timeout-s=-1"][..], "--idle-timeout-s"),
+        (
+            &["--follow", "--idle-timeout-s", "1e300"][..],
+            "--idle-timeout-s",
+        ),
+        (&["--snapshot-every", "3"][..], "--follow"),
+    ] {
+        let mut args = base.clone();
+        args.extend_from_slice(extra);
+        let (code, err) = run_surfmap(&args);
+        assert_eq!(code, 2, "{extra:?}: {err}");
+        assert!(err.contains(says), "{extra:?}: {err}");
+    }
+    assert!(!out.exists());
+}
