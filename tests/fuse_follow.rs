@@ -220,18 +220,36 @@ fn a_log_that_stays_cut_ends_on_the_idle_timeout() {
     let d = dir.path();
     model_and_light(d);
     let (bytes, chunks) = sweep(d);
-    // cut half way through a chunk after the middle of the file
-    let (start, length) = chunks[chunks.len() * 2 / 3];
-    let cut = &bytes[..(start + length / 2) as usize];
+    // cut half way through a chunk after the middle of the file, where the cut leaves a
+    // colour image without what it needs (dropped as truncated, not waited for any longer)
     let cut_log = d.join("cut.mcap");
-    std::fs::write(&cut_log, cut).unwrap();
+    let cut = chunks[chunks.len() / 2..]
+        .iter()
+        .map(|(start, length)| &bytes[..(start + length / 2) as usize])
+        .find(|cut| {
+            std::fs::write(&cut_log, cut).unwrap();
+            let info = succeeds_json(
+                surfmap()
+                    .args(["log", "info", "--json", "--allow-truncated"])
+                    .arg(&cut_log),
+            );
+            info["dropped_by_reason"]["truncated"].as_u64().unwrap_or(0) > 0
+        })
+        .expect("a cut that leaves a colour image incomplete");
     let want = plain(d, &cut_log, "plain.surfmap", &["--allow-truncated"]);
     assert!(!want.frames().is_empty());
+    assert!(want.runs()[0].frames_dropped["truncated"] > 0);
 
     let live = d.join("live.mcap");
     let out = d.join("live.surfmap");
+    let stats = d.join("live.json");
     let t0 = Instant::now();
-    let child = follow(d, &live, &out, &["--idle-timeout-s", "1"]);
+    let child = follow(
+        d,
+        &live,
+        &out,
+        &["--idle-timeout-s", "1", "--stats", stats.to_str().unwrap()],
+    );
     append(&live, &cut[..cut.len() / 2]);
     std::thread::sleep(Duration::from_millis(100));
     append(&live, &cut[cut.len() / 2..]);
@@ -248,6 +266,13 @@ fn a_log_that_stays_cut_ends_on_the_idle_timeout() {
             cut.len()
         )),
         "{stdout}"
+    );
+    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(&stats).unwrap()).unwrap();
+    assert_eq!(s["closed"], false);
+    assert_eq!(s["truncated"]["bytes_total"], cut.len());
+    assert_eq!(
+        s["frames_dropped"]["truncated"],
+        want.runs()[0].frames_dropped["truncated"]
     );
     let mut got = SurfelMap::read(&out).unwrap();
     // the cut file has another name, which its provenance says
