@@ -172,6 +172,7 @@ fn a_growing_log_fuses_to_the_map_of_the_finished_log() {
     );
     let mut written = 0;
     let mut snapshot = None;
+    let pieces = ends.len() + 1;
     for end in ends {
         append(&live, &bytes[written..end]);
         written = end;
@@ -212,6 +213,16 @@ fn a_growing_log_fuses_to_the_map_of_the_finished_log() {
     assert!(s["snapshots"].as_u64().unwrap() >= 1, "{}", s["snapshots"]);
     assert!(s.get("truncated").is_none(), "{}", s["truncated"]);
     assert!(s["same_pixel"].is_object(), "the sweep has labels");
+    // `cargo test --test fuse_follow -- --nocapture` prints it
+    eprintln!(
+        "followed a {} KB log in {} pieces: {} reads, {} snapshots before the end, {frames} \
+         frames; the command ended {:.0} ms after the footer was written (poll 20 ms)",
+        bytes.len() / 1000,
+        pieces,
+        s["reads"],
+        s["snapshots"],
+        after_close.as_secs_f64() * 1e3
+    );
 }
 
 #[test]
