@@ -226,6 +226,65 @@ fn a_growing_log_fuses_to_the_map_of_the_finished_log() {
 }
 
 #[test]
+fn a_growing_bag_folder_fuses_to_the_map_of_the_finished_bag() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    model_and_light(d);
+    let (bytes, _) = sweep(d);
+    let finished_log = d.join("finished.mcap");
+    std::fs::write(&finished_log, &bytes).unwrap();
+    // the finished recording: split files (metadata.yaml), the first ending with the second
+    // colour image, whose depth and next joint state are in the second file: a whole first
+    // file must decide nothing
+    let colour = surfmap::log::Topics::default().color;
+    let second_colour = messages(&finished_log)
+        .iter()
+        .enumerate()
+        .filter(|(_, m)| m.channel.topic == colour)
+        .nth(1)
+        .unwrap()
+        .0;
+    let bag = d.join("finished");
+    let options = mcap::WriteOptions::new()
+        .compression(None)
+        .chunk_size(Some(8 << 10));
+    let files = split_with(&finished_log, &bag, second_colour + 1, true, options);
+    assert!(files >= 3, "{files} files");
+    let want = plain(d, &bag, "plain.surfmap", &[]);
+
+    // recorded again into `live`: each file in 16 KB pieces, metadata.yaml when closed
+    let live = d.join("live");
+    let out = d.join("live.surfmap");
+    let child = follow(d, &live, &out, &["--idle-timeout-s", "30"]);
+    std::thread::sleep(Duration::from_millis(60));
+    std::fs::create_dir(&live).unwrap();
+    for k in 0..files {
+        let name = format!("finished_{k}.mcap");
+        let file = std::fs::read(bag.join(&name)).unwrap();
+        // rosbag2 names the files after the folder
+        let to = live.join(format!("live_{k}.mcap"));
+        for piece in file.chunks(16 << 10) {
+            append(&to, piece);
+            std::thread::sleep(Duration::from_millis(30));
+        }
+        // between two files: this one is whole, the bag not closed
+        std::thread::sleep(Duration::from_millis(150));
+    }
+    let yaml = std::fs::read_to_string(bag.join("metadata.yaml")).unwrap();
+    std::fs::write(
+        live.join("metadata.yaml"),
+        yaml.replace("finished_", "live_"),
+    )
+    .unwrap();
+    let closed_at = Instant::now();
+    let stdout = finished(child);
+    assert!(closed_at.elapsed() < Duration::from_secs(10));
+    assert!(stdout.contains("ended as the bag was closed"), "{stdout}");
+    let got = SurfelMap::read(&out).unwrap();
+    assert_same_run(&want, &got, &live, "bag folder followed while written");
+}
+
+#[test]
 fn a_log_that_stays_cut_ends_on_the_idle_timeout() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();

@@ -9,7 +9,8 @@
 //! frame records are added in stamp order, so the map at the end is the map [`fuse_log`] makes
 //! of the finished log (the same frames, surfels and beliefs; the run's provenance differs only
 //! in its time stamp). A bag folder between two split files (whole, no `metadata.yaml` yet)
-//! decides nothing: its cut horizon is not known. The map is handed out as a snapshot after a
+//! decides nothing: its cut horizon is not known; a log whose (last) file has fewer bytes than
+//! the MCAP magic is not read yet. The map is handed out as a snapshot after a
 //! read brings the frames fused since the last snapshot to `snapshot_every`. Following ends
 //! when the log is closed (the MCAP footer is there; for a bag folder also its
 //! `metadata.yaml`), or when its files have not grown for `idle_timeout`: the log is then
@@ -78,10 +79,19 @@ fn log_state(path: &Path) -> (u64, bool) {
     (total, path.join("metadata.yaml").is_file())
 }
 
-/// True while the recording has not written its first MCAP bytes yet (no file, a folder
-/// without MCAP data, or fewer bytes than the magic).
-fn not_started(path: &Path) -> bool {
-    !path.exists() || log_state(path).0 < 8
+/// True once the log can be read: its file (for a bag folder, the last of its files) has at
+/// least the 8 bytes of the MCAP magic. A recording that has not started yet (no file, a folder
+/// without MCAP files) or has just opened its next split file is not read yet; a folder whose
+/// `metadata.yaml` is wrong is, to report it.
+fn readable(path: &Path) -> bool {
+    let started = |f: &Path| std::fs::metadata(f).is_ok_and(|m| m.len() >= 8);
+    if !path.is_dir() {
+        return started(path);
+    }
+    match crate::log::bag::log_files(path) {
+        Ok(files) => files.last().is_some_and(|f| started(f)),
+        Err(_) => path.join("metadata.yaml").is_file(),
+    }
 }
 
 /// The images of `plan` decided after `decided_until_ns`: those before the first image the
@@ -199,6 +209,8 @@ pub fn follow_log(
     let mut fused = Fused::default();
     let (mut reads, mut snapshots, mut closed) = (0, 0, false);
     let mut seen: Option<(u64, bool)> = None;
+    // the log grew since it was last read
+    let mut unread = false;
     let mut last_growth = Instant::now();
     let mut decided_until: Option<i64> = None;
     let mut since_snapshot = 0;
@@ -206,9 +218,13 @@ pub fn follow_log(
     let mut last_error: Option<Error> = None;
     loop {
         let state = log_state(path);
-        if seen != Some(state) && !not_started(path) {
+        if seen != Some(state) {
             seen = Some(state);
             last_growth = Instant::now();
+            unread = true;
+        }
+        if unread && readable(path) {
+            unread = false;
             reads += 1;
             let log =
                 InspectionLog::open_with(path, &options.topics, TruncatedLog::UseCompleteMessages)?;
@@ -364,14 +380,22 @@ mod tests {
     }
 
     #[test]
-    fn a_log_has_started_once_its_magic_is_there() {
+    fn a_log_is_read_once_its_last_file_has_its_magic() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("never.mcap");
-        assert!(not_started(&path));
+        assert!(!readable(&path));
         std::fs::write(&path, b"\x89MCAP").unwrap();
-        assert!(not_started(&path), "fewer bytes than the magic");
+        assert!(!readable(&path), "fewer bytes than the magic");
+        std::fs::write(&path, b"\x89MCAP0\r\n").unwrap();
+        assert!(readable(&path));
         let folder = dir.path().join("bag");
         std::fs::create_dir(&folder).unwrap();
-        assert!(not_started(&folder), "a folder without MCAP data");
+        assert!(!readable(&folder), "a folder without MCAP files");
+        std::fs::write(folder.join("bag_0.mcap"), b"\x89MCAP0\r\n").unwrap();
+        assert!(readable(&folder));
+        std::fs::write(folder.join("bag_1.mcap"), b"").unwrap();
+        assert!(!readable(&folder), "the next split file is still empty");
+        std::fs::write(folder.join("metadata.yaml"), b"not a rosbag2 metadata file").unwrap();
+        assert!(readable(&folder), "read, to report the metadata");
     }
 }
