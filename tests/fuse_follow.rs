@@ -354,6 +354,45 @@ fn a_log_that_stays_cut_ends_on_the_idle_timeout() {
 }
 
 #[test]
+fn a_log_that_turns_corrupt_is_a_one_line_error_naming_the_last_snapshot() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    model_and_light(d);
+    let (bytes, chunks) = sweep(d);
+    // whole chunks up to two thirds of the file, then the next chunk with a byte of its
+    // records changed (its CRC no longer matches)
+    let k = chunks.len() * 2 / 3;
+    let (start, length) = chunks[k];
+    let mut bad = bytes[start as usize..(start + length) as usize].to_vec();
+    let middle = bad.len() / 2;
+    bad[middle] ^= 0x55;
+    let live = d.join("live.mcap");
+    let out = d.join("live.surfmap");
+    let child = follow(
+        d,
+        &live,
+        &out,
+        &["--snapshot-every", "1", "--idle-timeout-s", "30"],
+    );
+    append(&live, &bytes[..start as usize]);
+    let snapshot = wait_for_map(&out);
+    append(&live, &bad);
+    let done = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&done.stderr);
+    assert_eq!(done.status.code(), Some(2), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(
+        err.contains(live.to_str().unwrap())
+            && err.contains(&format!("{} holds the last snapshot", out.display())),
+        "{err}"
+    );
+    // the map there is a whole map (the last snapshot)
+    let last = SurfelMap::read(&out).unwrap();
+    assert!(last.frames().len() >= snapshot.frames().len());
+}
+
+#[test]
 fn a_log_that_never_appears_is_a_one_line_error() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
@@ -388,6 +427,7 @@ fn wrong_follow_options_are_one_line_errors() {
         light.to_str().unwrap(),
         out.to_str().unwrap(),
     );
+    let out_str = out.to_str().unwrap();
     for (extra, says) in [
         (
             &["--follow", "--snapshot-every", "0"][..],
@@ -400,6 +440,7 @@ fn wrong_follow_options_are_one_line_errors() {
             "--idle-timeout-s",
         ),
         (&["--snapshot-every", "3"][..], "--follow"),
+        (&["--follow", "--into", out_str][..], "--into"),
     ] {
         let mut args = base.clone();
         args.extend_from_slice(extra);

@@ -119,7 +119,7 @@ pub struct Args {
     /// Follow the recording at --log while `ros2 bag record` is still writing it: fuse each
     /// frame once the log holds all it needs, write the map to --out every --snapshot-every
     /// frames, and end when the bag is closed or has not grown for --idle-timeout-s (then fused
-    /// as --allow-truncated fuses a cut log).
+    /// as --allow-truncated fuses a cut log, which --follow implies). --out must not be --into.
     #[arg(long)]
     follow: bool,
     /// With --follow: milliseconds between two looks at the log's size.
@@ -150,6 +150,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     }
     if args.follow {
+        if let Some(into) = args
+            .into
+            .as_deref()
+            .filter(|i| super::outputs::same_file(i, &args.out))
+        {
+            bail!(
+                "{}: --follow writes snapshots to --out, which would replace the --into map before \
+                 the recording is fused; write --out to another file",
+                into.display()
+            );
+        }
         if args.poll_ms == 0 {
             bail!("--poll-ms must be at least 1 (milliseconds between two looks at the log)");
         }
@@ -287,14 +298,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             snapshot_every: args.snapshot_every,
             idle_timeout: Duration::try_from_secs_f64(args.idle_timeout_s)?,
         };
-        let mut written = 0;
+        // (snapshots written, frames in the last)
+        let mut written = (0, 0);
         let snapshot = |map: &SurfelMap, frames: usize| {
             map.write(&args.out)?;
-            written += 1;
+            written = (written.0 + 1, frames);
             // on stdout, also when the bar is hidden (not a terminal)
             bar.suspend(|| {
                 println!(
-                    "snapshot {written}: {frames} frames fused so far, {} surfels -> {}",
+                    "snapshot {}: {frames} frames fused so far, {} surfels -> {}",
+                    written.0,
                     map.len(),
                     args.out.display()
                 )
@@ -303,9 +316,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         };
         let r = follow_log(
             &mut map, &args.log, &inputs, &options, &follow, snapshot, on_frame,
-        )
-        .map_err(name_log)?;
-        Outcome::Followed(r)
+        );
+        match r {
+            Ok(r) => Outcome::Followed(r),
+            Err(e) if written.0 > 0 => {
+                let e = name_log(e);
+                bail!(
+                    "{e:#} ({} holds the last snapshot, of {} frames)",
+                    args.out.display(),
+                    written.1
+                )
+            }
+            Err(e) => return Err(name_log(e)),
+        }
     } else {
         Outcome::Fused(
             fuse_log(&mut map, &args.log, &inputs, &options, on_frame).map_err(name_log)?,

@@ -80,7 +80,7 @@ fn location(path: &Path) -> Option<PathBuf> {
 }
 
 /// Whether two paths name the same file (through `..`, symbolic links and, on Unix, hard links).
-fn same_file(a: &Path, b: &Path) -> bool {
+pub fn same_file(a: &Path, b: &Path) -> bool {
     #[cfg(unix)]
     {
         use std::os::unix::fs::MetadataExt;
