@@ -267,19 +267,20 @@ pub fn follow_log(
         }
         std::thread::sleep(follow.poll);
     }
-    if reads == 0 {
-        return Err(Error::Log {
-            path: path.to_path_buf(),
-            message: format!(
-                "the log did not appear within the idle timeout of {:.1} s (no MCAP data)",
-                follow.idle_timeout.as_secs_f64()
-            ),
-        });
-    }
-    if let Some(e) = last_error {
-        return Err(e);
-    }
-    let (log, plan) = last_read.expect("a log was read without an error");
+    // the last read's error (no colour images yet, ...), or the last read
+    let (log, plan) = match (last_error, last_read) {
+        (Some(e), _) => return Err(e),
+        (None, Some(read)) => read,
+        (None, None) => {
+            return Err(Error::Log {
+                path: path.to_path_buf(),
+                message: format!(
+                    "the log did not appear within the idle timeout of {:.1} s (no MCAP data)",
+                    follow.idle_timeout.as_secs_f64()
+                ),
+            })
+        }
+    };
     if !closed {
         // ended on the idle timeout: what the cut held back is final now
         let (batch, _) = decided(&plan, decided_until, true);
