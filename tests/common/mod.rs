@@ -106,6 +106,22 @@ pub fn frame_stamp(k: usize) -> i64 {
     T0 + (k as i64) * 1_000_000_000 + 500_000_000
 }
 
+/// The robot base 0.8 m along −y in `world`, as the test logs' static tf at [`T0`].
+fn write_base_pose(wr: &mut LogWriter) {
+    let base = nalgebra::Isometry3::translation(0.0, -0.8, 0.0);
+    wr.write_tf(
+        T0,
+        vec![surfmap::log::tf::TransformStampedMsg::new(
+            "world",
+            "base_link",
+            &base,
+            surfmap::log::header::Time::from_nanos(T0),
+        )],
+        true,
+    )
+    .unwrap();
+}
+
 /// [`write_log`]'s messages (raw rgb8, 16UC1 depth) in time order, as a recorder writes them
 /// when they arrive — the frame `k` right after joint state `50 k + 25` (same stamp) — in
 /// chunks of `chunk_bytes`.
@@ -121,18 +137,7 @@ pub fn write_log_in_time_order(
         LogWriter::create_with_chunk_size(path, &Topics::default(), compression, chunk_bytes)
             .unwrap();
     let cam = CameraIntrinsics::centred(w as u32, h as u32, 0.8 * w as f64);
-    let base = nalgebra::Isometry3::translation(0.0, -0.8, 0.0);
-    wr.write_tf(
-        T0,
-        vec![surfmap::log::tf::TransformStampedMsg::new(
-            "world",
-            "base_link",
-            &base,
-            surfmap::log::header::Time::from_nanos(T0),
-        )],
-        true,
-    )
-    .unwrap();
+    write_base_pose(&mut wr);
     let frame = "camera_color_optical_frame";
     for step in 0..(n * 50 + 1) {
         let (t, q) = joint_sample(step);
@@ -238,24 +243,13 @@ pub fn write_log_with_color(
     let topics = Topics::default();
     let mut wr = LogWriter::create_with(path, &topics, compression).unwrap();
     let cam = CameraIntrinsics::centred(w as u32, h as u32, 0.8 * w as f64);
-    let base = nalgebra::Isometry3::translation(0.0, -0.8, 0.0);
-    wr.write_tf(
-        T0,
-        vec![surfmap::log::tf::TransformStampedMsg::new(
-            "world",
-            "base_link",
-            &base,
-            surfmap::log::header::Time::from_nanos(T0),
-        )],
-        true,
-    )
-    .unwrap();
+    write_base_pose(&mut wr);
     for step in 0..(n * 50 + 1) {
         let (t, q) = joint_sample(step);
         wr.write_joint_state(t, &q).unwrap();
     }
     for k in 0..n {
-        let t = T0 + (k as i64) * 1_000_000_000 + 500_000_000;
+        let t = frame_stamp(k);
         let (rgb, d, l) = images(k, w, h);
         wr.write_camera_info(t, &cam, "camera_color_optical_frame")
             .unwrap();
