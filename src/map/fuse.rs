@@ -213,8 +213,9 @@ pub struct PlanFused {
 }
 
 /// Fuse every usable frame of the log at `path` into `map`. `on_frame(report, total)` is called
-/// after each frame (in the order the frames finish, which is not always the log's order). Fails (leaving `map` unchanged) when the model's classes are not the map's,
-/// or when the log has no usable frame.
+/// after each frame (in the order the frames finish, which is not always the log's order).
+/// Fails, leaving `map` unchanged, when the model's classes or the map's frame are not the
+/// run's ([`check_map`]), the log cannot be read, or it has no usable frame.
 pub fn fuse_log(
     map: &mut SurfelMap,
     path: &Path,
