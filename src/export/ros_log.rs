@@ -77,7 +77,7 @@ fn layout(classes: &[String], brdf: bool) -> (CloudLayout, Vec<String>) {
     (layout, names.into_iter().map(|(n, _)| n).collect())
 }
 
-/// What [`write`] wrote.
+/// What [`write()`] wrote.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RosLogSummary {
     /// Points in the cloud.
