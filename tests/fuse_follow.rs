@@ -42,13 +42,7 @@ fn sweep(dir: &Path) -> (Vec<u8>, Vec<(u64, u64)>) {
         }
         w.finish().unwrap();
     }
-    let chunks = mcap::Summary::read(&out)
-        .unwrap()
-        .unwrap()
-        .chunk_indexes
-        .iter()
-        .map(|c| (c.chunk_start_offset, c.chunk_length))
-        .collect();
+    let chunks = chunk_extents(&out);
     (out, chunks)
 }
 

@@ -222,13 +222,7 @@ fn a_cut_recording_is_used_up_to_its_last_complete_message() {
             .unwrap()
             .end
     };
-    let chunks: Vec<(u64, u64)> = mcap::Summary::read(&bytes)
-        .unwrap()
-        .unwrap()
-        .chunk_indexes
-        .iter()
-        .map(|c| (c.chunk_start_offset, c.chunk_length))
-        .collect();
+    let chunks = chunk_extents(&bytes);
     assert!(chunks.len() > 10, "{} chunks", chunks.len());
     let chunk_of = |offset: u64| {
         *chunks

@@ -157,6 +157,18 @@ pub fn write_log_in_time_order(
     wr.finish().unwrap();
 }
 
+/// The (start offset, length) of every chunk of a whole MCAP file's bytes, from its summary's
+/// chunk indexes.
+pub fn chunk_extents(bytes: &[u8]) -> Vec<(u64, u64)> {
+    mcap::Summary::read(bytes)
+        .unwrap()
+        .unwrap()
+        .chunk_indexes
+        .iter()
+        .map(|c| (c.chunk_start_offset, c.chunk_length))
+        .collect()
+}
+
 /// Every message of the MCAP file `log`, in file order.
 pub fn messages(log: &Path) -> Vec<mcap::Message<'static>> {
     let bytes = std::fs::read(log).unwrap();
