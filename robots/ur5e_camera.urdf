@@ -17,7 +17,16 @@
   light_link: the near-field light 0.072 m off the optical axis (6 cm right, 4 cm up) in the lens
   plane: the default light offset of the simulator (sim::render::DEFAULT_LIGHT_OFFSET_M).
 
-  Meshes point at package:// paths that do not exist here; surfmap only uses the kinematics.
+  Visual meshes point at package:// paths that do not exist here; surfmap does not read them.
+
+  Collision shapes (ours, not UR's collision meshes): each moving link is enclosed by
+  cylinders (URDF's own shapes, which RViz and MoveIt read too) in the link frames of
+  ur_description, sized on the large side of the UR5e's joint housings and tubes: base 76 mm
+  radius, shoulder and upper arm 65 mm, elbow 58 mm, forearm tube 50 mm, wrists 45-47 mm; the
+  upper arm tube runs 138 mm and the forearm tube 7 mm along the joint axes from the DH line,
+  where ur_description's visual origins place them. The camera's collision box is its visual
+  box. `surfmap plan` and `simulate inspect` keep these shapes the planner's arm clearance
+  (2 cm by default) from the structure at every view and along the moves between views.
 -->
 <robot name="ur5e_camera">
   <link name="base_link"/>
@@ -26,28 +35,67 @@
       <origin xyz="0 0 0" rpy="0 0 3.141592653589793"/>
       <geometry><mesh filename="package://ur_description/meshes/ur5e/visual/base.dae"/></geometry>
     </visual>
+    <collision>
+      <origin xyz="0 0 0.06" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.076" length="0.12"/></geometry>
+    </collision>
   </link>
   <link name="shoulder_link">
     <visual>
       <origin xyz="0 0 0" rpy="0 0 3.141592653589793"/>
       <geometry><mesh filename="package://ur_description/meshes/ur5e/visual/shoulder.dae"/></geometry>
     </visual>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.065" length="0.14"/></geometry>
+    </collision>
   </link>
   <link name="upper_arm_link">
     <visual>
       <origin xyz="0 0 0.138" rpy="1.5707963267948966 0 -1.5707963267948966"/>
       <geometry><mesh filename="package://ur_description/meshes/ur5e/visual/upperarm.dae"/></geometry>
     </visual>
+    <collision>
+      <origin xyz="0 0 0.069" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.065" length="0.138"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="-0.2125 0 0.138" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder radius="0.065" length="0.425"/></geometry>
+    </collision>
   </link>
   <link name="forearm_link">
     <visual>
       <origin xyz="0 0 0.007" rpy="1.5707963267948966 0 -1.5707963267948966"/>
       <geometry><mesh filename="package://ur_description/meshes/ur5e/visual/forearm.dae"/></geometry>
     </visual>
+    <collision>
+      <origin xyz="0 0 0.0725" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.058" length="0.131"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="-0.1961 0 0.007" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder radius="0.05" length="0.3922"/></geometry>
+    </collision>
   </link>
-  <link name="wrist_1_link"/>
-  <link name="wrist_2_link"/>
-  <link name="wrist_3_link"/>
+  <link name="wrist_1_link">
+    <collision>
+      <origin xyz="0 0 -0.06" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.047" length="0.13"/></geometry>
+    </collision>
+  </link>
+  <link name="wrist_2_link">
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.047" length="0.1"/></geometry>
+    </collision>
+  </link>
+  <link name="wrist_3_link">
+    <collision>
+      <origin xyz="0 0 -0.05" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.045" length="0.1"/></geometry>
+    </collision>
+  </link>
   <link name="base"/>
   <link name="flange"/>
   <link name="tool0"/>
@@ -56,6 +104,10 @@
       <origin xyz="-0.01 0 0" rpy="0 0 0"/>
       <geometry><box size="0.025 0.09 0.025"/></geometry>
     </visual>
+    <collision>
+      <origin xyz="-0.01 0 0" rpy="0 0 0"/>
+      <geometry><box size="0.025 0.09 0.025"/></geometry>
+    </collision>
   </link>
   <link name="camera_color_optical_frame"/>
   <link name="light_link"/>

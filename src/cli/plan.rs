@@ -120,7 +120,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             robot.root
         );
     }
-    let arm = ArmReach::new(robot.chain(&args.camera_frame)?);
+    let arm = p.arm(&robot, &args.robot, robot.chain(&args.camera_frame)?)?;
     let start = match &args.start_joints {
         Some(text) => {
             let q = JointPositions::parse(text).context("--start-joints")?;
@@ -249,15 +249,22 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "candidates: {} proposed, {} kept ({} collide, {} unreachable, {} see nothing), {} from the coverage passes",
         s.proposed, s.kept, s.collision, s.unreachable, s.sees_nothing, s.library
     );
-    for (i, v) in plan.views.iter().enumerate() {
+    let view_joints = trajectory::view_joints(&plan.views, &arm.joint_names())?;
+    for (i, (v, q)) in plan.views.iter().zip(&view_joints).enumerate() {
+        let links = arm.body_clearance(q, occluder.as_ref());
         println!(
-            "view {:2}: expected gain {:8.1} bits, {:5} surfels, camera at ({:.3}, {:.3}, {:.3}) m",
+            "view {:2}: expected gain {:8.1} bits, {:5} surfels, camera at ({:.3}, {:.3}, {:.3}) m{}",
             i + 1,
             v.expected_gain,
             v.visible_surfels,
             v.camera_pose.position[0],
             v.camera_pose.position[1],
-            v.camera_pose.position[2]
+            v.camera_pose.position[2],
+            if links.is_finite() {
+                format!(", arm links {links:.4} m clear")
+            } else {
+                String::new()
+            }
         );
     }
     if plan.views.len() < args.views {
@@ -289,7 +296,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some((path, (trajectory, poses, route, from_start))) = ros {
         let seconds = trajectory::write_log(path, &trajectory, &poses)?;
         println!(
-            "wrote {}: {} waypoints ({} via points) on {} ({:.1} s at {:.0} % of the joint speed limits), {} camera poses on {}; the camera keeps {:.3} m from the structure along the moves (the arm's links are not checked{})",
+            "wrote {}: {} waypoints ({} via points) on {} ({:.1} s at {:.0} % of the joint speed limits), {} camera poses on {}; the camera keeps {:.3} m from the structure along the moves, {}{}",
             path.display(),
             trajectory.points.len(),
             route.vias,
@@ -299,7 +306,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             poses.poses.len(),
             trajectory::VIEWS_TOPIC,
             route.least_clearance_m,
-            if !from_start { "; nor the move to the first view: give --start-joints" } else { "" }
+            if arm.body().is_some() {
+                format!("the arm's links {:.3} m", route.least_arm_clearance_m)
+            } else {
+                "the arm's links are not checked (no collision shapes)".to_string()
+            },
+            if !from_start { " (the move to the first view is not checked: give --start-joints)" } else { "" }
         );
     }
     Ok(())
@@ -331,6 +343,24 @@ fn ros_outputs(
     };
     let names = arm.joint_names();
     let joints = trajectory::view_joints(plan, &names)?;
+    let options = RouteOptions {
+        clearance_m: rules.camera_radius_m,
+        arm_clearance_m: rules.arm_clearance_m,
+        seed: p.seed,
+        ..RouteOptions::default()
+    };
+    if let Some(q) = &timing.start {
+        let at = route::clearance_at(q, arm, occluder);
+        if !at.is_clear(&options) {
+            bail!(
+                "--start-joints: there the camera is {:.3} m and the arm's links {:.3} m from the structure (at least {:.3} m and {:.3} m are kept): start from a clear configuration",
+                at.camera_m,
+                at.arm_m,
+                options.clearance_m,
+                options.arm_clearance_m
+            );
+        }
+    }
     let route = route::route(
         timing.start.as_ref(),
         &joints,
@@ -338,11 +368,7 @@ fn ros_outputs(
         occluder,
         arm.chain().limits(),
         &TravelCost::of(arm, p.view_time),
-        &RouteOptions {
-            clearance_m: rules.camera_radius_m,
-            seed: p.seed,
-            ..RouteOptions::default()
-        },
+        &options,
     );
     if !route.blocked.is_empty() && !args.allow_blocked_moves {
         let which: Vec<String> = route
@@ -351,17 +377,19 @@ fn ros_outputs(
             .map(|k| format!("view {}", k + 1))
             .collect();
         bail!(
-            "{}: no move found that keeps the camera {:.3} m clear of the structure on the way to {} (straight in joint space or through one via point); nothing written (--allow-blocked-moves writes the trajectory anyway)",
+            "{}: no move found that keeps the camera {:.3} m and the arm's links {:.3} m clear of the structure on the way to {} (straight in joint space or through one via point); nothing written (--allow-blocked-moves writes the trajectory anyway)",
             path.display(),
             rules.camera_radius_m,
+            rules.arm_clearance_m,
             which.join(", ")
         );
     }
     for k in &route.blocked {
         eprintln!(
-            "warning: the move to view {} takes the camera within {:.3} m of the structure: check that path before running the trajectory",
+            "warning: the move to view {} takes the camera within {:.3} m or the arm's links within {:.3} m of the structure: check that path before running the trajectory",
             k + 1,
-            rules.camera_radius_m
+            rules.camera_radius_m,
+            rules.arm_clearance_m
         );
     }
     let trajectory = trajectory::joint_trajectory(&route.waypoints, &names, &timing)?;

@@ -6,9 +6,12 @@
 use std::path::PathBuf;
 
 use anyhow::{bail, Context};
+use surfmap::plan::arm_body::ArmBody;
+use surfmap::plan::reach::ArmReach;
 use surfmap::plan::sweep::SweepOptions;
 use surfmap::plan::{LibraryProposals, VisibilityRules, WorkingRange};
-use surfmap::robot::RobotModel;
+use surfmap::robot::mesh::PackageSearch;
+use surfmap::robot::{Chain, RobotModel};
 use surfmap::LightSource;
 
 /// Planner options shared by `surfmap plan` and `surfmap simulate inspect`.
@@ -74,6 +77,16 @@ pub struct PlannerArgs {
     /// noise).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Least distance of the arm's links from the structure, metres: the URDF's `<collision>`
+    /// shapes of the links the camera chain moves keep this far away at every view and along
+    /// the moves between views (0: their distance is measured and reported, not enforced; the
+    /// camera is always kept clear).
+    #[arg(long, default_value_t = 0.02)]
+    pub arm_clearance: f64,
+    /// Folder holding ROS packages, for `package://` collision meshes in the URDF (repeatable;
+    /// ROS_PACKAGE_PATH and AMENT_PREFIX_PATH are searched after it).
+    #[arg(long)]
+    pub package_path: Vec<PathBuf>,
 }
 
 impl PlannerArgs {
@@ -141,10 +154,49 @@ impl PlannerArgs {
         if self.candidates == 0 {
             bail!("--candidates must be at least 1");
         }
+        if !(self.arm_clearance.is_finite() && self.arm_clearance >= 0.0) {
+            bail!(
+                "--arm-clearance {} must be a non-negative number of metres",
+                self.arm_clearance
+            );
+        }
         Ok(VisibilityRules {
             range: self.working_range()?,
+            arm_clearance_m: self.arm_clearance,
             ..Default::default()
         })
+    }
+
+    /// The arm of `chain` with the collision shapes of `robot` (read from `robot_path`) that
+    /// the chain moves; links left out are named on stderr.
+    pub fn arm(
+        &self,
+        robot: &RobotModel,
+        robot_path: &std::path::Path,
+        chain: Chain,
+    ) -> anyhow::Result<ArmReach> {
+        let arm = ArmReach::new(chain);
+        let body = ArmBody::of(
+            robot,
+            arm.chain(),
+            &PackageSearch::from_env(&self.package_path),
+        )?;
+        for u in body.unchecked() {
+            eprintln!(
+                "warning: {}: link '{}' is not checked for collisions: {}",
+                robot_path.display(),
+                u.link,
+                u.reason
+            );
+        }
+        if body.is_empty() {
+            eprintln!(
+                "note: {} gives no usable collision shape for the links the camera chain moves: \
+                 only the camera is kept clear of the structure",
+                robot_path.display()
+            );
+        }
+        Ok(arm.with_body(body))
     }
 
     /// The coverage-pass layout, checked against the working range `range`.

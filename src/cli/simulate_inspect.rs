@@ -16,7 +16,6 @@ use surfmap::plan::measure::{
     unobserved_by_bin, FusedBeliefCounter, UnobservedBin, FUSED_CONFIDENCE_EDGES,
 };
 use surfmap::plan::plot::{self, Chart, Panel, Series};
-use surfmap::plan::reach::ArmReach;
 use surfmap::plan::tail;
 use surfmap::plan::{ObservationModel, Sensor};
 use surfmap::robot::RobotModel;
@@ -191,11 +190,11 @@ fn write_table(
     let json = serde_json::json!({ "summary": summary, "steps": steps });
     surfmap::atomic::write_json(&out.join("inspect.json"), &json)?;
     let mut csv = String::from(
-        "policy,view,accuracy,confident_coverage,mean_entropy_bits,observed,expected_gain_bits,travel_rad,camera_x,camera_y,camera_z,travel_s,travel_straight_s,via_points,move_blocked\n",
+        "policy,view,accuracy,confident_coverage,mean_entropy_bits,observed,expected_gain_bits,travel_rad,camera_x,camera_y,camera_z,travel_s,travel_straight_s,via_points,move_blocked,arm_clearance_m,move_arm_clearance_m\n",
     );
     for s in steps {
         csv.push_str(&format!(
-            "{},{},{:.5},{:.5},{:.5},{:.5},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{},{}\n",
+            "{},{},{:.5},{:.5},{:.5},{:.5},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{},{},{},{}\n",
             s.policy.name(),
             s.view,
             s.accuracy,
@@ -211,7 +210,11 @@ fn write_table(
             s.travel_s,
             s.travel_straight_s,
             s.via_points,
-            s.move_blocked
+            s.move_blocked,
+            s.arm_clearance_m
+                .map_or(String::new(), |d| format!("{d:.4}")),
+            s.move_arm_clearance_m
+                .map_or(String::new(), |d| format!("{d:.4}"))
         ));
     }
     surfmap::atomic::write_bytes(&out.join("inspect.csv"), csv.as_bytes())?;
@@ -245,6 +248,8 @@ fn chart(runs: &[(Policy, Vec<StepResult>)], views: usize, target: f64, log_k: f
                         via_points: 0,
                         move_blocked: false,
                         camera_position: [0.0; 3],
+                        arm_clearance_m: None,
+                        move_arm_clearance_m: None,
                     }),
                 ))
                 .filter(|(_, y)| y.is_finite())
@@ -444,7 +449,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let mut world = InspectWorld::new(
         scene,
-        ArmReach::new(chain),
+        planner.arm(&robot, &args.robot, chain)?,
         sensor,
         render_light,
         rules,

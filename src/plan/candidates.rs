@@ -15,7 +15,9 @@ use rayon::prelude::*;
 use super::reach::{Reachability, Reached, Workspace};
 use super::surfels::PlanSurfel;
 use super::view::{look_at, Sensor, SurfelInView};
-use super::visibility::{camera_is_clear, visible_split, Occluder, VisibilityRules};
+use super::visibility::{
+    camera_is_clear, reached_is_clear, visible_split, Occluder, VisibilityRules,
+};
 use crate::rng::SplitMix64;
 
 /// A feasible view and what it sees.
@@ -297,7 +299,7 @@ impl CandidateLibrary {
 /// Why a pose is not a feasible view.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Infeasible {
-    /// The camera body would hit the structure.
+    /// The camera body, or a link of the arm, would hit the structure.
     Collision,
     /// No IK solution within the joint limits.
     Unreachable,
@@ -306,7 +308,7 @@ pub enum Infeasible {
 }
 
 /// The view at `pose` if it is feasible: the camera body clear of the structure (at the pose and
-/// at the FK of the IK answer), reachable (IK from `seed`), seeing at least one surfel.
+/// at the FK of the IK answer, and the arm's links at the IK answer), reachable (IK from `seed`), seeing at least one surfel.
 pub fn feasible_view(
     pose: &Isometry3<f64>,
     seed: Option<&super::reach::JointValues>,
@@ -320,7 +322,7 @@ pub fn feasible_view(
         return Err(Infeasible::Collision);
     }
     let reached = robot.reach(pose, seed).ok_or(Infeasible::Unreachable)?;
-    if !camera_is_clear(&reached.camera_to_base, occ, rules) {
+    if !reached_is_clear(&reached, robot, occ, rules) {
         return Err(Infeasible::Collision);
     }
     let visible = visible_split(&reached.camera_to_base, surfels, sensor, occ, rules);

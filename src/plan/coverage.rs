@@ -31,7 +31,7 @@ use super::surfels::PlanSurfel;
 use super::sweep::{plan_passes, SweepOptions};
 use super::travel::TravelCost;
 use super::view::{look_at, Sensor};
-use super::visibility::{camera_is_clear, Occluder, VisibilityRules};
+use super::visibility::{reached_is_clear, Occluder, VisibilityRules};
 
 /// Options of the coverage sweep.
 #[derive(Debug, Clone, PartialEq)]
@@ -470,7 +470,7 @@ fn reseed_ik(
     for v in views.iter_mut() {
         if let Some(prev) = &previous {
             if let Some(r) = robot.reach(&v.reached.camera_to_base, Some(prev)) {
-                if camera_is_clear(&r.camera_to_base, occ, rules)
+                if reached_is_clear(&r, robot, occ, rules)
                     && travel.seconds(prev, &r.joints) < travel.seconds(prev, &v.reached.joints)
                 {
                     v.reached = r;

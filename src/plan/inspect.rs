@@ -51,7 +51,7 @@ use super::route::{self, RouteOptions};
 use super::sweep::SweepOptions;
 use super::travel::TravelCost;
 use super::view::Sensor;
-use super::visibility::{camera_is_clear, MeshOccluder, VisibilityRules};
+use super::visibility::{reached_is_clear, MeshOccluder, VisibilityRules};
 use crate::classify::Classifier;
 use crate::error::{Error, Result};
 use crate::map::{integrate, FrameId, MapConfig, Observation, SurfelMap};
@@ -202,6 +202,12 @@ pub struct StepResult {
     pub move_blocked: bool,
     /// Camera position of the view, base frame, metres.
     pub camera_position: [f64; 3],
+    /// Least distance of the arm's links' collision shapes from the structure at the view,
+    /// metres (`None` when the arm has none).
+    pub arm_clearance_m: Option<f64>,
+    /// Least distance of the arm's links from the structure along the routed move from the
+    /// previous view, metres (`None` for the first view, or an arm without collision shapes).
+    pub move_arm_clearance_m: Option<f64>,
 }
 
 /// The loop's state after a view (see [`InspectWorld::run_with`]).
@@ -405,7 +411,7 @@ impl InspectWorld {
         let travel = TravelCost::of(&self.arm, 1.0);
         match self.arm.reach(&reached.camera_to_base, Some(q)) {
             Some(r)
-                if camera_is_clear(&r.camera_to_base, &self.occluder, &self.rules)
+                if reached_is_clear(&r, &self.arm, &self.occluder, &self.rules)
                     && travel.seconds(q, &r.joints) < travel.seconds(q, &reached.joints) =>
             {
                 r
@@ -675,6 +681,12 @@ impl InspectWorld {
                 via_points: moved.as_ref().map_or(0, |m| m.via_points),
                 move_blocked: moved.as_ref().is_some_and(|m| m.blocked),
                 camera_position: [t.x, t.y, t.z],
+                arm_clearance_m: Some(self.arm.body_clearance(&chosen.joints, &self.occluder))
+                    .filter(|d| d.is_finite()),
+                move_arm_clearance_m: moved
+                    .as_ref()
+                    .map(|m| m.arm_clearance_m)
+                    .filter(|d| d.is_finite()),
             };
             progress(
                 &r,
@@ -698,11 +710,12 @@ struct RoutedMove {
     travel_straight_s: f64,
     via_points: usize,
     blocked: bool,
+    arm_clearance_m: f64,
 }
 
 impl InspectWorld {
-    /// The move `from → to` through [`route::route`] with the camera body's radius as the
-    /// clearance: its time is the sum of its legs' ([`TravelCost::seconds`]).
+    /// The move `from → to` through [`route::route`] with the camera body's radius and the
+    /// arm's clearance as the clearances: its time is the sum of its legs' ([`TravelCost::seconds`]).
     fn routed_move(
         &self,
         from: &JointValues,
@@ -719,6 +732,7 @@ impl InspectWorld {
             travel,
             &RouteOptions {
                 clearance_m: self.rules.camera_radius_m,
+                arm_clearance_m: self.rules.arm_clearance_m,
                 seed,
                 ..RouteOptions::default()
             },
@@ -735,6 +749,7 @@ impl InspectWorld {
             travel_straight_s: travel.seconds(from, to),
             via_points: r.vias,
             blocked: !r.blocked.is_empty(),
+            arm_clearance_m: r.least_arm_clearance_m,
         }
     }
 }

@@ -19,6 +19,7 @@
 //! when the model splits them. Positions in metres in the robot base (URDF root) frame; camera
 //! poses are the ROS optical frame (x right, y down, z forward) in that frame.
 
+pub mod arm_body;
 pub mod belief;
 pub mod candidates;
 pub mod coverage;

@@ -70,6 +70,21 @@ pub trait Reachability: Sync {
     fn workspace(&self) -> Option<Workspace> {
         None
     }
+    /// Least distance of the arm's collision shapes ([`super::arm_body`]) from `occ` at
+    /// `joints`, with the arm's base at `base_to_world` in the occluder's frame, metres; ∞ when
+    /// the arm has no shapes (a free camera, or a URDF without `<collision>`).
+    fn body_clearance_placed(
+        &self,
+        _joints: &JointValues,
+        _base_to_world: &Isometry3<f64>,
+        _occ: &dyn super::Occluder,
+    ) -> f64 {
+        f64::INFINITY
+    }
+    /// [`Reachability::body_clearance_placed`] in the frame the arm's poses are in.
+    fn body_clearance(&self, joints: &JointValues, occ: &dyn super::Occluder) -> f64 {
+        self.body_clearance_placed(joints, &Isometry3::identity(), occ)
+    }
 }
 
 /// A free-flying camera: every pose is reachable, the "joints" are the pose itself
@@ -111,6 +126,7 @@ pub struct ArmReach {
     chain: crate::robot::Chain,
     options: crate::robot::IkOptions,
     bound: Option<ReachBound>,
+    body: Option<std::sync::Arc<super::arm_body::ArmBody>>,
 }
 
 /// A necessary condition for reaching a tip pose, from the chain's geometry alone (triangle
@@ -189,7 +205,20 @@ impl ArmReach {
             chain,
             options,
             bound,
+            body: None,
         }
+    }
+
+    /// The same arm whose links' collision shapes are checked against the structure
+    /// ([`Reachability::body_clearance`]); an empty body checks nothing.
+    pub fn with_body(mut self, body: super::arm_body::ArmBody) -> Self {
+        self.body = (!body.is_empty()).then(|| std::sync::Arc::new(body));
+        self
+    }
+
+    /// The links' collision shapes that are checked, if any.
+    pub fn body(&self) -> Option<&super::arm_body::ArmBody> {
+        self.body.as_deref()
     }
 
     /// The same arm trying IK on every pose, without the [`ReachBound`] pre-check (same answers,
@@ -248,6 +277,16 @@ impl Reachability for ArmReach {
             radius_m: b.max_m + b.wrist_in_tip.coords.norm() + 0.01,
         })
     }
+    fn body_clearance_placed(
+        &self,
+        joints: &JointValues,
+        base_to_world: &Isometry3<f64>,
+        occ: &dyn super::Occluder,
+    ) -> f64 {
+        self.body.as_ref().map_or(f64::INFINITY, |b| {
+            b.clearance(&self.chain, &joints.0, base_to_world, occ)
+        })
+    }
 }
 
 /// An arm whose base sits at `base_to_world` in a world frame: poses in and out are in the
@@ -288,6 +327,15 @@ impl<R: Reachability> Reachability for PlacedArm<R> {
             centre: self.base_to_world * w.centre,
             ..w
         })
+    }
+    fn body_clearance_placed(
+        &self,
+        joints: &JointValues,
+        base_to_world: &Isometry3<f64>,
+        occ: &dyn super::Occluder,
+    ) -> f64 {
+        self.arm
+            .body_clearance_placed(joints, &(base_to_world * self.base_to_world), occ)
     }
 }
 

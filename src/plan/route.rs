@@ -12,8 +12,10 @@
 //! within the joint limits and around the move's midpoint (Gaussian, σ = 0.5 rad per joint,
 //! clamped to the limits), and of those that are clear themselves and give two clear legs, the
 //! one with the least travel time ([`TravelCost`]) is taken; a move with no such candidate is
-//! reported as blocked. Only the camera is checked, not the arm's links. Units: radians (metres
-//! for prismatic joints), metres, seconds; the structure in the URDF root frame.
+//! reported as blocked. The arm's links are checked along the line too, when the arm has
+//! collision shapes ([`super::arm_body`]): each sample's shapes must keep `arm_clearance_m`.
+//! Units: radians (metres for prismatic joints), metres, seconds; the structure in the URDF
+//! root frame.
 
 use nalgebra::Point3;
 
@@ -28,6 +30,9 @@ pub struct RouteOptions {
     /// Least distance of the camera centre from the structure along a move, metres (the
     /// planner's camera body radius).
     pub clearance_m: f64,
+    /// Least distance of the arm's links' collision shapes from the structure along a move,
+    /// metres (the planner's `arm_clearance_m`).
+    pub arm_clearance_m: f64,
     /// Largest joint change between two checked samples of a move, radians.
     pub max_step_rad: f64,
     /// Via-point candidates drawn for a move that is not clear.
@@ -40,6 +45,7 @@ impl Default for RouteOptions {
     fn default() -> Self {
         RouteOptions {
             clearance_m: 0.06,
+            arm_clearance_m: 0.02,
             max_step_rad: 0.01,
             via_candidates: 400,
             seed: 1,
@@ -67,17 +73,62 @@ pub struct Route {
     pub blocked: Vec<usize>,
     /// Least camera clearance along the route's moves, metres (∞ with no move).
     pub least_clearance_m: f64,
+    /// Least clearance of the arm's links along the route's moves, metres (∞ with no move or
+    /// no collision shapes).
+    pub least_arm_clearance_m: f64,
 }
 
-/// Least distance of the camera centre from the structure along the joint-space line `a → b`
-/// (ends included), sampled at most `max_step_rad` of any joint apart.
+/// The least clearances along a move, metres.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MoveClearance {
+    /// Of the camera centre.
+    pub camera_m: f64,
+    /// Of the arm's links' collision shapes (∞ without shapes).
+    pub arm_m: f64,
+}
+
+impl MoveClearance {
+    /// Nothing measured yet.
+    pub const NONE: MoveClearance = MoveClearance {
+        camera_m: f64::INFINITY,
+        arm_m: f64::INFINITY,
+    };
+
+    /// Both clearances at least what `options` asks.
+    pub fn is_clear(&self, options: &RouteOptions) -> bool {
+        self.camera_m >= options.clearance_m && self.arm_m >= options.arm_clearance_m
+    }
+
+    /// The lesser of each clearance.
+    pub fn min(self, other: MoveClearance) -> MoveClearance {
+        MoveClearance {
+            camera_m: self.camera_m.min(other.camera_m),
+            arm_m: self.arm_m.min(other.arm_m),
+        }
+    }
+}
+
+/// The camera's and the arm's clearance at one configuration.
+pub fn clearance_at(
+    q: &JointValues,
+    arm: &dyn Reachability,
+    occluder: &dyn Occluder,
+) -> MoveClearance {
+    MoveClearance {
+        camera_m: occluder.clearance(&Point3::from(arm.forward(q).translation.vector)),
+        arm_m: arm.body_clearance(q, occluder),
+    }
+}
+
+/// Least distance of the camera centre (and of the arm's links) from the structure along the
+/// joint-space line `a → b` (ends included), sampled at most `max_step_rad` of any joint apart.
 pub fn line_clearance(
     a: &JointValues,
     b: &JointValues,
     arm: &dyn Reachability,
     occluder: &dyn Occluder,
     max_step_rad: f64,
-) -> f64 {
+) -> MoveClearance {
     let largest =
         a.0.iter()
             .zip(&b.0)
@@ -85,14 +136,13 @@ pub fn line_clearance(
             .fold(0.0, f64::max);
     let n = (largest / max_step_rad.max(1e-6)).ceil().max(1.0) as usize;
     let mut q = JointValues(a.0.clone());
-    let mut least = f64::INFINITY;
+    let mut least = MoveClearance::NONE;
     for i in 0..=n {
         let s = i as f64 / n as f64;
         for ((v, x), y) in q.0.iter_mut().zip(&a.0).zip(&b.0) {
             *v = x + s * (y - x);
         }
-        let p = Point3::from(arm.forward(&q).translation.vector);
-        least = least.min(occluder.clearance(&p));
+        least = least.min(clearance_at(&q, arm, occluder));
     }
     least
 }
@@ -117,17 +167,19 @@ pub fn route(
         vias: 0,
         blocked: Vec::new(),
         least_clearance_m: f64::INFINITY,
+        least_arm_clearance_m: f64::INFINITY,
     };
+    let mut least = MoveClearance::NONE;
     let mut from = start.cloned();
     for (k, to) in views.iter().enumerate() {
         if let Some(a) = &from {
             let direct = clear(a, to);
-            if direct >= options.clearance_m {
-                out.least_clearance_m = out.least_clearance_m.min(direct);
+            if direct.is_clear(options) {
+                least = least.min(direct);
             } else {
                 match via_point(a, to, arm, occluder, limits, travel, options, &mut rng) {
-                    Some((via, least)) => {
-                        out.least_clearance_m = out.least_clearance_m.min(least);
+                    Some((via, legs)) => {
+                        least = least.min(legs);
                         out.waypoints.push(Waypoint {
                             joints: via,
                             view: None,
@@ -135,7 +187,7 @@ pub fn route(
                         out.vias += 1;
                     }
                     None => {
-                        out.least_clearance_m = out.least_clearance_m.min(direct);
+                        least = least.min(direct);
                         out.blocked.push(k);
                     }
                 }
@@ -147,6 +199,8 @@ pub fn route(
         });
         from = Some(to.clone());
     }
+    out.least_clearance_m = least.camera_m;
+    out.least_arm_clearance_m = least.arm_m;
     out
 }
 
@@ -162,7 +216,7 @@ fn via_point(
     travel: &TravelCost,
     options: &RouteOptions,
     rng: &mut SplitMix64,
-) -> Option<(JointValues, f64)> {
+) -> Option<(JointValues, MoveClearance)> {
     let mut candidates: Vec<(f64, JointValues)> = (0..options.via_candidates)
         .map(|i| {
             let q = JointValues(
@@ -181,19 +235,16 @@ fn via_point(
             );
             (travel.seconds(a, &q) + travel.seconds(&q, b), q)
         })
-        .filter(|(_, q)| {
-            occluder.clearance(&Point3::from(arm.forward(q).translation.vector))
-                >= options.clearance_m
-        })
+        .filter(|(_, q)| clearance_at(q, arm, occluder).is_clear(options))
         .collect();
     candidates.sort_by(|x, y| x.0.total_cmp(&y.0));
     candidates.into_iter().find_map(|(_, q)| {
         let first = line_clearance(a, &q, arm, occluder, options.max_step_rad);
-        if first < options.clearance_m {
+        if !first.is_clear(options) {
             return None;
         }
         let second = line_clearance(&q, b, arm, occluder, options.max_step_rad);
-        (second >= options.clearance_m).then(|| (q, first.min(second)))
+        second.is_clear(options).then(|| (q, first.min(second)))
     })
 }
 
@@ -214,6 +265,13 @@ mod tests {
             let dz = (p.z - 1.0).max(0.0);
             (dx * dx + dz * dz).sqrt()
         }
+        fn shape_clearance(
+            &self,
+            _: &nalgebra::Isometry3<f64>,
+            _: &dyn parry3d::shape::Shape,
+        ) -> f64 {
+            unreachable!("a free camera has no links")
+        }
     }
 
     /// A free camera at (x, 0, z) with no rotation.
@@ -226,12 +284,13 @@ mod tests {
         let arm = FreeCamera;
         // from x = −0.5 to x = 0.5 at z = 0.5 the camera crosses the wall
         assert_eq!(
-            line_clearance(&at(-0.5, 0.5), &at(0.5, 0.5), &arm, &Wall, 0.01),
+            line_clearance(&at(-0.5, 0.5), &at(0.5, 0.5), &arm, &Wall, 0.01).camera_m,
             0.0
         );
         // on one side it keeps 0.15 m at its nearest end
         let c = line_clearance(&at(-0.5, 0.5), &at(-0.2, 0.5), &arm, &Wall, 0.01);
-        assert!((c - 0.15).abs() < 1e-12, "{c}");
+        assert!((c.camera_m - 0.15).abs() < 1e-12, "{c:?}");
+        assert_eq!(c.arm_m, f64::INFINITY);
     }
 
     #[test]
@@ -263,8 +322,8 @@ mod tests {
         // the via point goes over the wall's top (z ≥ 1 + clearance) and both legs are clear
         let via = &r.waypoints[1].joints;
         assert!(via.0[2] >= 1.0, "{via:?}");
-        assert!(line_clearance(&views[0], via, &arm, &Wall, 0.01) >= 0.06);
-        assert!(line_clearance(via, &views[1], &arm, &Wall, 0.01) >= 0.06);
+        assert!(line_clearance(&views[0], via, &arm, &Wall, 0.01).camera_m >= 0.06);
+        assert!(line_clearance(via, &views[1], &arm, &Wall, 0.01).camera_m >= 0.06);
         assert!(r.least_clearance_m >= 0.06);
         // with the top out of reach (z ≤ 0.9) no via point exists: the move is blocked
         let low = vec![

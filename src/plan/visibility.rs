@@ -26,6 +26,13 @@ pub trait Occluder: Sync {
     fn first_hit(&self, origin: &Point3<f64>, dir: &Vector3<f64>, max_m: f64) -> Option<f64>;
     /// Distance from `p` to the nearest surface, metres.
     fn clearance(&self, p: &Point3<f64>) -> f64;
+    /// Distance from `shape`, placed at `shape_to_base`, to the nearest surface, metres (0 when
+    /// they touch or overlap; ∞ where there is no geometry).
+    fn shape_clearance(
+        &self,
+        shape_to_base: &Isometry3<f64>,
+        shape: &dyn parry3d::shape::Shape,
+    ) -> f64;
 }
 
 /// No geometry at all: nothing is occluded (for planning without a prior structure).
@@ -37,6 +44,9 @@ impl Occluder for NoOcclusion {
         None
     }
     fn clearance(&self, _: &Point3<f64>) -> f64 {
+        f64::INFINITY
+    }
+    fn shape_clearance(&self, _: &Isometry3<f64>, _: &dyn parry3d::shape::Shape) -> f64 {
         f64::INFINITY
     }
 }
@@ -111,6 +121,21 @@ impl Occluder for MeshOccluder {
     fn clearance(&self, p: &Point3<f64>) -> f64 {
         self.mesh.distance_to_local_point(pv(p), true) as f64
     }
+    /// parry3d's distance between the mesh and the shape; a pair parry3d cannot measure (none
+    /// of the convex shapes the arm body is made of) counts as touching.
+    fn shape_clearance(
+        &self,
+        shape_to_base: &Isometry3<f64>,
+        shape: &dyn parry3d::shape::Shape,
+    ) -> f64 {
+        let q = shape_to_base.rotation.quaternion();
+        let pose = parry3d::math::Pose::from_parts(
+            pv(&Point3::from(shape_to_base.translation.vector)),
+            parry3d::math::Rotation::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32),
+        );
+        parry3d::query::distance(&parry3d::math::Pose::IDENTITY, &self.mesh, &pose, shape)
+            .map_or(0.0, |d| d.distance as f64)
+    }
 }
 
 /// What a visibility test checks.
@@ -124,6 +149,9 @@ pub struct VisibilityRules {
     pub check_shadow: bool,
     /// Radius of the camera body (a sphere at the optical centre), metres.
     pub camera_radius_m: f64,
+    /// Least distance of the arm's links' collision shapes from the structure, metres
+    /// ([`super::Reachability::body_clearance`]; arms without collision shapes are not checked).
+    pub arm_clearance_m: f64,
     /// Surfels a view sees beyond the working range's incidence, up to this angle (degrees),
     /// are *credited* to the view's expected gain ([`Visible::oblique`]): the map fuses pixels
     /// up to its fusion limit (`FusionRule::max_incidence_deg`, 75°), so a view changes their
@@ -159,6 +187,7 @@ impl Default for VisibilityRules {
             surface_tolerance_m: 0.01,
             check_shadow: true,
             camera_radius_m: 0.06,
+            arm_clearance_m: 0.02,
             credit_max_incidence_deg: WorkingRange::default().max_incidence_deg,
         }
     }
@@ -172,6 +201,17 @@ fn clear_line(occ: &dyn Occluder, from: &Point3<f64>, to: &Point3<f64>, tol: f64
         return true;
     }
     occ.first_hit(from, &(d / len), len - tol).is_none()
+}
+
+/// True if the camera body and the arm's links of a solved view are clear of the structure.
+pub fn reached_is_clear(
+    reached: &super::Reached,
+    robot: &dyn super::Reachability,
+    occ: &dyn Occluder,
+    rules: &VisibilityRules,
+) -> bool {
+    camera_is_clear(&reached.camera_to_base, occ, rules)
+        && robot.body_clearance(&reached.joints, occ) >= rules.arm_clearance_m
 }
 
 /// True if the camera body at `camera_to_base` is clear of the structure.

@@ -281,6 +281,20 @@ impl Chain {
         })
     }
 
+    /// `link_to_base` of every link on the chain for the variable vector `q`, written into
+    /// `out` (cleared first): the base (identity), then the child link of each joint in
+    /// [`Chain::joints`] order (`joints().len() + 1` poses; the last is `tip_to_base`).
+    pub fn link_poses_into(&self, q: &[f64], out: &mut Vec<Isometry3<f64>>) {
+        assert_eq!(q.len(), self.dof(), "variable vector length");
+        out.clear();
+        let mut acc = Isometry3::identity();
+        out.push(acc);
+        for cj in &self.joints {
+            acc *= cj.joint.transform(self.joint_value(cj.role, q));
+            out.push(acc);
+        }
+    }
+
     /// `tip_to_base` and the 6×dof geometric Jacobian of the tip origin in the base frame.
     pub fn jacobian_vec(&self, q: &[f64]) -> (Isometry3<f64>, Matrix6xX<f64>) {
         assert_eq!(q.len(), self.dof(), "variable vector length");

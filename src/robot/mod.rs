@@ -16,13 +16,16 @@
 //! ```
 
 mod chain;
+mod collision;
 mod ik;
+pub mod mesh;
 mod model;
 mod mount;
 mod positions;
 mod trajectory;
 
 pub use chain::{Chain, ChainJoint, JointRole};
+pub use collision::{CollisionGeometry, LinkCollision};
 pub use ik::{IkOptions, IkSolution};
 pub use model::{JointKind, JointLimits, JointModel, Mimic, RobotModel};
 pub use mount::mount_correction;

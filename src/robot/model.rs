@@ -1,7 +1,8 @@
 //! A robot description read from a URDF (xacro already expanded) with urdf-rs: the links, and the
 //! joints with their kind, origin, axis, limits and mimic relation, indexed by child link so that
-//! the chain from the root to any link can be walked. Only kinematics are kept: meshes (and their
-//! `package://` paths, which need not exist here) are ignored.
+//! the chain from the root to any link can be walked; and the links' collision geometry
+//! ([`super::collision`]; visual geometry is ignored, and mesh files are only read by whoever
+//! uses the collision geometry, so `package://` paths that do not exist here are fine).
 
 use std::collections::{BTreeSet, HashMap};
 use std::path::Path;
@@ -10,6 +11,7 @@ use std::sync::Arc;
 use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
 
 use super::chain::Chain;
+use super::collision::{link_collisions, LinkCollision};
 use crate::error::{Error, Result};
 
 /// The kind of a URDF joint.
@@ -95,6 +97,8 @@ pub struct RobotModel {
     joints: Vec<JointModel>,
     by_child: HashMap<String, usize>,
     by_name: HashMap<String, usize>,
+    collisions: Vec<LinkCollision>,
+    source_dir: Option<std::path::PathBuf>,
 }
 
 fn pose(p: &urdf_rs::Pose) -> Isometry3<f64> {
@@ -116,10 +120,15 @@ impl RobotModel {
     /// Read a URDF file. Errors name the file.
     pub fn from_file(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        Self::from_urdf_str(&text).map_err(|e| match e {
+        let mut robot = Self::from_urdf_str(&text).map_err(|e| match e {
             Error::Robot(m) => Error::invalid_file(path, m),
             other => other,
-        })
+        })?;
+        robot.source_dir = Some(
+            path.parent()
+                .map_or_else(|| Path::new(".").to_path_buf(), Path::to_path_buf),
+        );
+        Ok(robot)
     }
 
     /// Parse URDF text. A xacro file that does not parse as it stands (macros and `${…}`
@@ -144,10 +153,12 @@ impl RobotModel {
     /// Build from an already parsed urdf-rs robot.
     pub fn from_urdf(urdf: &urdf_rs::Robot) -> Result<Self> {
         let mut links = BTreeSet::new();
+        let mut collisions = Vec::new();
         for l in &urdf.links {
             if !links.insert(l.name.clone()) {
                 return Err(Error::Robot(format!("link '{}' is defined twice", l.name)));
             }
+            collisions.extend(link_collisions(l, pose)?);
         }
         if links.is_empty() {
             return Err(Error::Robot("the URDF has no links".into()));
@@ -283,7 +294,20 @@ impl RobotModel {
             joints,
             by_child,
             by_name,
+            collisions,
+            source_dir: None,
         })
+    }
+
+    /// The links' collision elements, in URDF order.
+    pub fn collisions(&self) -> &[LinkCollision] {
+        &self.collisions
+    }
+
+    /// The folder of the URDF file it was read from (relative mesh paths are relative to it);
+    /// `None` when it was parsed from text.
+    pub fn source_dir(&self) -> Option<&Path> {
+        self.source_dir.as_deref()
     }
 
     /// True when the URDF defines link `name`.
