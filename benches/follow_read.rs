@@ -16,7 +16,11 @@
 //!   reads the images of the frames a read decided: the file is streamed from its start up to
 //!   them);
 //! - `read`: pass one, synchronise and pass two of the last frame: one read of the follower
-//!   (before fusing).
+//!   (before fusing), as it read before `log::GrowingLog`;
+//! - `incremental_pass_one`, `incremental_pass_two_last_frame`, `incremental_read`: the same
+//!   with a `GrowingLog` that had read the log cut half way through the chunk before (so the
+//!   read takes that chunk's second half and half of the last one, about 6 MB), as the
+//!   follower reads now.
 //!
 //! `cargo bench --bench follow_read -- --warm-up-time 1 --measurement-time 5`
 // criterion_group! generates an undocumented pub fn
@@ -24,10 +28,12 @@
 
 use std::path::{Path, PathBuf};
 
+use criterion::BatchSize;
 use criterion::{criterion_group, criterion_main, Criterion};
 use surfmap::frame::{CameraIntrinsics, DepthImage, RgbImage};
 use surfmap::log::{
-    DepthEncoding, InspectionLog, LogWriter, SyncOptions, SyncPlan, Topics, TruncatedLog,
+    DepthEncoding, GrowingLog, InspectionLog, LogWriter, SyncOptions, SyncPlan, Topics,
+    TruncatedLog,
 };
 use surfmap::robot::JointPositions;
 use surfmap::sim::rng::mix64 as hash;
@@ -105,8 +111,48 @@ fn last_frame(plan: &SyncPlan) -> SyncPlan {
 }
 
 fn pass_two(log: &InspectionLog, plan: &SyncPlan) -> usize {
-    let frames = log.frames(&last_frame(plan)).unwrap();
-    frames.map(|f| f.unwrap().index).count()
+    let mut n = 0;
+    for f in log.frames(&last_frame(plan)).unwrap() {
+        f.unwrap();
+        n += 1;
+    }
+    n
+}
+
+/// (start, length) of every whole chunk of the MCAP file at `path`, from its record framing.
+fn chunks(path: &Path) -> Vec<(u64, u64)> {
+    use std::io::{Read, Seek, SeekFrom};
+    let mut f = std::fs::File::open(path).unwrap();
+    let len = f.metadata().unwrap().len();
+    let (mut pos, mut out) = (8u64, Vec::new());
+    while pos + 9 <= len {
+        let mut head = [0u8; 9];
+        f.seek(SeekFrom::Start(pos)).unwrap();
+        f.read_exact(&mut head).unwrap();
+        let end = pos + 9 + u64::from_le_bytes(head[1..].try_into().unwrap());
+        if end > len {
+            break;
+        }
+        if head[0] == 0x06 {
+            out.push((pos, end - pos));
+        }
+        pos = end;
+    }
+    out
+}
+
+/// A [`GrowingLog`] that has read the log at `path` cut half way through its last whole chunk,
+/// the file then grown to `path`'s length (the next read's new bytes: that chunk's second half
+/// and half of the next one); the live file's path.
+fn primed(path: &Path, n: usize) -> (GrowingLog, PathBuf) {
+    let bytes = std::fs::read(path).unwrap();
+    let (start, length) = *chunks(path).last().unwrap();
+    let live = path.with_file_name(format!("live_{n}.mcap"));
+    std::fs::write(&live, &bytes[..(start + length / 2) as usize]).unwrap();
+    let mut growing = GrowingLog::new(&live, &Topics::default());
+    growing.read().unwrap();
+    std::fs::write(&live, &bytes).unwrap();
+    (growing, live)
 }
 
 fn bench(c: &mut Criterion) {
@@ -153,6 +199,39 @@ fn bench(c: &mut Criterion) {
                 pass_two(&log, &plan)
             })
         });
+        let (growing, live) = primed(&path, n);
+        let mut probe = growing.clone();
+        let read = probe.read().unwrap();
+        eprintln!(
+            "{n} frames, incremental: {} new bytes read ({} messages), {} frames planned",
+            probe.last_read().bytes,
+            probe.last_read().messages,
+            read.synchronise(&sync).unwrap().frames.len()
+        );
+        g.bench_function(format!("incremental_pass_one_{n}"), |b| {
+            b.iter_batched(
+                || growing.clone(),
+                |mut g| g.read().unwrap(),
+                BatchSize::LargeInput,
+            )
+        });
+        let incremental = probe.read().unwrap();
+        let incremental_plan = incremental.synchronise(&sync).unwrap();
+        g.bench_function(format!("incremental_pass_two_last_frame_{n}"), |b| {
+            b.iter(|| pass_two(&incremental, &incremental_plan))
+        });
+        g.bench_function(format!("incremental_read_{n}"), |b| {
+            b.iter_batched(
+                || growing.clone(),
+                |mut g| {
+                    let log = g.read().unwrap();
+                    let plan = log.synchronise(&sync).unwrap();
+                    pass_two(&log, &plan)
+                },
+                BatchSize::LargeInput,
+            )
+        });
+        std::fs::remove_file(&live).unwrap();
     }
     g.finish();
 }

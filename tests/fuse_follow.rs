@@ -3,7 +3,8 @@
 //! recorder flushes them) while the real binary follows it: the final map is the map of a plain
 //! `fuse` of the finished log (frames, surfels and beliefs bit for bit, the run's counts and
 //! provenance but its time stamp), a snapshot written while the log grew is a whole map of
-//! fewer frames, and a closed log ends the command without waiting for the idle timeout. A log
+//! fewer frames, a closed log ends the command without waiting for the idle timeout, and the
+//! reads go on from where the last one stopped (bytes counted in the `--stats`). A log
 //! that stays cut ends on the idle timeout with the `--allow-truncated` map of the cut log; a
 //! log that never appears, and wrong follow options, are one-line errors with exit status 2
 //! and nothing written.
@@ -207,15 +208,39 @@ fn a_growing_log_fuses_to_the_map_of_the_finished_log() {
     assert!(s["snapshots"].as_u64().unwrap() >= 1, "{}", s["snapshots"]);
     assert!(s.get("truncated").is_none(), "{}", s["truncated"]);
     assert!(s["same_pixel"].is_object(), "the sweep has labels");
+    // the reads went on from where the last one stopped: every byte of the log once, and at
+    // each read at most the record the file ended in again (a read from the start each time
+    // would take the sum of the lengths at the reads); the second passes, one per batch of
+    // frames (at most one per frame), whose images follow each other in the file, each start
+    // at most one record before where the last one ended
+    let reads = s["reads"].as_u64().unwrap();
+    let largest = chunks.iter().map(|&(_, length)| length).max().unwrap();
+    let len = bytes.len() as u64;
+    let (one, two) = (
+        s["pass_one_bytes"].as_u64().unwrap(),
+        s["pass_two_bytes"].as_u64().unwrap(),
+    );
+    assert!(
+        (len..=len + reads * largest).contains(&one),
+        "pass one read {one} bytes of a {len}-byte log in {reads} reads (largest record \
+         {largest})"
+    );
+    assert!(
+        two <= len + frames as u64 * largest,
+        "the second passes read {two} bytes of a {len}-byte log"
+    );
     // `cargo test --test fuse_follow -- --nocapture` prints it
     eprintln!(
         "followed a {} KB log in {} pieces: {} reads, {} snapshots before the end, {frames} \
-         frames; the command ended {:.0} ms after the footer was written (poll 20 ms)",
+         frames; the command ended {:.0} ms after the footer was written (poll 20 ms); pass \
+         one read {} KB, the second passes {} KB",
         bytes.len() / 1000,
         pieces,
         s["reads"],
         s["snapshots"],
-        after_close.as_secs_f64() * 1e3
+        after_close.as_secs_f64() * 1e3,
+        one / 1000,
+        two / 1000
     );
 }
 

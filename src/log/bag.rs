@@ -161,6 +161,13 @@ fn split_index(name: &str) -> Option<u64> {
     stem.rsplit_once('_')?.1.parse().ok()
 }
 
+/// The MCAP reader's options: chunk CRCs checked, records bounded by [`MAX_RECORD_BYTES`].
+pub(crate) fn reader_options() -> LinearReaderOptions {
+    LinearReaderOptions::default()
+        .with_validate_chunk_crcs(true)
+        .with_record_length_limit(MAX_RECORD_BYTES)
+}
+
 /// A file's message stream.
 type FileMessages = mcap::io::MessageReader<BufReader<File>>;
 
@@ -188,12 +195,9 @@ pub(crate) fn open_messages(path: &Path, policy: TruncatedLog) -> Result<LogMess
     let mut readers = Vec::with_capacity(files.len());
     for f in files {
         let file = File::open(&f).map_err(|e| Error::io(&f, e))?;
-        let options = LinearReaderOptions::default()
-            .with_validate_chunk_crcs(true)
-            .with_record_length_limit(MAX_RECORD_BYTES);
         let reader = mcap::io::MessageReader::new_with_options(
             BufReader::with_capacity(1 << 20, file),
-            options,
+            reader_options(),
         );
         readers.push((f, reader));
     }
@@ -218,42 +222,56 @@ impl LogMessages {
     /// end (salvage of the last file) or the error.
     fn cut(&mut self, file: &Path, n: u64) -> Result<()> {
         let at = super::truncation::cut_point(file)?;
-        let log_error = |message: String| Error::Log {
-            path: file.to_path_buf(),
-            message,
-        };
-        if at.bytes_total < 8 {
-            return Err(log_error(format!(
-                "not an MCAP file ({} bytes, fewer than the 8 of the MCAP magic: empty, or cut \
-                 inside its magic)",
-                at.bytes_total
-            )));
-        }
-        let lost = if at.data_complete {
-            format!("in its summary, after all its {n} messages")
-        } else {
-            format!("inside a record after {n} messages")
-        };
-        if let Some((next, _)) = self.files.as_slice().first() {
-            let next = next.file_name().unwrap_or_default().to_string_lossy();
-            return Err(log_error(format!(
-                "truncated MCAP: the file ends {lost}, but it is not the last file of the bag \
-                 ('{next}' follows): a recording stopped before it was closed is cut in its last \
-                 file only (was the folder copied incompletely?); --allow-truncated uses a cut \
-                 last file only"
-            )));
-        }
-        match self.policy {
-            TruncatedLog::UseCompleteMessages => {
-                self.truncation = Some(Truncation::new(file, n, at));
-                Ok(())
-            }
-            TruncatedLog::Refuse => Err(log_error(format!(
-                "truncated MCAP: the file ends {lost} (was the recording stopped before the bag \
-                 was closed?); pass --allow-truncated to use the {} complete messages",
-                self.total
-            ))),
-        }
+        let next = self.files.as_slice().first().map(|(f, _)| f.as_path());
+        self.truncation = judge_cut(file, n, at, next, self.policy, self.total)?;
+        Ok(())
+    }
+}
+
+/// What a file's stream ending at `UnexpectedEof` after `n` of its messages means, the file
+/// ending at `at`: the salvage of the log's last file under
+/// [`TruncatedLog::UseCompleteMessages`] (where it was cut), or the error — a file shorter than
+/// the magic, a cut file that is not the last (`next` follows it), or a cut log refused
+/// (`total`: the messages of the log read).
+pub(crate) fn judge_cut(
+    file: &Path,
+    n: u64,
+    at: super::truncation::CutPoint,
+    next: Option<&Path>,
+    policy: TruncatedLog,
+    total: u64,
+) -> Result<Option<Truncation>> {
+    let log_error = |message: String| Error::Log {
+        path: file.to_path_buf(),
+        message,
+    };
+    if at.bytes_total < 8 {
+        return Err(log_error(format!(
+            "not an MCAP file ({} bytes, fewer than the 8 of the MCAP magic: empty, or cut \
+             inside its magic)",
+            at.bytes_total
+        )));
+    }
+    let lost = if at.data_complete {
+        format!("in its summary, after all its {n} messages")
+    } else {
+        format!("inside a record after {n} messages")
+    };
+    if let Some(next) = next {
+        let next = next.file_name().unwrap_or_default().to_string_lossy();
+        return Err(log_error(format!(
+            "truncated MCAP: the file ends {lost}, but it is not the last file of the bag \
+             ('{next}' follows): a recording stopped before it was closed is cut in its last \
+             file only (was the folder copied incompletely?); --allow-truncated uses a cut \
+             last file only"
+        )));
+    }
+    match policy {
+        TruncatedLog::UseCompleteMessages => Ok(Some(Truncation::new(file, n, at))),
+        TruncatedLog::Refuse => Err(log_error(format!(
+            "truncated MCAP: the file ends {lost} (was the recording stopped before the bag \
+             was closed?); pass --allow-truncated to use the {total} complete messages"
+        ))),
     }
 }
 
@@ -298,7 +316,7 @@ impl Iterator for LogMessages {
 
 /// The error for a failure of the MCAP stream of `path` after `n` of its messages (other than
 /// its end inside a record, [`LogMessages`]).
-fn mcap_error(path: &Path, n: u64, e: mcap::McapError) -> Error {
+pub(crate) fn mcap_error(path: &Path, n: u64, e: mcap::McapError) -> Error {
     let what = match &e {
         mcap::McapError::BadMagic if n == 0 => "not an MCAP file (bad magic)".to_string(),
         mcap::McapError::UnexpectedEoc => {

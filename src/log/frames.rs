@@ -47,7 +47,7 @@ struct Slot {
     labels: Option<LabelImage>,
 }
 
-type MessageIter = Box<dyn Iterator<Item = Result<mcap::Message<'static>>>>;
+pub(crate) type MessageIter = Box<dyn Iterator<Item = Result<mcap::Message<'static>>>>;
 
 /// Iterator over the frames of a plan (see the module documentation).
 pub struct SyncedFrames {
@@ -71,8 +71,17 @@ pub struct SyncedFrames {
 }
 
 impl InspectionLog {
-    /// Stream the frames of `plan` (made by [`InspectionLog::synchronise`] on this log).
+    /// Stream the frames of `plan` (made by [`InspectionLog::synchronise`] on this log). For a
+    /// log read by a [`super::GrowingLog`] the stream starts at the first record holding one of
+    /// the plan's images, otherwise at the start of the log.
     pub fn frames(&self, plan: &SyncPlan) -> Result<SyncedFrames> {
+        let (messages, counts): (MessageIter, [usize; 3]) = match &self.positions {
+            Some(p) => p.messages_for(self, plan),
+            None => (
+                Box::new(open_messages(&self.path, self.truncated_policy)?),
+                [0; 3],
+            ),
+        };
         let mut by_color = HashMap::new();
         let mut by_depth: HashMap<usize, Vec<usize>> = HashMap::new();
         let mut by_labels = HashMap::new();
@@ -86,7 +95,7 @@ impl InspectionLog {
         Ok(SyncedFrames {
             path: self.path.clone(),
             topics: self.topics.clone(),
-            messages: Box::new(open_messages(&self.path, self.truncated_policy)?),
+            messages,
             plan: plan.frames.clone(),
             by_color,
             by_depth,
@@ -94,7 +103,7 @@ impl InspectionLog {
             slots: HashMap::new(),
             ready: VecDeque::new(),
             next: 0,
-            counts: [0; 3],
+            counts,
             read: 0,
             failed: false,
             registration: None,

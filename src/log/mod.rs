@@ -26,6 +26,7 @@ pub mod cdr;
 pub mod compressed;
 pub mod compressed_depth;
 pub mod frames;
+pub mod growing;
 pub mod header;
 pub mod image;
 pub mod joint_state;
@@ -43,6 +44,7 @@ pub mod truncation;
 pub mod writer;
 
 pub use frames::{read_frames, SyncedFrame, SyncedFrames};
+pub use growing::{GrowingLog, ReadCount};
 pub use image::ColorEncoding;
 pub use reader::{InspectionLog, TopicStats};
 pub use sync::{DropReason, DroppedImage, PlannedFrame, SyncOptions, SyncPlan, SyncReport};

@@ -123,12 +123,15 @@ pub struct InspectionLog {
     pub truncated_policy: TruncatedLog,
     /// Where the log's last file was cut (None: every file is whole).
     pub truncated: Option<Truncation>,
+    /// Where the images are in the files, when the log was read by a [`super::GrowingLog`]:
+    /// the second pass then starts at the first image it needs, not at the start of the log.
+    pub(crate) positions: Option<std::sync::Arc<super::growing::ImagePositions>>,
 }
 
 fn fallback_slot(
-    slots: &mut [(Vec<ImageEntry>, Option<Error>); 2],
+    slots: &mut [(Vec<ImageEntry>, Option<HeldError>); 2],
     role: ImageRole,
-) -> &mut (Vec<ImageEntry>, Option<Error>) {
+) -> &mut (Vec<ImageEntry>, Option<HeldError>) {
     &mut slots[usize::from(role != ImageRole::Color)]
 }
 
@@ -171,6 +174,12 @@ impl Role {
 }
 
 impl Topics {
+    /// True for the colour, depth and label topics and image_transport's compressed topics of
+    /// the colour and depth topics (the topics whose messages the second pass may read).
+    pub(crate) fn is_image_topic(&self, topic: &str) -> bool {
+        matches!(self.role(topic), Some(Role::Image { .. }))
+    }
+
     fn role(&self, topic: &str) -> Option<Role> {
         let image = |role| Role::Image {
             role,
@@ -257,183 +266,12 @@ impl InspectionLog {
         topics: &Topics,
         truncated: TruncatedLog,
     ) -> Result<InspectionLog> {
-        let mut log = InspectionLog {
-            path: path.to_path_buf(),
-            topics: topics.clone(),
-            fallbacks: Vec::new(),
-            stats: Vec::new(),
-            color: Vec::new(),
-            depth: Vec::new(),
-            labels: Vec::new(),
-            camera_info: Vec::new(),
-            depth_camera_info: Vec::new(),
-            joints: BTreeMap::new(),
-            tf: TfBuffer::default(),
-            message_count: 0,
-            truncated_policy: truncated,
-            truncated: None,
-        };
-        let mut stats: BTreeMap<String, TopicStats> = BTreeMap::new();
-        let mut checked: BTreeMap<u16, ImageTransport> = BTreeMap::new();
-        // image_transport's compressed topics of the colour and depth topics, used only when the
-        // topic asked for has no message; their first error counts only then
-        let mut fallbacks: [(Vec<ImageEntry>, Option<Error>); 2] = Default::default();
-        // a camera publishes the same info with every image: check a lens once, not per message
-        // (colour, depth)
-        let mut last_info: [Option<(CameraInfoMsg, CameraIntrinsics)>; 2] = [None, None];
+        let mut pass = PassOne::new(path, topics, truncated);
         let mut messages = open_messages(path, truncated)?;
         for m in messages.by_ref() {
-            let m = m?;
-            log.message_count += 1;
-            let ch = &m.channel;
-            let st = stats.entry(ch.topic.clone()).or_insert_with(|| TopicStats {
-                topic: ch.topic.clone(),
-                schema: ch
-                    .schema
-                    .as_ref()
-                    .map(|s| s.name.clone())
-                    .unwrap_or_default(),
-                message_encoding: ch.message_encoding.clone(),
-                count: 0,
-                first_ns: m.log_time,
-                last_ns: m.log_time,
-            });
-            let ordinal = st.count as usize;
-            st.count += 1;
-            st.first_ns = st.first_ns.min(m.log_time);
-            st.last_ns = st.last_ns.max(m.log_time);
-            let Some(role) = topics.role(&ch.topic) else {
-                continue;
-            };
-            let bad = |what: String| Error::Log {
-                path: path.to_path_buf(),
-                message: format!("topic '{}' message {ordinal}: {what}", ch.topic),
-            };
-            let image_transport = match role {
-                Role::Image { role: r, fallback } => {
-                    let checked_transport = match checked.get(&ch.id) {
-                        Some(&t) => Ok(t),
-                        None => check_image_channel(path, ch, r != ImageRole::Labels),
-                    };
-                    let t = match (checked_transport, fallback) {
-                        (Ok(t), _) => t,
-                        (Err(e), false) => return Err(e),
-                        (Err(e), true) => {
-                            let slot = &mut fallback_slot(&mut fallbacks, r).1;
-                            slot.get_or_insert(e);
-                            continue;
-                        }
-                    };
-                    checked.insert(ch.id, t);
-                    Some(t)
-                }
-                _ => {
-                    if checked.insert(ch.id, ImageTransport::Raw).is_none() {
-                        check_channel(path, ch, role.type_names())?;
-                    }
-                    None
-                }
-            };
-            match role {
-                Role::Image { role: r, fallback } => {
-                    let t = image_transport.expect("image channel checked");
-                    let entry = transport::peek(r, t, &m.data).map(|p| ImageEntry {
-                        ordinal,
-                        stamp_ns: stamp_or_log_time(p.stamp.to_nanos(), m.log_time),
-                        width: p.width,
-                        height: p.height,
-                        encoding: p.encoding,
-                        transport: t,
-                        frame_id: p.frame_id,
-                    });
-                    match (entry, fallback) {
-                        (Ok(e), false) => match r {
-                            ImageRole::Color => log.color.push(e),
-                            ImageRole::Depth => log.depth.push(e),
-                            ImageRole::Labels => log.labels.push(e),
-                        },
-                        (Ok(e), true) => fallback_slot(&mut fallbacks, r).0.push(e),
-                        (Err(what), false) => return Err(bad(what)),
-                        (Err(what), true) => {
-                            fallback_slot(&mut fallbacks, r).1.get_or_insert(bad(what));
-                        }
-                    }
-                }
-                Role::CameraInfo | Role::DepthCameraInfo => {
-                    let depth = role == Role::DepthCameraInfo;
-                    let last = &mut last_info[usize::from(depth)];
-                    let ci: CameraInfoMsg = cdr::decode(&m.data).map_err(bad)?;
-                    let intrinsics = match last {
-                        Some((prev, c)) if prev.same_camera(&ci) => *c,
-                        _ => ci.intrinsics().map_err(bad)?,
-                    };
-                    let entry = CameraInfoEntry {
-                        stamp_ns: stamp_or_log_time(ci.header.stamp.to_nanos(), m.log_time),
-                        intrinsics,
-                        distorted: ci.is_distorted(),
-                        frame_id: ci.header.frame_id.clone(),
-                    };
-                    if depth {
-                        log.depth_camera_info.push(entry);
-                    } else {
-                        log.camera_info.push(entry);
-                    }
-                    *last = Some((ci, intrinsics));
-                }
-                Role::JointStates => {
-                    let js: JointStateMsg = cdr::decode(&m.data).map_err(bad)?;
-                    let t = stamp_or_log_time(js.header.stamp.to_nanos(), m.log_time);
-                    for (name, v) in js.positions().map_err(bad)?.iter() {
-                        let s = log.joints.entry(name.to_string()).or_default();
-                        s.stamps_ns.push(t);
-                        s.positions.push(v);
-                    }
-                }
-                Role::Tf | Role::TfStatic => {
-                    let tf: TfMessage = cdr::decode(&m.data).map_err(bad)?;
-                    log.tf.add(&tf, role == Role::TfStatic).map_err(bad)?;
-                }
-            }
+            pass.add(&m?)?;
         }
-        log.truncated = messages.truncation().cloned();
-        log.tf.finish();
-        let [color_fallback, depth_fallback] = fallbacks;
-        for (role, (entries, error)) in [
-            (ImageRole::Color, color_fallback),
-            (ImageRole::Depth, depth_fallback),
-        ] {
-            let (images, topic) = match role {
-                ImageRole::Color => (&mut log.color, &mut log.topics.color),
-                _ => (&mut log.depth, &mut log.topics.depth),
-            };
-            if !images.is_empty() || (entries.is_empty() && error.is_none()) {
-                continue;
-            }
-            if let Some(e) = error {
-                return Err(e);
-            }
-            let used = role.compressed_topic(topic).expect("colour or depth");
-            log.fallbacks.push(TopicFallback {
-                asked: std::mem::replace(topic, used.clone()),
-                used,
-            });
-            *images = entries;
-        }
-        for v in [&mut log.color, &mut log.depth, &mut log.labels] {
-            v.sort_by_key(|e| (e.stamp_ns, e.ordinal));
-        }
-        log.camera_info.sort_by_key(|c| c.stamp_ns);
-        log.depth_camera_info.sort_by_key(|c| c.stamp_ns);
-        for s in log.joints.values_mut() {
-            let mut idx: Vec<usize> = (0..s.stamps_ns.len()).collect();
-            idx.sort_by_key(|&i| s.stamps_ns[i]);
-            *s = JointSeries {
-                stamps_ns: idx.iter().map(|&i| s.stamps_ns[i]).collect(),
-                positions: idx.iter().map(|&i| s.positions[i]).collect(),
-            };
-        }
-        log.stats = stats.into_values().collect();
-        Ok(log)
+        pass.finish(messages.truncation().cloned())
     }
 
     /// First and last log time over all topics, ns (None for an empty log).
@@ -491,6 +329,250 @@ impl InspectionLog {
     /// Statistics of `topic`, if present.
     pub fn topic(&self, topic: &str) -> Option<&TopicStats> {
         self.stats.iter().find(|s| s.topic == topic)
+    }
+}
+
+/// Pass one's state: what the messages read so far gave, in file order, before the log is
+/// put in stamp order ([`PassOne::finish`]). Streaming a log is [`PassOne::add`] per message;
+/// a reader of a growing log ([`super::growing`]) keeps it between reads and adds the new
+/// messages only, which gives what one pass over the whole log gives.
+#[derive(Debug, Clone)]
+pub(crate) struct PassOne {
+    /// The log so far, in file order.
+    log: InspectionLog,
+    stats: BTreeMap<String, TopicStats>,
+    checked: BTreeMap<u16, ImageTransport>,
+    /// image_transport's compressed topics of the colour and depth topics, used only when the
+    /// topic asked for has no message; their first error counts only then
+    fallbacks: [(Vec<ImageEntry>, Option<HeldError>); 2],
+    /// a camera publishes the same info with every image: check a lens once, not per message
+    /// (colour, depth)
+    last_info: [Option<(CameraInfoMsg, CameraIntrinsics)>; 2],
+}
+
+/// An [`Error::Log`] held back (the first error of a fallback topic), to be raised if that
+/// topic is used.
+#[derive(Debug, Clone)]
+pub(crate) struct HeldError {
+    path: PathBuf,
+    message: String,
+}
+
+impl HeldError {
+    fn hold(e: Error, path: &Path) -> Self {
+        match e {
+            Error::Log { path, message } => HeldError { path, message },
+            other => HeldError {
+                path: path.to_path_buf(),
+                message: other.to_string(),
+            },
+        }
+    }
+
+    fn raise(self) -> Error {
+        Error::Log {
+            path: self.path,
+            message: self.message,
+        }
+    }
+}
+
+impl PassOne {
+    /// Before the first message of the log at `path`.
+    pub(crate) fn new(path: &Path, topics: &Topics, truncated: TruncatedLog) -> Self {
+        PassOne {
+            log: InspectionLog {
+                path: path.to_path_buf(),
+                topics: topics.clone(),
+                fallbacks: Vec::new(),
+                stats: Vec::new(),
+                color: Vec::new(),
+                depth: Vec::new(),
+                labels: Vec::new(),
+                camera_info: Vec::new(),
+                depth_camera_info: Vec::new(),
+                joints: BTreeMap::new(),
+                tf: TfBuffer::default(),
+                message_count: 0,
+                truncated_policy: truncated,
+                truncated: None,
+                positions: None,
+            },
+            stats: BTreeMap::new(),
+            checked: BTreeMap::new(),
+            fallbacks: Default::default(),
+            last_info: [None, None],
+        }
+    }
+
+    /// The topics asked for.
+    pub(crate) fn topics(&self) -> &Topics {
+        &self.log.topics
+    }
+
+    /// Add the log's next message (file order).
+    pub(crate) fn add(&mut self, m: &mcap::Message<'_>) -> Result<()> {
+        self.log.message_count += 1;
+        let ch = &m.channel;
+        let st = self
+            .stats
+            .entry(ch.topic.clone())
+            .or_insert_with(|| TopicStats {
+                topic: ch.topic.clone(),
+                schema: ch
+                    .schema
+                    .as_ref()
+                    .map(|s| s.name.clone())
+                    .unwrap_or_default(),
+                message_encoding: ch.message_encoding.clone(),
+                count: 0,
+                first_ns: m.log_time,
+                last_ns: m.log_time,
+            });
+        let ordinal = st.count as usize;
+        st.count += 1;
+        st.first_ns = st.first_ns.min(m.log_time);
+        st.last_ns = st.last_ns.max(m.log_time);
+        let Some(role) = self.log.topics.role(&ch.topic) else {
+            return Ok(());
+        };
+        let path = self.log.path.clone();
+        let bad = |what: String| Error::Log {
+            path: path.clone(),
+            message: format!("topic '{}' message {ordinal}: {what}", ch.topic),
+        };
+        let image_transport = match role {
+            Role::Image { role: r, fallback } => {
+                let checked_transport = match self.checked.get(&ch.id) {
+                    Some(&t) => Ok(t),
+                    None => check_image_channel(&path, ch, r != ImageRole::Labels),
+                };
+                let t = match (checked_transport, fallback) {
+                    (Ok(t), _) => t,
+                    (Err(e), false) => return Err(e),
+                    (Err(e), true) => {
+                        let slot = &mut fallback_slot(&mut self.fallbacks, r).1;
+                        slot.get_or_insert_with(|| HeldError::hold(e, &path));
+                        return Ok(());
+                    }
+                };
+                self.checked.insert(ch.id, t);
+                Some(t)
+            }
+            _ => {
+                if self.checked.insert(ch.id, ImageTransport::Raw).is_none() {
+                    check_channel(&path, ch, role.type_names())?;
+                }
+                None
+            }
+        };
+        match role {
+            Role::Image { role: r, fallback } => {
+                let t = image_transport.expect("image channel checked");
+                let entry = transport::peek(r, t, &m.data).map(|p| ImageEntry {
+                    ordinal,
+                    stamp_ns: stamp_or_log_time(p.stamp.to_nanos(), m.log_time),
+                    width: p.width,
+                    height: p.height,
+                    encoding: p.encoding,
+                    transport: t,
+                    frame_id: p.frame_id,
+                });
+                match (entry, fallback) {
+                    (Ok(e), false) => match r {
+                        ImageRole::Color => self.log.color.push(e),
+                        ImageRole::Depth => self.log.depth.push(e),
+                        ImageRole::Labels => self.log.labels.push(e),
+                    },
+                    (Ok(e), true) => fallback_slot(&mut self.fallbacks, r).0.push(e),
+                    (Err(what), false) => return Err(bad(what)),
+                    (Err(what), true) => {
+                        let held = HeldError::hold(bad(what), &path);
+                        fallback_slot(&mut self.fallbacks, r).1.get_or_insert(held);
+                    }
+                }
+            }
+            Role::CameraInfo | Role::DepthCameraInfo => {
+                let depth = role == Role::DepthCameraInfo;
+                let last = &mut self.last_info[usize::from(depth)];
+                let ci: CameraInfoMsg = cdr::decode(&m.data).map_err(bad)?;
+                let intrinsics = match last {
+                    Some((prev, c)) if prev.same_camera(&ci) => *c,
+                    _ => ci.intrinsics().map_err(bad)?,
+                };
+                let entry = CameraInfoEntry {
+                    stamp_ns: stamp_or_log_time(ci.header.stamp.to_nanos(), m.log_time),
+                    intrinsics,
+                    distorted: ci.is_distorted(),
+                    frame_id: ci.header.frame_id.clone(),
+                };
+                if depth {
+                    self.log.depth_camera_info.push(entry);
+                } else {
+                    self.log.camera_info.push(entry);
+                }
+                *last = Some((ci, intrinsics));
+            }
+            Role::JointStates => {
+                let js: JointStateMsg = cdr::decode(&m.data).map_err(bad)?;
+                let t = stamp_or_log_time(js.header.stamp.to_nanos(), m.log_time);
+                for (name, v) in js.positions().map_err(bad)?.iter() {
+                    let s = self.log.joints.entry(name.to_string()).or_default();
+                    s.stamps_ns.push(t);
+                    s.positions.push(v);
+                }
+            }
+            Role::Tf | Role::TfStatic => {
+                let tf: TfMessage = cdr::decode(&m.data).map_err(bad)?;
+                self.log.tf.add(&tf, role == Role::TfStatic).map_err(bad)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The log: fallback topics applied, everything in stamp order; `truncated`: where its last
+    /// file was cut.
+    pub(crate) fn finish(self, truncated: Option<Truncation>) -> Result<InspectionLog> {
+        let mut log = self.log;
+        log.truncated = truncated;
+        log.tf.finish();
+        let [color_fallback, depth_fallback] = self.fallbacks;
+        for (role, (entries, error)) in [
+            (ImageRole::Color, color_fallback),
+            (ImageRole::Depth, depth_fallback),
+        ] {
+            let (images, topic) = match role {
+                ImageRole::Color => (&mut log.color, &mut log.topics.color),
+                _ => (&mut log.depth, &mut log.topics.depth),
+            };
+            if !images.is_empty() || (entries.is_empty() && error.is_none()) {
+                continue;
+            }
+            if let Some(e) = error {
+                return Err(e.raise());
+            }
+            let used = role.compressed_topic(topic).expect("colour or depth");
+            log.fallbacks.push(TopicFallback {
+                asked: std::mem::replace(topic, used.clone()),
+                used,
+            });
+            *images = entries;
+        }
+        for v in [&mut log.color, &mut log.depth, &mut log.labels] {
+            v.sort_by_key(|e| (e.stamp_ns, e.ordinal));
+        }
+        log.camera_info.sort_by_key(|c| c.stamp_ns);
+        log.depth_camera_info.sort_by_key(|c| c.stamp_ns);
+        for s in log.joints.values_mut() {
+            let mut idx: Vec<usize> = (0..s.stamps_ns.len()).collect();
+            idx.sort_by_key(|&i| s.stamps_ns[i]);
+            *s = JointSeries {
+                stamps_ns: idx.iter().map(|&i| s.stamps_ns[i]).collect(),
+                positions: idx.iter().map(|&i| s.positions[i]).collect(),
+            };
+        }
+        log.stats = self.stats.into_values().collect();
+        Ok(log)
     }
 }
 

@@ -760,6 +760,7 @@ mod tests {
                 cut_record: None,
                 data_complete: false,
             }),
+            positions: None,
         }
     }
 

@@ -106,7 +106,7 @@ impl TransformStampedMsg {
     }
 }
 
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, PartialEq)]
 struct Edge {
     parent: String,
     /// (stamp ns, child_to_parent), sorted by stamp; static edges have one entry.
@@ -121,7 +121,7 @@ pub fn frame_name(name: &str) -> &str {
 }
 
 /// Transforms collected from `/tf` and `/tf_static`.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct TfBuffer {
     edges: HashMap<String, Edge>,
 }

@@ -127,8 +127,8 @@ impl Truncation {
 /// The MCAP magic at both ends of a file.
 const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
 /// Opcode and length of every record.
-const RECORD_HEAD: u64 = 1 + 8;
-const FOOTER: u8 = 0x02;
+pub(crate) const RECORD_HEAD: u64 = 1 + 8;
+pub(crate) const FOOTER: u8 = 0x02;
 const DATA_END: u8 = 0x0f;
 
 /// The name of a record type (MCAP specification, "Records").
@@ -164,26 +164,93 @@ pub fn cut_point(path: &Path) -> Result<CutPoint> {
 /// Walk the top-level records of an MCAP stream of `len` bytes (opcode, length, skip the
 /// body) from after its magic to where it ends; the stream's magic is not checked here.
 pub fn walk<R: Read + Seek>(mut r: R, len: u64) -> std::io::Result<CutPoint> {
-    let magic = MAGIC.len() as u64;
-    let mut at = CutPoint {
-        bytes_read: magic.min(len),
-        bytes_total: len,
-        cut_record: None,
-        data_complete: false,
-    };
-    if len < magic {
-        at.cut_record = Some(CutRecord {
-            kind: "magic".into(),
-            offset: 0,
-            bytes: Some(magic),
-        });
-        return Ok(at);
+    let mut framing = Framing::after_magic();
+    r.seek(SeekFrom::Start(framing.pos()))?;
+    loop {
+        match framing.next(&mut r, len)? {
+            (Framed::Record { end, .. }, _) => {
+                // `end` ≤ `len`, so the body fits in an i64 seek
+                r.seek(SeekFrom::Start(end))?;
+            }
+            (Framed::End(at), _) => return Ok(at),
+        }
     }
-    let mut pos = magic;
-    r.seek(SeekFrom::Start(pos))?;
-    let mut after_footer = false;
-    while pos < len {
-        if after_footer {
+}
+
+/// The walk of [`walk`] one top-level record at a time, so that a reader of a growing file can
+/// go on from the last whole record ([`super::growing`]): where the next record starts and
+/// what the records before it said.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct Framing {
+    /// Offset of the next record.
+    pos: u64,
+    /// The data end record was passed.
+    data_complete: bool,
+    /// The footer was passed: the end magic comes next.
+    after_footer: bool,
+}
+
+/// One step of a [`Framing`].
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub(crate) enum Framed {
+    /// A whole record: `[offset, end)`, opcode and length included.
+    Record {
+        /// Where it starts.
+        offset: u64,
+        /// Its opcode.
+        opcode: u8,
+        /// Where it ends.
+        end: u64,
+    },
+    /// The stream ends here: after its last whole record, inside a record or inside the end
+    /// magic (or, after the end magic, wherever).
+    End(CutPoint),
+}
+
+impl Framing {
+    /// At the first record, after the magic.
+    pub(crate) fn after_magic() -> Self {
+        Framing {
+            pos: MAGIC.len() as u64,
+            data_complete: false,
+            after_footer: false,
+        }
+    }
+
+    /// Offset of the next record.
+    pub(crate) fn pos(&self) -> u64 {
+        self.pos
+    }
+
+    /// The next record of a stream of `len` bytes, its head (opcode and length, as many of
+    /// the 9 bytes as there are) read from `r`, which stands at [`Framing::pos`]; the caller
+    /// reads or skips the body before the next call. Returns the head bytes read too.
+    pub(crate) fn next<R: Read>(
+        &mut self,
+        r: &mut R,
+        len: u64,
+    ) -> std::io::Result<(Framed, ([u8; RECORD_HEAD as usize], usize))> {
+        let magic = MAGIC.len() as u64;
+        let mut head = [0u8; RECORD_HEAD as usize];
+        let mut at = CutPoint {
+            bytes_read: self.pos.min(len),
+            bytes_total: len,
+            cut_record: None,
+            data_complete: self.data_complete,
+        };
+        if len < magic {
+            at.cut_record = Some(CutRecord {
+                kind: "magic".into(),
+                offset: 0,
+                bytes: Some(magic),
+            });
+            return Ok((Framed::End(at), (head, 0)));
+        }
+        let pos = self.pos;
+        if pos >= len {
+            return Ok((Framed::End(at), (head, 0)));
+        }
+        if self.after_footer {
             if len - pos < magic {
                 at.cut_record = Some(CutRecord {
                     kind: "end magic".into(),
@@ -193,10 +260,9 @@ pub fn walk<R: Read + Seek>(mut r: R, len: u64) -> std::io::Result<CutPoint> {
             } else {
                 at.bytes_read = pos + magic;
             }
-            break;
+            return Ok((Framed::End(at), (head, 0)));
         }
         let rest = len - pos;
-        let mut head = [0u8; RECORD_HEAD as usize];
         let have = rest.min(RECORD_HEAD) as usize;
         r.read_exact(&mut head[..have])?;
         if rest < RECORD_HEAD {
@@ -205,7 +271,7 @@ pub fn walk<R: Read + Seek>(mut r: R, len: u64) -> std::io::Result<CutPoint> {
                 offset: pos,
                 bytes: None,
             });
-            break;
+            return Ok((Framed::End(at), (head, have)));
         }
         let body = u64::from_le_bytes(head[1..].try_into().expect("8 bytes"));
         let end = pos.saturating_add(RECORD_HEAD).saturating_add(body);
@@ -215,19 +281,23 @@ pub fn walk<R: Read + Seek>(mut r: R, len: u64) -> std::io::Result<CutPoint> {
                 offset: pos,
                 bytes: Some(RECORD_HEAD.saturating_add(body)),
             });
-            break;
+            return Ok((Framed::End(at), (head, have)));
         }
         match head[0] {
-            DATA_END => at.data_complete = true,
-            FOOTER => after_footer = true,
+            DATA_END => self.data_complete = true,
+            FOOTER => self.after_footer = true,
             _ => {}
         }
-        // `end` ≤ `len`, so the body fits in an i64 seek
-        r.seek(SeekFrom::Current(body as i64))?;
-        pos = end;
-        at.bytes_read = pos;
+        self.pos = end;
+        Ok((
+            Framed::Record {
+                offset: pos,
+                opcode: head[0],
+                end,
+            },
+            (head, have),
+        ))
     }
-    Ok(at)
 }
 
 #[cfg(test)]

@@ -32,7 +32,7 @@ use super::fuse::{
 use super::same_pixel::{self, PixelTally};
 use super::SurfelMap;
 use crate::error::{Error, Result};
-use crate::log::{DropReason, InspectionLog, SyncPlan, TruncatedLog};
+use crate::log::{DropReason, GrowingLog, InspectionLog, SyncPlan};
 
 /// How to follow a recording.
 #[derive(Debug, Clone, PartialEq)]
@@ -56,6 +56,11 @@ pub struct FollowReport {
     pub fuse: FuseReport,
     /// Times the log was read because it had grown.
     pub reads: usize,
+    /// Bytes of the log's files the reads took, in all: each whole record once, and at each
+    /// read the record the file ended in ([`GrowingLog`]).
+    pub pass_one_bytes: u64,
+    /// Bytes the second passes read for the images of the frames the reads decided, in all.
+    pub pass_two_bytes: u64,
     /// Snapshots handed out before the end.
     pub snapshots: usize,
     /// The log was closed when following ended; false after the idle timeout.
@@ -216,6 +221,7 @@ pub fn follow_log(
     let mut since_snapshot = 0;
     let mut last_read: Option<(InspectionLog, SyncPlan)> = None;
     let mut last_error: Option<Error> = None;
+    let mut growing = GrowingLog::new(path, &options.topics);
     loop {
         let state = log_state(path);
         if seen != Some(state) {
@@ -226,8 +232,7 @@ pub fn follow_log(
         if unread && readable(path) {
             unread = false;
             reads += 1;
-            let log =
-                InspectionLog::open_with(path, &options.topics, TruncatedLog::UseCompleteMessages)?;
+            let log = growing.read()?;
             closed = log.truncated.is_none() && (!path.is_dir() || state.1);
             match log.synchronise(&sync) {
                 Ok(plan) => {
@@ -338,6 +343,8 @@ pub fn follow_log(
             seconds: start.elapsed().as_secs_f64(),
         },
         reads,
+        pass_one_bytes: growing.total_read().bytes,
+        pass_two_bytes: growing.pass_two_bytes(),
         snapshots,
         closed,
     })
