@@ -1,8 +1,13 @@
 //! Following a recording in progress (`surfmap fuse --follow`): while `ros2 bag record` is still
 //! writing the log, its file is a log cut at its last flushed bytes ([`crate::log::truncation`]).
 //! Every `poll` the follower looks at the size of the log's files; when they grew, it reads the
-//! log again as a cut log ([`TruncatedLog::UseCompleteMessages`]; both passes over the whole
-//! file: simple, and O(file) per read), plans its frames ([`InspectionLog::synchronise`]) and
+//! log as a cut log ([`crate::log::TruncatedLog::UseCompleteMessages`]) through a
+//! [`GrowingLog`], which goes on from the last whole record the previous read passed (and
+//! whose second pass starts at the first record holding an image it needs): a read costs the
+//! new bytes plus copying and sorting pass one's small per-message state, not the file (the
+//! follower used to read the whole log again, both passes, every time: 2.92 s a read at 1000
+//! frames of 640×480, now 17 ms; benches/follow_read.rs). It then plans the log's frames
+//! ([`InspectionLog::synchronise`], all of them: a few ms at 1000 frames) and
 //! fuses the colour images whose fate is decided — those before the first image the cut could
 //! still change ([`DropReason::Truncated`]), which are a prefix in stamp order of the finished
 //! log's images, with the same frames — after the ones fused already ([`fuse_plan`]). The
