@@ -1,8 +1,8 @@
 //! Reading a log that is still being written (`surfmap fuse --follow`) from where the last read
 //! stopped, instead of from its start. A file being recorded only grows, and a top-level MCAP
 //! record (a chunk, a message index, ...) does not change once it is whole, so [`GrowingLog`]
-//! keeps, between two reads, pass one's state ([`super::reader::PassOne`]) and where the MCAP
-//! stream stood ([`FileCursor`]: the offset of the first record that was not whole, the
+//! keeps, between two reads, pass one's state (`reader::PassOne`) and where the MCAP
+//! stream stood (`FileCursor`: the offset of the first record that was not whole, the
 //! channels and schemas read before it, the messages counted) as of the end of the last whole
 //! record. The next read goes on from there: it reads the records that became whole into that
 //! state, and the complete messages of the record the file now ends in (of a zstd or lz4
@@ -23,7 +23,7 @@
 //! The second pass (the images of the frames a read decided, [`InspectionLog::frames`]) also
 //! starts at the first record holding an image it needs rather than at the start of the log:
 //! the log a read gives carries, per image message, the record it is in, with the stream's
-//! state there ([`ImagePositions`]). Offsets and counts are bytes and messages of the files.
+//! state there (`ImagePositions`). Offsets and counts are bytes and messages of the files.
 
 use std::borrow::Cow;
 use std::collections::{BTreeMap, HashMap};
