@@ -1,12 +1,15 @@
 //! Planning benchmark: candidate feasibility (ray-cast visibility of every surfel) and greedy
-//! selection over 500 candidate views of the bundled structure (maps/bridge_channel.json).
+//! selection over 500 candidate views of the bundled structure (maps/bridge_channel.json), with
+//! the arm's links checked as `surfmap plan` checks them (and once without, for comparison).
 #![allow(missing_docs)] // criterion_group! generates an undocumented function
 use criterion::{criterion_group, criterion_main, Criterion};
+use surfmap::plan::arm_body::ArmBody;
 use surfmap::plan::candidates::{feasible_candidates, propose_poses};
 use surfmap::plan::greedy::{select_greedy, GreedyOptions};
 use surfmap::plan::prior::{occluder_of, prior_from_scene};
 use surfmap::plan::reach::{ArmReach, FreeCamera};
 use surfmap::plan::{CandidateOptions, Confusion, ObservationModel, Sensor, VisibilityRules};
+use surfmap::robot::mesh::PackageSearch;
 use surfmap::robot::RobotModel;
 use surfmap::sim::Scene;
 use surfmap::{CameraIntrinsics, LightSource};
@@ -57,7 +60,11 @@ fn bench(c: &mut Criterion) {
     let (cands, stats) = feasible_candidates(&poses, surfels, &sensor, &occ, &rules, &FreeCamera);
     eprintln!("{stats:?} in {:?}", t.elapsed());
     let robot = RobotModel::from_file("robots/ur5e_camera.urdf".as_ref()).unwrap();
-    let arm = ArmReach::new(robot.chain("camera_color_optical_frame").unwrap());
+    // as `surfmap plan`: the arm's links' collision shapes checked too
+    let camera_only = ArmReach::new(robot.chain("camera_color_optical_frame").unwrap());
+    let body = ArmBody::of(&robot, camera_only.chain(), &PackageSearch::default()).unwrap();
+    eprintln!("{} collision shapes on the arm", body.parts().len());
+    let arm = camera_only.clone().with_body(body);
     let t = std::time::Instant::now();
     let (arm_cands, arm_stats) = feasible_candidates(&poses, surfels, &sensor, &occ, &rules, &arm);
     eprintln!("UR5e IK: {arm_stats:?} in {:?}", t.elapsed());
@@ -100,14 +107,19 @@ fn bench(c: &mut Criterion) {
         select_greedy(cands, surfels, model, &options)
     };
     // one planning step: the feasible views of `proposals`, then 10 of them greedily
-    let plan_10 = |proposals: &[nalgebra::Isometry3<f64>]| {
-        let (cands, _) = feasible_candidates(proposals, surfels, &sensor, &occ, &rules, &arm);
+    let plan_10_with = |proposals: &[nalgebra::Isometry3<f64>], arm: &ArmReach| {
+        let (cands, _) = feasible_candidates(proposals, surfels, &sensor, &occ, &rules, arm);
         greedy_10(&cands, &model)
     };
+    let plan_10 = |proposals: &[nalgebra::Isometry3<f64>]| plan_10_with(proposals, &arm);
     let mut g = c.benchmark_group("planning");
     g.bench_function("plan_500_workspace_candidates_ur5e_ik_and_greedy_10", |b| {
         b.iter(|| plan_10(&ws_poses))
     });
+    g.bench_function(
+        "plan_500_workspace_candidates_ur5e_ik_and_greedy_10_camera_only",
+        |b| b.iter(|| plan_10_with(&ws_poses, &camera_only)),
+    );
     g.bench_function("plan_500_candidates_ur5e_ik_and_greedy_10", |b| {
         b.iter(|| plan_10(&poses))
     });
