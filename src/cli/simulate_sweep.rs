@@ -48,6 +48,11 @@ pub struct SweepArgs {
     /// Camera link of the URDF.
     #[arg(long, default_value = "camera_color_optical_frame")]
     pub camera_link: String,
+    /// Folder holding ROS packages, for `package://` collision meshes in the URDF (repeatable;
+    /// ROS_PACKAGE_PATH and AMENT_PREFIX_PATH are searched after it): `--layout coverage` keeps
+    /// the arm's links clear of the structure.
+    #[arg(long)]
+    pub package_path: Vec<PathBuf>,
     /// Light link of the URDF ("none": the renderer's default offset).
     #[arg(long, default_value = "light_link")]
     pub light_link: String,
@@ -308,6 +313,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         light_link: (a.light_link != "none").then(|| a.light_link.clone()),
         image_compression,
         depth_camera,
+        package_search: surfmap::robot::mesh::PackageSearch::from_env(&a.package_path),
         ..SweepOptions::default()
     };
     let mut folders = Vec::new();

@@ -8,7 +8,8 @@
 //! structure that the planner plans from scratch ([`crate::plan::coverage`]: boustrophedon passes
 //! per face at several standoffs and tilts, chosen by set cover until every surfel a feasible view
 //! sees is seen, `layers` times), over the part of the structure a pool of random feasible views
-//! sees. The arm follows a [`DwellTrajectory`] through the solutions; joint states are written
+//! sees (feasible: reached by IK, the camera and the arm's links — the URDF's collision shapes,
+//! [`crate::plan::arm_body`] — clear of the structure). The arm follows a [`DwellTrajectory`] through the solutions; joint states are written
 //! at `joint_rate_hz`, and each image (rendered from the FK pose of the logged joints, so log and
 //! truth agree exactly) in the middle of its dwell, with camera info and ground-truth labels.
 //! Colour and depth are written raw (`sensor_msgs/msg/Image`) or, with
@@ -94,6 +95,9 @@ pub struct SweepOptions {
     /// A separate depth camera (None: depth registered to colour, rendered through the colour
     /// camera).
     pub depth_camera: Option<DepthCamera>,
+    /// Where `package://` collision meshes of the URDF are looked for (the coverage layout keeps
+    /// the arm's links clear of the structure, [`crate::plan::arm_body`]).
+    pub package_search: crate::robot::mesh::PackageSearch,
 }
 
 /// A depth camera beside the colour camera (see the module documentation).
@@ -158,6 +162,7 @@ impl Default for SweepOptions {
             light_link: Some("light_link".into()),
             image_compression: ImageCompression::Raw,
             depth_camera: None,
+            package_search: Default::default(),
         }
     }
 }
@@ -329,6 +334,7 @@ fn grid_views(
 /// The views of the coverage layout (see the module doc), in the structure's world frame.
 fn coverage_views(
     scene: &Scene,
+    robot: &RobotModel,
     chain: &crate::robot::Chain,
     light: &LightSource,
     o: &SweepOptions,
@@ -345,8 +351,9 @@ fn coverage_views(
         border_px: 4.0,
     };
     let rules = crate::plan::VisibilityRules::default();
+    let body = crate::plan::arm_body::ArmBody::of(robot, chain, &o.package_search)?;
     let arm = PlacedArm {
-        arm: ArmReach::new(chain.clone()),
+        arm: ArmReach::new(chain.clone()).with_body(body),
         base_to_world: o.base_to_world,
     };
     let poses = propose_poses(
@@ -474,7 +481,7 @@ pub fn simulate_sweep_with_progress(
     };
     let (views, skipped) = match &o.layout {
         SweepLayout::Grid => grid_views(scene, &chain, o),
-        SweepLayout::Coverage(c) => coverage_views(scene, &chain, &light, o, c)?,
+        SweepLayout::Coverage(c) => coverage_views(scene, robot, &chain, &light, o, c)?,
     };
     if views.is_empty() {
         return Err(Error::Robot(format!(
