@@ -207,3 +207,65 @@ fn a_start_in_the_beam_fails_with_one_line_and_writes_nothing() {
     );
     assert!(!mcap.exists() && !dir.path().join("views.json").exists());
 }
+
+#[test]
+fn a_bad_arm_clearance_or_a_broken_collision_mesh_fails_with_one_line() {
+    for bad in ["-0.01", "nan"] {
+        let dir = tempfile::tempdir().unwrap();
+        let out = plan(dir.path(), &[&format!("--arm-clearance={bad}")]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{bad}: {err}");
+        assert!(
+            err.trim()
+                .lines()
+                .last()
+                .unwrap()
+                .contains("--arm-clearance"),
+            "{err}"
+        );
+        assert!(!dir.path().join("views.json").exists());
+    }
+    // the bundled URDF with the forearm's collision given as a mesh that is not STL inside
+    let dir = tempfile::tempdir().unwrap();
+    let urdf = std::fs::read_to_string(root().join("robots/ur5e_camera.urdf")).unwrap();
+    let mesh = dir.path().join("forearm.stl");
+    std::fs::write(&mesh, "solid forearm\n  vertex 0 0\nendsolid\n").unwrap();
+    let cylinder = r#"<geometry><cylinder radius="0.05" length="0.3922"/></geometry>"#;
+    assert!(urdf.contains(cylinder));
+    let broken = urdf.replace(
+        cylinder,
+        r#"<geometry><mesh filename="forearm.stl"/></geometry>"#,
+    );
+    let robot = dir.path().join("arm.urdf");
+    std::fs::write(&robot, broken).unwrap();
+    let scene = Scene::load(&root().join(SCENE)).unwrap();
+    let map = SurfelMap::new(MapConfig::default(), scene.class_names().to_vec()).unwrap();
+    let map_path = dir.path().join("empty.map");
+    map.write(&map_path).unwrap();
+    let out = common::surfmap()
+        .current_dir(root())
+        .arg("plan")
+        .arg("--map")
+        .arg(&map_path)
+        .arg("--robot")
+        .arg(&robot)
+        .args([
+            "--camera-frame",
+            "camera_color_optical_frame",
+            "--views",
+            "2",
+        ])
+        .args(["--structure", SCENE])
+        .arg("--out")
+        .arg(dir.path().join("views.json"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    let last = err.trim().lines().last().unwrap();
+    assert!(
+        last.contains("forearm.stl") && last.contains("vertex"),
+        "{err}"
+    );
+    assert!(!dir.path().join("views.json").exists());
+}

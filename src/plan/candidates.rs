@@ -308,7 +308,8 @@ pub enum Infeasible {
 }
 
 /// The view at `pose` if it is feasible: the camera body clear of the structure (at the pose and
-/// at the FK of the IK answer, and the arm's links at the IK answer), reachable (IK from `seed`), seeing at least one surfel.
+/// at the FK of the IK answer, and the arm's links at the IK answer), reachable (IK from
+/// `seed`), seeing at least one surfel.
 pub fn feasible_view(
     pose: &Isometry3<f64>,
     seed: Option<&super::reach::JointValues>,

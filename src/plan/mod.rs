@@ -4,7 +4,8 @@
 //!
 //! The pipeline: [`candidates`] proposes camera poses that look at uncertain surfels from the
 //! classifier's working range ([`model::WorkingRange`]) and keeps those the arm reaches
-//! ([`reach`]) without the camera hitting the structure and that see something
+//! ([`reach`]) without the camera or the arm's links ([`arm_body`]) hitting the structure and
+//! that see something
 //! ([`visibility`]: ray casts for occlusion and shadow), next to ready feasible views of a
 //! [`CandidateLibrary`] (the coverage passes' views) that also aims proposals at reachable, not
 //! yet confident surfels; [`greedy`] picks N of them by expected

@@ -1,6 +1,7 @@
 //! Which surfels a camera pose really sees: the view geometry of [`super::view`] plus occlusion
 //! and shadow tests by ray casts against the structure (parry3d triangle meshes with their BVH),
-//! and the collision test of the camera body (a sphere around the optical centre).
+//! and the collision test of the camera body (a sphere around the optical centre) and, through
+//! [`super::Reachability::body_clearance`], of the arm's links ([`super::arm_body`]).
 //!
 //! A surfel counts as visible if the ray from the camera centre towards it meets no surface more
 //! than `surface_tolerance_m` before it (the surfel itself lies on the surface, give or take the
