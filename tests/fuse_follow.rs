@@ -4,8 +4,11 @@
 //! `fuse` of the finished log (frames, surfels and beliefs bit for bit, the run's counts and
 //! provenance but its time stamp), a snapshot written while the log grew is a whole map of
 //! fewer frames, a closed log ends the command without waiting for the idle timeout, and the
-//! reads go on from where the last one stopped (bytes counted in the `--stats`). A log
-//! that stays cut ends on the idle timeout with the `--allow-truncated` map of the cut log; a
+//! reads go on from where the last one stopped (bytes counted in the `--stats`). A bag folder
+//! written as rosbag2 writes one (the next split file opened before the previous one is
+//! closed, no metadata.yaml at a split, and at the end metadata.yaml before the last file's
+//! last chunk and footer, as in Humble to Jazzy, or after them, as in Rolling's newer
+//! `SequentialWriter::close`) is followed to its end. A log that stays cut ends on the idle timeout with the `--allow-truncated` map of the cut log; a
 //! log that never appears, and wrong follow options, are one-line errors with exit status 2
 //! and nothing written.
 
@@ -271,7 +274,8 @@ fn a_growing_bag_folder_fuses_to_the_map_of_the_finished_bag() {
     assert!(files >= 3, "{files} files");
     let want = plain(d, &bag, "plain.surfmap", &[]);
 
-    // recorded again into `live`: each file in 16 KB pieces, metadata.yaml when closed
+    // recorded again into `live`: each file in 16 KB pieces, metadata.yaml once the last file
+    // is closed (the order of Rolling's newer `SequentialWriter::close`)
     let live = d.join("live");
     let out = d.join("live.surfmap");
     let child = follow(d, &live, &out, &["--idle-timeout-s", "30"]);
@@ -301,6 +305,113 @@ fn a_growing_bag_folder_fuses_to_the_map_of_the_finished_bag() {
     assert!(stdout.contains("ended as the bag was closed"), "{stdout}");
     let got = SurfelMap::read(&out).unwrap();
     assert_same_run(&want, &got, &live, "bag folder followed while written");
+}
+
+/// `child` back if it still runs, else a failure with what it said (`when`: the moment).
+fn still_following(mut child: std::process::Child, when: &str) -> std::process::Child {
+    if child.try_wait().unwrap().is_none() {
+        return child;
+    }
+    let out = child.wait_with_output().unwrap();
+    panic!(
+        "following ended {when} ({}): {}{}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// A bag folder recorded as `ros2 bag record --max-bag-size` leaves it on disk at each moment
+/// (rosbag2_cpp/src/rosbag2_cpp/writers/sequential_writer.cpp, Humble to Jazzy): at a split
+/// (`switch_to_next_storage`) the next file is opened before the previous one is closed, and
+/// no metadata.yaml is written; at the end (`close`) metadata.yaml, listing every file, is
+/// written before the last file is closed, so it is there while the last file still lacks its
+/// last chunk (the MCAP writer holds the open chunk until it closes) and its footer. Following
+/// goes on through both and ends once the footer is there, with the map of the finished bag.
+#[test]
+fn a_bag_folder_written_as_rosbag2_splits_and_closes_it_is_followed_to_its_end() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    model_and_light(d);
+    let (bytes, _) = sweep(d);
+    let finished_log = d.join("finished.mcap");
+    std::fs::write(&finished_log, &bytes).unwrap();
+    let bag = d.join("finished");
+    // chunks of several frames, as rosbag2's (768 KiB by default) are of full-size images
+    let options = mcap::WriteOptions::new()
+        .compression(None)
+        .chunk_size(Some(64 << 10));
+    let all = messages(&finished_log);
+    let files = split_with(&finished_log, &bag, all.len() / 3 + 1, true, options);
+    assert_eq!(files, 3);
+    let want = plain(d, &bag, "plain.surfmap", &[]);
+    let file = |k: usize| std::fs::read(bag.join(format!("finished_{k}.mcap"))).unwrap();
+    // what of a file is on disk before it is closed: the chunks before its last one
+    let before_close = |b: &[u8]| chunk_extents(b).last().unwrap().0 as usize;
+    // the last file's last chunk holds colour images: ending at metadata.yaml would lose them
+    let last = file(files - 1);
+    let colour = surfmap::log::Topics::default().color;
+    let colour_in = |b: &[u8]| {
+        mcap::MessageStream::new(b)
+            .unwrap()
+            .map_while(|m| m.ok())
+            .filter(|m| m.channel.topic == colour)
+            .count()
+    };
+    let held_back = colour_in(&last) - colour_in(&last[..before_close(&last)]);
+    assert!(held_back > 0, "the last chunk holds no colour image");
+
+    let live = d.join("live");
+    let out = d.join("live.surfmap");
+    let stats = d.join("live.json");
+    let mut child = follow(
+        d,
+        &live,
+        &out,
+        &["--idle-timeout-s", "30", "--stats", stats.to_str().unwrap()],
+    );
+    std::fs::create_dir(&live).unwrap();
+    let name = |k: usize| live.join(format!("live_{k}.mcap"));
+    for k in 0..files {
+        let bytes = file(k);
+        let open_part = before_close(&bytes);
+        for piece in bytes[..open_part].chunks(16 << 10) {
+            append(&name(k), piece);
+            std::thread::sleep(Duration::from_millis(30));
+        }
+        if k + 1 < files {
+            // split: the next file is there (empty: the writer's magic and header are still in
+            // its buffer) before this one gets its last chunk and footer
+            append(&name(k + 1), &[]);
+            std::thread::sleep(Duration::from_millis(150));
+            child = still_following(child, "at a split");
+            append(&name(k), &bytes[open_part..]);
+            std::thread::sleep(Duration::from_millis(100));
+        } else {
+            // close: metadata.yaml first, the last chunk and the footer after it
+            let yaml = std::fs::read_to_string(bag.join("metadata.yaml")).unwrap();
+            std::fs::write(
+                live.join("metadata.yaml"),
+                yaml.replace("finished_", "live_"),
+            )
+            .unwrap();
+            std::thread::sleep(Duration::from_millis(300));
+            child = still_following(child, "at metadata.yaml, before the last file was closed");
+            append(&name(k), &bytes[open_part..]);
+        }
+    }
+    let stdout = finished(child);
+    assert!(stdout.contains("ended as the bag was closed"), "{stdout}");
+    let got = SurfelMap::read(&out).unwrap();
+    assert_same_run(
+        &want,
+        &got,
+        &live,
+        "bag folder followed as rosbag2 writes it",
+    );
+    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(&stats).unwrap()).unwrap();
+    assert_eq!(s["closed"], true);
+    assert_eq!(s["frames_used"], want.frames().len());
 }
 
 #[test]
