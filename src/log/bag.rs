@@ -4,8 +4,10 @@
 //! files of a folder are streamed one after the other as one log, in the order the metadata
 //! lists them; without `metadata.yaml` (a recording that was killed before it wrote it) the
 //! folder's `.mcap` files are taken in the order of their split index, the number after the last
-//! `_` of the name (`run_0.mcap`, `run_1.mcap`, …, `run_10.mcap`). Errors of the MCAP stream name
-//! the file inside the folder and count the messages read from that file.
+//! `_` of the name (`run_0.mcap`, `run_1.mcap`, …, `run_10.mcap`), or the number before the first
+//! `_` of a name ending in the time the file was opened (`0_run_2026_01_01-11_59_58.mcap`, as
+//! rosbag2 names files since ros2/rosbag2 PR #2265). Errors of the MCAP stream name the file
+//! inside the folder and count the messages read from that file.
 
 use std::fs::File;
 use std::io::BufReader;
@@ -155,10 +157,34 @@ fn folder_mcap_files(dir: &Path) -> Result<Vec<String>> {
     Ok(names)
 }
 
-/// The number after the last `_` of a bag file's stem (`run_12.mcap` → 12); None sorts first.
+/// A bag file's split index: the number before the first `_` of a name
+/// `{index}_{prefix}_{YYYY_MM_DD-HH_MM_SS}.mcap` (rosbag2's names since ros2/rosbag2 PR #2265,
+/// `SequentialWriter::format_storage_uri` in Rolling), else the number after the last `_`
+/// (`{prefix}_{index}.mcap`, the names before it: `run_12.mcap` → 12); None sorts first.
 fn split_index(name: &str) -> Option<u64> {
     let stem = name.strip_suffix(".mcap")?;
+    if let Some((index, rest)) = stem.split_once('_') {
+        if rest.len() > 20 && is_file_timestamp(&rest[rest.len() - 19..]) {
+            if let Some(prefix) = rest[..rest.len() - 19].strip_suffix('_') {
+                if !prefix.is_empty() && !index.is_empty() {
+                    if let Ok(i) = index.parse() {
+                        return Some(i);
+                    }
+                }
+            }
+        }
+    }
     stem.rsplit_once('_')?.1.parse().ok()
+}
+
+/// True for `YYYY_MM_DD-HH_MM_SS`, the time stamp rosbag2 puts at the end of a file's name.
+fn is_file_timestamp(s: &str) -> bool {
+    s.len() == 19
+        && s.bytes().enumerate().all(|(i, b)| match i {
+            4 | 7 | 13 | 16 => b == b'_',
+            10 => b == b'-',
+            _ => b.is_ascii_digit(),
+        })
 }
 
 /// The MCAP reader's options: chunk CRCs checked, records bounded by [`MAX_RECORD_BYTES`].
@@ -533,5 +559,31 @@ mod tests {
         names.sort_by_key(|n| (split_index(n), n.to_string()));
         assert_eq!(names, vec!["r_0.mcap", "r_1.mcap", "r_2.mcap", "r_10.mcap"]);
         assert_eq!(split_index("plain.mcap"), None);
+        // a name ending in a time stamp of the old form: the index after the last `_`
+        assert_eq!(split_index("rosbag2_2021_06_25-15_10_54_3.mcap"), Some(3));
+    }
+
+    #[test]
+    fn split_files_named_index_first_sort_by_their_index() {
+        // Rolling's names: index, prefix (the folder's name without its time stamp), the time
+        // the file was opened; the seconds are not the index
+        let mut names = vec![
+            "10_run_2026_01_01-12_00_01.mcap",
+            "2_run_2026_01_01-11_59_59.mcap",
+            "0_run_2026_01_01-11_59_58.mcap",
+            "1_run_2026_01_01-11_59_59.mcap",
+        ];
+        names.sort_by_key(|n| (split_index(n), n.to_string()));
+        assert_eq!(
+            names,
+            vec![
+                "0_run_2026_01_01-11_59_58.mcap",
+                "1_run_2026_01_01-11_59_59.mcap",
+                "2_run_2026_01_01-11_59_59.mcap",
+                "10_run_2026_01_01-12_00_01.mcap",
+            ]
+        );
+        assert_eq!(split_index("3_my_run_2026_01_01-11_59_58.mcap"), Some(3));
+        assert_eq!(split_index("3_rosbag2_2026_01_01-11_59_58.mcap"), Some(3));
     }
 }
