@@ -1,16 +1,16 @@
-//! `surfmap fuse --follow`: fusing a recording while it is still being written. A small
-//! simulated sweep is copied to the followed path in pieces (chunk ends and half chunks, as a
-//! recorder flushes them) while the real binary follows it: the final map is the map of a plain
-//! `fuse` of the finished log (frames, surfels and beliefs bit for bit, the run's counts and
-//! provenance but its time stamp), a snapshot written while the log grew is a whole map of
-//! fewer frames, a closed log ends the command without waiting for the idle timeout, and the
-//! reads go on from where the last one stopped (bytes counted in the `--stats`). A bag folder
-//! written as rosbag2 writes one (the next split file opened before the previous one is
-//! closed, no metadata.yaml at a split, and at the end metadata.yaml before the last file's
-//! last chunk and footer, as in Humble to Jazzy, or after them, as in Rolling's newer
-//! `SequentialWriter::close`) is followed to its end. A log that stays cut ends on the idle timeout with the `--allow-truncated` map of the cut log; a
-//! log that never appears, and wrong follow options, are one-line errors with exit status 2
-//! and nothing written.
+//! `surfmap fuse --follow`: fusing a recording while it is still being written. A small simulated
+//! sweep is copied to the followed path in pieces (chunk ends and half chunks, as a recorder
+//! flushes them) while the real binary follows it: the final map is the map of a plain `fuse` of
+//! the finished log (frames, surfels and beliefs bit for bit, the run's counts and provenance but
+//! its time stamp), a snapshot written while the log grew is a whole map of fewer frames, a closed
+//! log ends the command without waiting for the idle timeout, and the reads go on from where the
+//! last one stopped (bytes counted in the `--stats`). A bag folder written as rosbag2 writes one
+//! (the next split file opened before the previous one is closed, no metadata.yaml at a split, and
+//! at the end metadata.yaml before the last file's last chunk and footer, as in its Humble-era
+//! code, or after them, as in Rolling's newer `SequentialWriter::close`) is followed to its end. A
+//! log that stays cut ends on the idle timeout with the `--allow-truncated` map of the cut log; a
+//! log that never appears, and wrong follow options, are one-line errors with exit status 2 and
+//! nothing written.
 
 mod common;
 
@@ -322,12 +322,13 @@ fn still_following(mut child: std::process::Child, when: &str) -> std::process::
 }
 
 /// A bag folder recorded as `ros2 bag record --max-bag-size` leaves it on disk at each moment
-/// (rosbag2_cpp/src/rosbag2_cpp/writers/sequential_writer.cpp, Humble to Jazzy): at a split
-/// (`switch_to_next_storage`) the next file is opened before the previous one is closed, and
-/// no metadata.yaml is written; at the end (`close`) metadata.yaml, listing every file, is
-/// written before the last file is closed, so it is there while the last file still lacks its
-/// last chunk (the MCAP writer holds the open chunk until it closes) and its footer. Following
-/// goes on through both and ends once the footer is there, with the map of the finished bag.
+/// (ros2/rosbag2 rosbag2_cpp/src/rosbag2_cpp/writers/sequential_writer.cpp, read at 77662e59, of
+/// the Humble era, and 016c042): at a split (`switch_to_next_storage`) the next file is opened
+/// before the previous one is closed, and no metadata.yaml is written; at the end (`close`)
+/// metadata.yaml, listing every file, is written before the last file is closed, so it is there
+/// while the last file still lacks its last chunk (the MCAP writer holds the open chunk until it
+/// closes) and its footer. Following goes on through both and ends once the footer is there, with
+/// the map of the finished bag.
 #[test]
 fn a_bag_folder_written_as_rosbag2_splits_and_closes_it_is_followed_to_its_end() {
     let dir = tempfile::tempdir().unwrap();

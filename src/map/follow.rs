@@ -22,6 +22,19 @@
 //! fused as the cut log it is, as `--allow-truncated` fuses it (the images the cut left
 //! incomplete dropped as `truncated`).
 //!
+//! A split does not close a bag folder: rosbag2 writes `metadata.yaml` only when the recording
+//! ends. In ros2/rosbag2's `rosbag2_cpp/src/rosbag2_cpp/writers/sequential_writer.cpp` (read at
+//! 77662e59, code of the Humble era, at 016c042, later than Iron's `recv_timestamp`, and a Rolling
+//! version after PR #2265) `metadata_io_->write_metadata` is called from `close` alone; a split
+//! (`switch_to_next_storage`) only hands the metadata to the MCAP files
+//! (`storage_->update_metadata`), and opens the next file before the previous one is closed — that
+//! file is empty on disk until then (the mcap C++ writer's magic and header wait in stdio's buffer:
+//! `FileWriter`, foxglove/mcap `cpp/mcap/include/mcap/writer.inl`), and a last file without its
+//! magic is not read (`readable`). At the end, up to 016c042 `close` writes `metadata.yaml` before
+//! it closes the last file (whose last chunk and footer come after it); the Rolling version closes
+//! the file first. Either way "closed" needs both, the footer and the metadata.
+//! `tests/fuse_follow.rs` replays the split and the older close.
+//!
 //! [`fuse_log`]: super::fuse::fuse_log
 
 use std::collections::BTreeMap;
