@@ -476,4 +476,42 @@ mod tests {
         let r = FreeCamera.reach(&pose, None).unwrap();
         assert!((r.camera_to_base.to_homogeneous() - pose.to_homogeneous()).norm() < 1e-12);
     }
+
+    #[test]
+    fn a_placed_arm_measures_its_links_where_it_stands() {
+        let robot =
+            crate::robot::RobotModel::from_file(std::path::Path::new("robots/ur5e_camera.urdf"))
+                .unwrap();
+        let chain = robot.chain("camera_color_optical_frame").unwrap();
+        let body = super::super::arm_body::ArmBody::of(
+            &robot,
+            &chain,
+            &crate::robot::mesh::PackageSearch::default(),
+        )
+        .unwrap();
+        assert_eq!(body.parts().len(), 10);
+        let arm = ArmReach::new(chain.clone()).with_body(body.clone());
+        // a floor 0.3 m below the base, two triangles of 4 m
+        let p = |x: f64, y: f64| nalgebra::Point3::new(x, y, -0.3);
+        let floor = super::super::MeshOccluder::from_triangles(&[
+            [p(-2.0, -2.0), p(2.0, -2.0), p(2.0, 2.0)],
+            [p(-2.0, -2.0), p(2.0, 2.0), p(-2.0, 2.0)],
+        ])
+        .unwrap();
+        let q = JointValues(vec![0.0, -1.57, 1.57, -1.57, -1.57, 0.0]);
+        // the base cylinder stands on z = 0: 0.3 m above the floor
+        let d = arm.body_clearance(&q, &floor);
+        assert!((d - 0.3).abs() < 1e-4, "{d}");
+        // the same arm placed 0.2 m lower is 0.2 m nearer, as its body alone says
+        let lowered = Isometry3::translation(0.0, 0.0, -0.2);
+        let placed = PlacedArm {
+            arm,
+            base_to_world: lowered,
+        };
+        let d = placed.body_clearance(&q, &floor);
+        assert!((d - 0.1).abs() < 1e-4, "{d}");
+        assert_eq!(d, body.clearance(&chain, &q.0, &lowered, &floor));
+        // a free camera has no links
+        assert_eq!(FreeCamera.body_clearance(&q, &floor), f64::INFINITY);
+    }
 }
