@@ -12,7 +12,7 @@
 
 use std::collections::HashMap;
 
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use parry3d::shape::SharedShape;
 
 use super::visibility::Occluder;
@@ -31,6 +31,8 @@ pub struct BodyPart {
     offset: Isometry3<f64>,
     /// The shape (in its own frame: parry3d's conventions).
     shape: SharedShape,
+    /// A ball holding the shape, in its frame: centre and radius (metres).
+    bound: (Point3<f64>, f64),
 }
 
 impl std::fmt::Debug for BodyPart {
@@ -134,10 +136,16 @@ impl ArmBody {
                     }
                 }
             };
+            let ball = shape.compute_local_bounding_sphere();
+            let centre = ball.center();
             body.parts.push(BodyPart {
                 link: c.link.clone(),
                 anchor,
                 offset: offset * c.origin * local,
+                bound: (
+                    Point3::new(centre.x as f64, centre.y as f64, centre.z as f64),
+                    ball.radius() as f64,
+                ),
                 shape,
             });
         }
@@ -160,7 +168,12 @@ impl ArmBody {
     }
 
     /// Least distance of the shapes from `occ` with the chain at `q` and its base at
-    /// `base_to_world` (the occluder's frame), metres; ∞ without shapes.
+    /// `base_to_world` (the occluder's frame), metres; ∞ without shapes. Branch and bound: the
+    /// distance of a shape's bounding ball (its centre's distance less its radius, one point
+    /// query) bounds the shape's own from below, so the shape with the nearest ball is measured
+    /// first and a shape whose ball is no nearer than the least distance found is not measured
+    /// at all; the answer is the least distance of all shapes (within parry3d's f32 rounding,
+    /// [`ArmBody::clearance_exhaustive`] measures every shape).
     pub fn clearance(
         &self,
         chain: &Chain,
@@ -173,12 +186,39 @@ impl ArmBody {
         }
         let mut links = Vec::with_capacity(chain.joints().len() + 1);
         chain.link_poses_into(q, &mut links);
-        self.parts
+        let placed: Vec<(f64, Isometry3<f64>)> = self
+            .parts
             .iter()
             .map(|p| {
                 let pose = base_to_world * links[p.anchor] * p.offset;
-                occ.shape_clearance(&pose, p.shape.as_ref())
+                let (centre, radius) = p.bound;
+                (occ.clearance(&(pose * centre)) - radius, pose)
             })
+            .collect();
+        let first = (0..placed.len())
+            .min_by(|&a, &b| placed[a].0.total_cmp(&placed[b].0))
+            .expect("a part");
+        let mut least = occ.shape_clearance(&placed[first].1, self.parts[first].shape.as_ref());
+        for (k, (lower, pose)) in placed.iter().enumerate() {
+            // 1e-5 m: the point query and the shape distance round differently in f32
+            if k != first && *lower < least + 1e-5 {
+                least = least.min(occ.shape_clearance(pose, self.parts[k].shape.as_ref()));
+            }
+        }
+        least
+    }
+
+    /// [`ArmBody::clearance`] measuring every shape (for checking the bound).
+    pub fn clearance_exhaustive(
+        &self,
+        chain: &Chain,
+        q: &[f64],
+        base_to_world: &Isometry3<f64>,
+        occ: &dyn Occluder,
+    ) -> f64 {
+        self.placed(chain, q, base_to_world)
+            .iter()
+            .map(|(p, pose)| occ.shape_clearance(pose, p.shape()))
             .fold(f64::INFINITY, f64::min)
     }
 
@@ -248,7 +288,6 @@ fn mesh_hull(
 mod tests {
     use super::*;
     use crate::plan::visibility::MeshOccluder;
-    use nalgebra::Point3;
 
     /// A 2-link planar arm along x: each link a capsule of radius 5 cm around the segment
     /// between its joint and the next (0.5 m), the tip 0.5 m past the second joint.
@@ -364,5 +403,34 @@ mod tests {
             .to_string();
         assert!(e.contains("cube.stl"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn the_bounded_clearance_is_the_least_of_every_shape_on_the_bridge() {
+        let robot = RobotModel::from_file(std::path::Path::new("robots/ur5e_camera.urdf")).unwrap();
+        let chain = robot.chain("camera_color_optical_frame").unwrap();
+        let body = ArmBody::of(&robot, &chain, &PackageSearch::default()).unwrap();
+        let scene =
+            crate::sim::Scene::load(std::path::Path::new("maps/bridge_channel.json")).unwrap();
+        let occ = crate::plan::prior::occluder_of(&scene);
+        let mut rng = crate::rng::SplitMix64::new(11);
+        let (mut near, mut touching) = (0, 0);
+        for _ in 0..2000 {
+            let q: Vec<f64> = (0..6).map(|_| rng.range(-3.2, 3.2)).collect();
+            let id = Isometry3::identity();
+            let bounded = body.clearance(&chain, &q, &id, &occ);
+            let every = body.clearance_exhaustive(&chain, &q, &id, &occ);
+            assert!(
+                (bounded - every).abs() <= 2e-5,
+                "{q:?}: {bounded} vs {every}"
+            );
+            near += usize::from(every < 0.1);
+            touching += usize::from(every == 0.0);
+        }
+        // the draws include configurations near and inside the bridge, not only far ones
+        assert!(
+            near >= 20 && touching >= 5,
+            "{near} near, {touching} touching"
+        );
     }
 }
