@@ -15,7 +15,6 @@ mod common;
 use std::path::{Path, PathBuf};
 
 use nalgebra::{Point3, Vector3};
-use surfmap::map::{MapConfig, SurfelMap};
 use surfmap::plan::output::read_views;
 use surfmap::robot::{CollisionGeometry, JointPositions, RobotModel};
 use surfmap::sim::Scene;
@@ -30,24 +29,9 @@ fn root() -> PathBuf {
 }
 
 fn plan(dir: &Path, extra: &[&str]) -> std::process::Output {
-    let scene = Scene::load(&root().join(SCENE)).unwrap();
-    let map = SurfelMap::new(MapConfig::default(), scene.class_names().to_vec()).unwrap();
-    let map_path = dir.join("empty.map");
-    map.write(&map_path).unwrap();
-    common::surfmap()
-        .current_dir(root())
-        .arg("plan")
-        .arg("--map")
-        .arg(&map_path)
-        .args(["--robot", "robots/ur5e_camera.urdf"])
-        .args(["--camera-frame", "camera_color_optical_frame"])
-        .args(["--views", "8", "--candidates", "300"])
-        .args(["--structure", SCENE])
-        .arg("--out")
-        .arg(dir.join("views.json"))
-        .args(extra)
-        .output()
-        .unwrap()
+    let mut args = vec!["--views", "8", "--candidates", "300"];
+    args.extend_from_slice(extra);
+    common::plan_on_empty_map(dir, Path::new("robots/ur5e_camera.urdf"), SCENE, &args)
 }
 
 /// Lower and upper bounds of the least clearance of the URDF's collision cylinders at `q`.
@@ -238,28 +222,7 @@ fn a_bad_arm_clearance_or_a_broken_collision_mesh_fails_with_one_line() {
     );
     let robot = dir.path().join("arm.urdf");
     std::fs::write(&robot, broken).unwrap();
-    let scene = Scene::load(&root().join(SCENE)).unwrap();
-    let map = SurfelMap::new(MapConfig::default(), scene.class_names().to_vec()).unwrap();
-    let map_path = dir.path().join("empty.map");
-    map.write(&map_path).unwrap();
-    let out = common::surfmap()
-        .current_dir(root())
-        .arg("plan")
-        .arg("--map")
-        .arg(&map_path)
-        .arg("--robot")
-        .arg(&robot)
-        .args([
-            "--camera-frame",
-            "camera_color_optical_frame",
-            "--views",
-            "2",
-        ])
-        .args(["--structure", SCENE])
-        .arg("--out")
-        .arg(dir.path().join("views.json"))
-        .output()
-        .unwrap();
+    let out = common::plan_on_empty_map(dir.path(), &robot, SCENE, &["--views", "2"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     let last = err.trim().lines().last().unwrap();

@@ -13,7 +13,6 @@ use std::path::{Path, PathBuf};
 use surfmap::log::cdr;
 use surfmap::log::joint_trajectory::JointTrajectoryMsg;
 use surfmap::log::pose_array::PoseArrayMsg;
-use surfmap::map::{MapConfig, SurfelMap};
 use surfmap::plan::output::read_views;
 use surfmap::robot::{JointPositions, RobotModel};
 use surfmap::sim::Scene;
@@ -26,24 +25,14 @@ fn root() -> PathBuf {
 }
 
 fn plan(dir: &Path, extra: &[&str]) -> std::process::Output {
-    let scene = Scene::load(&root().join("maps/bridge_channel.json")).unwrap();
-    let map = SurfelMap::new(MapConfig::default(), scene.class_names().to_vec()).unwrap();
-    let map_path = dir.join("empty.map");
-    map.write(&map_path).unwrap();
-    common::surfmap()
-        .current_dir(root())
-        .arg("plan")
-        .arg("--map")
-        .arg(&map_path)
-        .args(["--robot", "robots/ur5e_camera.urdf"])
-        .args(["--camera-frame", "camera_color_optical_frame"])
-        .args(["--views", "6", "--candidates", "200"])
-        .args(["--structure", "maps/bridge_channel.json"])
-        .arg("--out")
-        .arg(dir.join("views.json"))
-        .args(extra)
-        .output()
-        .unwrap()
+    let mut args = vec!["--views", "6", "--candidates", "200"];
+    args.extend_from_slice(extra);
+    common::plan_on_empty_map(
+        dir,
+        Path::new("robots/ur5e_camera.urdf"),
+        "maps/bridge_channel.json",
+        &args,
+    )
 }
 
 fn messages(path: &Path) -> (JointTrajectoryMsg, PoseArrayMsg) {

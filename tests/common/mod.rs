@@ -285,6 +285,35 @@ pub fn surfmap() -> Command {
     Command::new(env!("CARGO_BIN_EXE_surfmap"))
 }
 
+/// `surfmap plan` run from the repository's top folder over `structure` (a scene under the
+/// repository, relative path) with `robot` and its `camera_color_optical_frame`, from an empty map
+/// of the scene's classes written to `dir/empty.map`, with `--out dir/views.json` and `args`.
+pub fn plan_on_empty_map(dir: &Path, robot: &Path, structure: &str, args: &[&str]) -> Output {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let scene = surfmap::sim::Scene::load(&root.join(structure)).unwrap();
+    let map = surfmap::map::SurfelMap::new(
+        surfmap::map::MapConfig::default(),
+        scene.class_names().to_vec(),
+    )
+    .unwrap();
+    let map_path = dir.join("empty.map");
+    map.write(&map_path).unwrap();
+    surfmap()
+        .current_dir(root)
+        .arg("plan")
+        .arg("--map")
+        .arg(&map_path)
+        .arg("--robot")
+        .arg(robot)
+        .args(["--camera-frame", "camera_color_optical_frame"])
+        .args(["--structure", structure])
+        .arg("--out")
+        .arg(dir.join("views.json"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
 /// Run `cmd`; assert that it succeeded (showing the command and its stderr if not) and return its
 /// output.
 pub fn succeeds(cmd: &mut Command) -> Output {
