@@ -22,6 +22,16 @@ use std::time::{Duration, Instant};
 use common::*;
 use surfmap::map::SurfelMap;
 
+/// The model and light in `dir` and the finished sweep at `dir/finished.mcap` (its path), for
+/// the bag-folder tests to split.
+fn finished_sweep(dir: &Path) -> std::path::PathBuf {
+    model_and_light(dir);
+    let (bytes, _) = sweep(dir);
+    let finished_log = dir.join("finished.mcap");
+    std::fs::write(&finished_log, &bytes).unwrap();
+    finished_log
+}
+
 /// A simulated sweep (6 views of the bridge channel at 64×48, labels included) rewritten in
 /// uncompressed 8 KB chunks, so that it grows in many pieces; its bytes and chunk extents.
 fn sweep(dir: &Path) -> (Vec<u8>, Vec<(u64, u64)>) {
@@ -251,10 +261,7 @@ fn a_growing_log_fuses_to_the_map_of_the_finished_log() {
 fn a_growing_bag_folder_fuses_to_the_map_of_the_finished_bag() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    model_and_light(d);
-    let (bytes, _) = sweep(d);
-    let finished_log = d.join("finished.mcap");
-    std::fs::write(&finished_log, &bytes).unwrap();
+    let finished_log = finished_sweep(d);
     // the finished recording: split files (metadata.yaml), the first ending with the second
     // colour image, whose depth and next joint state are in the second file: a whole first
     // file must decide nothing
@@ -333,10 +340,7 @@ fn still_following(mut child: std::process::Child, when: &str) -> std::process::
 fn a_bag_folder_written_as_rosbag2_splits_and_closes_it_is_followed_to_its_end() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    model_and_light(d);
-    let (bytes, _) = sweep(d);
-    let finished_log = d.join("finished.mcap");
-    std::fs::write(&finished_log, &bytes).unwrap();
+    let finished_log = finished_sweep(d);
     let bag = d.join("finished");
     // chunks of several frames, as rosbag2's (768 KiB by default) are of full-size images
     let options = mcap::WriteOptions::new()
