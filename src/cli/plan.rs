@@ -252,8 +252,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let view_joints = trajectory::view_joints(&plan.views, &arm.joint_names())?;
     for (i, (v, q)) in plan.views.iter().zip(&view_joints).enumerate() {
         let links = arm.body_clearance(q, occluder.as_ref());
+        let own = arm.self_collision().map(|s| s.clearance(arm.chain(), &q.0));
         println!(
-            "view {:2}: expected gain {:8.1} bits, {:5} surfels, camera at ({:.3}, {:.3}, {:.3}) m{}",
+            "view {:2}: expected gain {:8.1} bits, {:5} surfels, camera at ({:.3}, {:.3}, {:.3}) m{}{}",
             i + 1,
             v.expected_gain,
             v.visible_surfels,
@@ -264,6 +265,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 format!(", arm links {links:.4} m clear")
             } else {
                 String::new()
+            },
+            match own.and_then(|c| c.links.map(|l| (c.distance_m, l))) {
+                Some((d, (a, b))) => format!(", {d:.4} m from each other ({a}–{b})"),
+                None => String::new(),
             }
         );
     }
@@ -307,7 +312,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             trajectory::VIEWS_TOPIC,
             route.least_clearance_m,
             if arm.body().is_some() {
-                format!("the arm's links {:.3} m", route.least_arm_clearance_m)
+                format!(
+                    "the arm's links {:.3} m{}",
+                    route.least_arm_clearance_m,
+                    if route.least_self_clearance_m.is_finite() {
+                        format!(" and {:.3} m from each other", route.least_self_clearance_m)
+                    } else {
+                        String::new()
+                    }
+                )
             } else {
                 "the arm's links are not checked (no collision shapes)".to_string()
             },
@@ -346,6 +359,7 @@ fn ros_outputs(
     let options = RouteOptions {
         clearance_m: rules.camera_radius_m,
         arm_clearance_m: rules.arm_clearance_m,
+        self_clearance_m: rules.self_clearance_m,
         seed: p.seed,
         ..RouteOptions::default()
     };
@@ -353,11 +367,19 @@ fn ros_outputs(
         let at = route::clearance_at(q, arm, occluder);
         if !at.is_clear(&options) {
             bail!(
-                "--start-joints: there the camera is {:.3} m and the arm's links {:.3} m from the structure (at least {:.3} m and {:.3} m are kept): start from a clear configuration",
+                "--start-joints: there the camera is {:.3} m and the arm's links {:.3} m from the structure and {} from each other (at least {:.3} m, {:.3} m and {:.3} m are kept): start from a clear configuration",
                 at.camera_m,
                 at.arm_m,
+                match arm.self_collision().map(|s| s.clearance(arm.chain(), &q.0)) {
+                    Some(c) => match c.links {
+                        Some((a, b)) => format!("{:.3} m ({a}–{b})", c.distance_m),
+                        None => format!("{:.3} m", c.distance_m),
+                    },
+                    None => "not checked".to_string(),
+                },
                 options.clearance_m,
-                options.arm_clearance_m
+                options.arm_clearance_m,
+                options.self_clearance_m
             );
         }
     }
@@ -377,19 +399,21 @@ fn ros_outputs(
             .map(|k| format!("view {}", k + 1))
             .collect();
         bail!(
-            "{}: no move found that keeps the camera {:.3} m and the arm's links {:.3} m clear of the structure on the way to {} (straight in joint space or through one via point); nothing written (--allow-blocked-moves writes the trajectory anyway)",
+            "{}: no move found that keeps the camera {:.3} m and the arm's links {:.3} m clear of the structure and the links {:.3} m from each other on the way to {} (straight in joint space or through one via point); nothing written (--allow-blocked-moves writes the trajectory anyway)",
             path.display(),
             rules.camera_radius_m,
             rules.arm_clearance_m,
+            rules.self_clearance_m,
             which.join(", ")
         );
     }
     for k in &route.blocked {
         eprintln!(
-            "warning: the move to view {} takes the camera within {:.3} m or the arm's links within {:.3} m of the structure: check that path before running the trajectory",
+            "warning: the move to view {} takes the camera within {:.3} m or the arm's links within {:.3} m of the structure or {:.3} m of each other: check that path before running the trajectory",
             k + 1,
             rules.camera_radius_m,
-            rules.arm_clearance_m
+            rules.arm_clearance_m,
+            rules.self_clearance_m
         );
     }
     let trajectory = trajectory::joint_trajectory(&route.waypoints, &names, &timing)?;

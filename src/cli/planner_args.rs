@@ -8,9 +8,11 @@ use std::path::PathBuf;
 use anyhow::{bail, Context};
 use surfmap::plan::arm_body::ArmBody;
 use surfmap::plan::reach::ArmReach;
+use surfmap::plan::self_collision::{ExemptReason, SelfCollision};
 use surfmap::plan::sweep::SweepOptions;
 use surfmap::plan::{LibraryProposals, VisibilityRules, WorkingRange};
 use surfmap::robot::mesh::PackageSearch;
+use surfmap::robot::srdf::read_disabled_pairs;
 use surfmap::robot::{Chain, RobotModel};
 use surfmap::LightSource;
 
@@ -83,6 +85,16 @@ pub struct PlannerArgs {
     /// camera is always kept clear).
     #[arg(long, default_value_t = 0.02)]
     pub arm_clearance: f64,
+    /// Least distance between the arm's own links, metres: pairs of the URDF's `<collision>`
+    /// shapes that can meet (not one rigid body, not joined by one joint, not disabled by
+    /// --srdf, not already this close with every joint at 0) keep this far apart at every view
+    /// and along the moves (0: measured and reported, not enforced).
+    #[arg(long, default_value_t = 0.01)]
+    pub self_clearance: f64,
+    /// The robot's SRDF (MoveIt): its `<disable_collisions>` link pairs are not checked against
+    /// each other.
+    #[arg(long)]
+    pub srdf: Option<PathBuf>,
     /// Folder holding ROS packages, for `package://` collision meshes in the URDF (repeatable;
     /// ROS_PACKAGE_PATH and AMENT_PREFIX_PATH are searched after it).
     #[arg(long)]
@@ -160,15 +172,24 @@ impl PlannerArgs {
                 self.arm_clearance
             );
         }
+        if !(self.self_clearance.is_finite() && self.self_clearance >= 0.0) {
+            bail!(
+                "--self-clearance {} must be a non-negative number of metres",
+                self.self_clearance
+            );
+        }
         Ok(VisibilityRules {
             range: self.working_range()?,
             arm_clearance_m: self.arm_clearance,
+            self_clearance_m: self.self_clearance,
             ..Default::default()
         })
     }
 
     /// The arm of `chain` with the collision shapes of `robot` (read from `robot_path`) that
-    /// the chain moves; links left out are named on stderr.
+    /// the chain moves, checked against the structure and against each other (with `--srdf`'s
+    /// exemptions); links left out are named on stderr, and so are link pairs exempt because
+    /// they are already within `--self-clearance` with every joint at 0.
     pub fn arm(
         &self,
         robot: &RobotModel,
@@ -196,7 +217,31 @@ impl PlannerArgs {
                 robot_path.display()
             );
         }
-        Ok(arm.with_body(body))
+        let disabled = match &self.srdf {
+            Some(path) => read_disabled_pairs(path, robot)?,
+            None => Vec::new(),
+        };
+        let own = SelfCollision::new(&body, arm.chain(), &disabled, self.self_clearance);
+        for e in own.exempt() {
+            if let ExemptReason::AtReference(_) = e.reason {
+                eprintln!(
+                    "note: {}: links '{}' and '{}' are not checked against each other{}: {}",
+                    robot_path.display(),
+                    e.link1,
+                    e.link2,
+                    if e.shape_pairs < e.of_shape_pairs {
+                        format!(
+                            " in {} of their {} pairs of collision shapes",
+                            e.shape_pairs, e.of_shape_pairs
+                        )
+                    } else {
+                        String::new()
+                    },
+                    e.reason
+                );
+            }
+        }
+        Ok(arm.with_body(body).with_self_collision(own))
     }
 
     /// The coverage-pass layout, checked against the working range `range`.

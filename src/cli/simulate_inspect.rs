@@ -190,11 +190,11 @@ fn write_table(
     let json = serde_json::json!({ "summary": summary, "steps": steps });
     surfmap::atomic::write_json(&out.join("inspect.json"), &json)?;
     let mut csv = String::from(
-        "policy,view,accuracy,confident_coverage,mean_entropy_bits,observed,expected_gain_bits,travel_rad,camera_x,camera_y,camera_z,travel_s,travel_straight_s,via_points,move_blocked,arm_clearance_m,move_arm_clearance_m\n",
+        "policy,view,accuracy,confident_coverage,mean_entropy_bits,observed,expected_gain_bits,travel_rad,camera_x,camera_y,camera_z,travel_s,travel_straight_s,via_points,move_blocked,arm_clearance_m,move_arm_clearance_m,self_clearance_m,move_self_clearance_m\n",
     );
     for s in steps {
         csv.push_str(&format!(
-            "{},{},{:.5},{:.5},{:.5},{:.5},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{},{},{},{}\n",
+            "{},{},{:.5},{:.5},{:.5},{:.5},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{},{},{},{},{},{}\n",
             s.policy.name(),
             s.view,
             s.accuracy,
@@ -214,6 +214,10 @@ fn write_table(
             s.arm_clearance_m
                 .map_or(String::new(), |d| format!("{d:.4}")),
             s.move_arm_clearance_m
+                .map_or(String::new(), |d| format!("{d:.4}")),
+            s.self_clearance_m
+                .map_or(String::new(), |d| format!("{d:.4}")),
+            s.move_self_clearance_m
                 .map_or(String::new(), |d| format!("{d:.4}"))
         ));
     }
@@ -250,6 +254,9 @@ fn chart(runs: &[(Policy, Vec<StepResult>)], views: usize, target: f64, log_k: f
                         camera_position: [0.0; 3],
                         arm_clearance_m: None,
                         move_arm_clearance_m: None,
+                        self_clearance_m: None,
+                        self_nearest_links: None,
+                        move_self_clearance_m: None,
                     }),
                 ))
                 .filter(|(_, y)| y.is_finite())

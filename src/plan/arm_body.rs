@@ -244,6 +244,21 @@ impl BodyPart {
     pub fn shape(&self) -> &dyn parry3d::shape::Shape {
         self.shape.as_ref()
     }
+
+    /// Index into the chain's link poses ([`Chain::link_poses_into`]) the shape moves with.
+    pub fn anchor(&self) -> usize {
+        self.anchor
+    }
+
+    /// The shape's `shape_to_world` given its anchor's `link_to_world`.
+    pub fn pose_on(&self, anchor_to_world: &Isometry3<f64>) -> Isometry3<f64> {
+        anchor_to_world * self.offset
+    }
+
+    /// A ball holding the shape, in the shape's frame: centre and radius, metres.
+    pub fn bounding_ball(&self) -> (Point3<f64>, f64) {
+        self.bound
+    }
 }
 
 /// The convex hull of a mesh file, `Ok(Err(reason))` when it is not used (not found, not STL,

@@ -208,6 +208,14 @@ pub struct StepResult {
     /// Least distance of the arm's links from the structure along the routed move from the
     /// previous view, metres (`None` for the first view, or an arm without collision shapes).
     pub move_arm_clearance_m: Option<f64>,
+    /// Least distance between the arm's own links that can meet at the view, metres (`None`
+    /// when no pair is checked).
+    pub self_clearance_m: Option<f64>,
+    /// The two links that are nearest each other at the view (`None` when no pair is checked).
+    pub self_nearest_links: Option<(String, String)>,
+    /// The same along the routed move from the previous view (`None` for the first view, or
+    /// no checked pair).
+    pub move_self_clearance_m: Option<f64>,
 }
 
 /// The loop's state after a view (see [`InspectWorld::run_with`]).
@@ -665,6 +673,10 @@ impl InspectWorld {
                 .as_ref()
                 .map(|p| self.routed_move(p, &chosen.joints, &travel, options.seed));
             flown.push(chosen.camera_to_base);
+            let own = self
+                .arm
+                .self_collision()
+                .map(|s| s.clearance(self.arm.chain(), &chosen.joints.0));
             let (accuracy, coverage, entropy, observed) = score(self, &map, options.confident);
             let t = chosen.camera_to_base.translation.vector;
             let r = StepResult {
@@ -686,6 +698,12 @@ impl InspectWorld {
                 move_arm_clearance_m: moved
                     .as_ref()
                     .map(|m| m.arm_clearance_m)
+                    .filter(|d| d.is_finite()),
+                self_clearance_m: own.as_ref().map(|c| c.distance_m),
+                self_nearest_links: own.and_then(|c| c.links),
+                move_self_clearance_m: moved
+                    .as_ref()
+                    .map(|m| m.self_clearance_m)
                     .filter(|d| d.is_finite()),
             };
             progress(
@@ -711,6 +729,7 @@ struct RoutedMove {
     via_points: usize,
     blocked: bool,
     arm_clearance_m: f64,
+    self_clearance_m: f64,
 }
 
 impl InspectWorld {
@@ -733,6 +752,7 @@ impl InspectWorld {
             &RouteOptions {
                 clearance_m: self.rules.camera_radius_m,
                 arm_clearance_m: self.rules.arm_clearance_m,
+                self_clearance_m: self.rules.self_clearance_m,
                 seed,
                 ..RouteOptions::default()
             },
@@ -750,6 +770,7 @@ impl InspectWorld {
             via_points: r.vias,
             blocked: !r.blocked.is_empty(),
             arm_clearance_m: r.least_arm_clearance_m,
+            self_clearance_m: r.least_self_clearance_m,
         }
     }
 }

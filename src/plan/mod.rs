@@ -36,6 +36,7 @@ pub mod plot;
 pub mod prior;
 pub mod reach;
 pub mod route;
+pub mod self_collision;
 pub mod surfels;
 pub mod sweep;
 pub mod tail;

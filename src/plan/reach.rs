@@ -85,6 +85,12 @@ pub trait Reachability: Sync {
     fn body_clearance(&self, joints: &JointValues, occ: &dyn super::Occluder) -> f64 {
         self.body_clearance_placed(joints, &Isometry3::identity(), occ)
     }
+    /// Least distance between the arm's own links that can meet ([`super::self_collision`]) at
+    /// `joints`, metres; ∞ when no pair is checked (a free camera, an arm without collision
+    /// shapes).
+    fn self_clearance(&self, _joints: &JointValues) -> f64 {
+        f64::INFINITY
+    }
 }
 
 /// A free-flying camera: every pose is reachable, the "joints" are the pose itself
@@ -127,6 +133,7 @@ pub struct ArmReach {
     options: crate::robot::IkOptions,
     bound: Option<ReachBound>,
     body: Option<std::sync::Arc<super::arm_body::ArmBody>>,
+    self_check: Option<std::sync::Arc<super::self_collision::SelfCollision>>,
 }
 
 /// A necessary condition for reaching a tip pose, from the chain's geometry alone (triangle
@@ -206,6 +213,7 @@ impl ArmReach {
             options,
             bound,
             body: None,
+            self_check: None,
         }
     }
 
@@ -219,6 +227,18 @@ impl ArmReach {
     /// The links' collision shapes that are checked, if any.
     pub fn body(&self) -> Option<&super::arm_body::ArmBody> {
         self.body.as_deref()
+    }
+
+    /// The same arm whose links are checked against each other
+    /// ([`Reachability::self_clearance`]); without checked pairs nothing is checked.
+    pub fn with_self_collision(mut self, sc: super::self_collision::SelfCollision) -> Self {
+        self.self_check = (sc.checked_pairs() > 0).then(|| std::sync::Arc::new(sc));
+        self
+    }
+
+    /// The link pairs checked against each other, if any.
+    pub fn self_collision(&self) -> Option<&super::self_collision::SelfCollision> {
+        self.self_check.as_deref()
     }
 
     /// The same arm trying IK on every pose, without the [`ReachBound`] pre-check (same answers,
@@ -287,6 +307,11 @@ impl Reachability for ArmReach {
             b.clearance(&self.chain, &joints.0, base_to_world, occ)
         })
     }
+    fn self_clearance(&self, joints: &JointValues) -> f64 {
+        self.self_check.as_ref().map_or(f64::INFINITY, |s| {
+            s.clearance(&self.chain, &joints.0).distance_m
+        })
+    }
 }
 
 /// An arm whose base sits at `base_to_world` in a world frame: poses in and out are in the
@@ -336,6 +361,9 @@ impl<R: Reachability> Reachability for PlacedArm<R> {
     ) -> f64 {
         self.arm
             .body_clearance_placed(joints, &(base_to_world * self.base_to_world), occ)
+    }
+    fn self_clearance(&self, joints: &JointValues) -> f64 {
+        self.arm.self_clearance(joints)
     }
 }
 

@@ -13,7 +13,9 @@
 //! clamped to the limits), and of those that are clear themselves and give two clear legs, the
 //! one with the least travel time ([`TravelCost`]) is taken; a move with no such candidate is
 //! reported as blocked. The arm's links are checked along the line too, when the arm has
-//! collision shapes ([`super::arm_body`]): each sample's shapes must keep `arm_clearance_m`.
+//! collision shapes ([`super::arm_body`]): each sample's shapes must keep `arm_clearance_m` from
+//! the structure and `self_clearance_m` from each other ([`super::self_collision`]), and a via
+//! point must keep both itself.
 //! Units: radians (metres for prismatic joints), metres, seconds; the structure in the URDF
 //! root frame.
 
@@ -33,6 +35,9 @@ pub struct RouteOptions {
     /// Least distance of the arm's links' collision shapes from the structure along a move,
     /// metres (the planner's `arm_clearance_m`).
     pub arm_clearance_m: f64,
+    /// Least distance between the arm's own links along a move, metres (the planner's
+    /// `self_clearance_m`).
+    pub self_clearance_m: f64,
     /// Largest joint change between two checked samples of a move, radians.
     pub max_step_rad: f64,
     /// Via-point candidates drawn for a move that is not clear.
@@ -46,6 +51,7 @@ impl Default for RouteOptions {
         RouteOptions {
             clearance_m: 0.06,
             arm_clearance_m: 0.02,
+            self_clearance_m: 0.01,
             max_step_rad: 0.01,
             via_candidates: 400,
             seed: 1,
@@ -76,6 +82,9 @@ pub struct Route {
     /// Least clearance of the arm's links along the route's moves, metres (∞ with no move or
     /// no collision shapes).
     pub least_arm_clearance_m: f64,
+    /// Least distance between the arm's own links along the route's moves, metres (∞ with no
+    /// move or no checked pair).
+    pub least_self_clearance_m: f64,
 }
 
 /// The least clearances along a move, metres.
@@ -85,6 +94,8 @@ pub struct MoveClearance {
     pub camera_m: f64,
     /// Of the arm's links' collision shapes (∞ without shapes).
     pub arm_m: f64,
+    /// Between the arm's own links (∞ without checked pairs).
+    pub self_m: f64,
 }
 
 impl MoveClearance {
@@ -92,11 +103,14 @@ impl MoveClearance {
     pub const NONE: MoveClearance = MoveClearance {
         camera_m: f64::INFINITY,
         arm_m: f64::INFINITY,
+        self_m: f64::INFINITY,
     };
 
-    /// Both clearances at least what `options` asks.
+    /// Every clearance at least what `options` asks.
     pub fn is_clear(&self, options: &RouteOptions) -> bool {
-        self.camera_m >= options.clearance_m && self.arm_m >= options.arm_clearance_m
+        self.camera_m >= options.clearance_m
+            && self.arm_m >= options.arm_clearance_m
+            && self.self_m >= options.self_clearance_m
     }
 
     /// The lesser of each clearance.
@@ -104,11 +118,12 @@ impl MoveClearance {
         MoveClearance {
             camera_m: self.camera_m.min(other.camera_m),
             arm_m: self.arm_m.min(other.arm_m),
+            self_m: self.self_m.min(other.self_m),
         }
     }
 }
 
-/// The camera's and the arm's clearance at one configuration.
+/// The camera's and the arm's clearances at one configuration.
 pub fn clearance_at(
     q: &JointValues,
     arm: &dyn Reachability,
@@ -117,6 +132,7 @@ pub fn clearance_at(
     MoveClearance {
         camera_m: occluder.clearance(&Point3::from(arm.forward(q).translation.vector)),
         arm_m: arm.body_clearance(q, occluder),
+        self_m: arm.self_clearance(q),
     }
 }
 
@@ -168,6 +184,7 @@ pub fn route(
         blocked: Vec::new(),
         least_clearance_m: f64::INFINITY,
         least_arm_clearance_m: f64::INFINITY,
+        least_self_clearance_m: f64::INFINITY,
     };
     let mut least = MoveClearance::NONE;
     let mut from = start.cloned();
@@ -201,6 +218,7 @@ pub fn route(
     }
     out.least_clearance_m = least.camera_m;
     out.least_arm_clearance_m = least.arm_m;
+    out.least_self_clearance_m = least.self_m;
     out
 }
 

@@ -129,14 +129,19 @@ impl Occluder for MeshOccluder {
         shape_to_base: &Isometry3<f64>,
         shape: &dyn parry3d::shape::Shape,
     ) -> f64 {
-        let q = shape_to_base.rotation.quaternion();
-        let pose = parry3d::math::Pose::from_parts(
-            pv(&Point3::from(shape_to_base.translation.vector)),
-            parry3d::math::Rotation::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32),
-        );
+        let pose = parry_pose(shape_to_base);
         parry3d::query::distance(&parry3d::math::Pose::IDENTITY, &self.mesh, &pose, shape)
             .map_or(0.0, |d| d.distance as f64)
     }
+}
+
+/// `pose` in parry3d's single precision.
+pub(crate) fn parry_pose(pose: &Isometry3<f64>) -> parry3d::math::Pose {
+    let q = pose.rotation.quaternion();
+    parry3d::math::Pose::from_parts(
+        pv(&Point3::from(pose.translation.vector)),
+        parry3d::math::Rotation::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32),
+    )
 }
 
 /// What a visibility test checks.
@@ -153,6 +158,9 @@ pub struct VisibilityRules {
     /// Least distance of the arm's links' collision shapes from the structure, metres
     /// ([`super::Reachability::body_clearance`]; arms without collision shapes are not checked).
     pub arm_clearance_m: f64,
+    /// Least distance between the arm's own links that can meet, metres
+    /// ([`super::Reachability::self_clearance`]; 0: measured, not enforced).
+    pub self_clearance_m: f64,
     /// Surfels a view sees beyond the working range's incidence, up to this angle (degrees),
     /// are *credited* to the view's expected gain ([`Visible::oblique`]): the map fuses pixels
     /// up to its fusion limit (`FusionRule::max_incidence_deg`, 75°), so a view changes their
@@ -189,6 +197,7 @@ impl Default for VisibilityRules {
             check_shadow: true,
             camera_radius_m: 0.06,
             arm_clearance_m: 0.02,
+            self_clearance_m: 0.01,
             credit_max_incidence_deg: WorkingRange::default().max_incidence_deg,
         }
     }
@@ -204,7 +213,8 @@ fn clear_line(occ: &dyn Occluder, from: &Point3<f64>, to: &Point3<f64>, tol: f64
     occ.first_hit(from, &(d / len), len - tol).is_none()
 }
 
-/// True if the camera body and the arm's links of a solved view are clear of the structure.
+/// True if the camera body and the arm's links of a solved view are clear of the structure, and
+/// the links clear of each other.
 pub fn reached_is_clear(
     reached: &super::Reached,
     robot: &dyn super::Reachability,
@@ -213,6 +223,7 @@ pub fn reached_is_clear(
 ) -> bool {
     camera_is_clear(&reached.camera_to_base, occ, rules)
         && robot.body_clearance(&reached.joints, occ) >= rules.arm_clearance_m
+        && robot.self_clearance(&reached.joints) >= rules.self_clearance_m
 }
 
 /// True if the camera body at `camera_to_base` is clear of the structure.

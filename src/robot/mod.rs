@@ -22,6 +22,7 @@ pub mod mesh;
 mod model;
 mod mount;
 mod positions;
+pub mod srdf;
 mod trajectory;
 
 pub use chain::{Chain, ChainJoint, JointRole};

@@ -352,8 +352,12 @@ fn coverage_views(
     };
     let rules = crate::plan::VisibilityRules::default();
     let body = crate::plan::arm_body::ArmBody::of(robot, chain, &o.package_search)?;
+    let own =
+        crate::plan::self_collision::SelfCollision::new(&body, chain, &[], rules.self_clearance_m);
     let arm = PlacedArm {
-        arm: ArmReach::new(chain.clone()).with_body(body),
+        arm: ArmReach::new(chain.clone())
+            .with_body(body)
+            .with_self_collision(own),
         base_to_world: o.base_to_world,
     };
     let poses = propose_poses(
