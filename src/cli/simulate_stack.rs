@@ -4,7 +4,8 @@
 
 use std::path::PathBuf;
 
-use surfmap::sim::stack::{render_stack, write_stack, StackSimConfig};
+use surfmap::brdf::BrdfParams;
+use surfmap::sim::stack::{default_materials, render_stack, write_stack, StackSimConfig};
 
 /// Arguments of `surfmap simulate stack`.
 #[derive(clap::Args)]
@@ -51,9 +52,33 @@ pub struct Args {
     /// Render this LED (e.g. led_b3) at 20 % intensity, like the paper's defective module.
     #[arg(long)]
     pub faulty: Option<String>,
+    /// A material `R_S,R_D,N_X,N_Y` (R_s, R_d in [0, 1], lobe exponents ≥ 0); repeat for
+    /// several, region r gets material r mod their number. Default: four materials (matte,
+    /// anisotropic 15/45 and 40/12, semi-gloss).
+    #[arg(long = "material", value_name = "R_S,R_D,N_X,N_Y", value_parser = parse_material)]
+    pub materials: Vec<BrdfParams>,
     /// Seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+}
+
+/// `R_S,R_D,N_X,N_Y` as a material.
+fn parse_material(text: &str) -> Result<BrdfParams, String> {
+    let v: Vec<f64> = text
+        .split(',')
+        .map(|f| f.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("'{text}' is not four numbers R_S,R_D,N_X,N_Y"))?;
+    let [rs, rd, nx, ny] = v[..] else {
+        return Err(format!("'{text}' is not four numbers R_S,R_D,N_X,N_Y"));
+    };
+    if !((0.0..=1.0).contains(&rs) && (0.0..=1.0).contains(&rd)) {
+        return Err(format!("'{text}': R_s and R_d must be in [0, 1]"));
+    }
+    if !(nx.is_finite() && ny.is_finite() && nx >= 0.0 && ny >= 0.0) {
+        return Err(format!("'{text}': the lobe exponents must be numbers ≥ 0"));
+    }
+    Ok(BrdfParams { rs, rd, nx, ny })
 }
 
 /// Run the command.
@@ -86,6 +111,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         curvature_radius_m: (args.curvature_radius_mm > 0.0)
             .then_some(args.curvature_radius_mm * 1e-3),
         regions: args.regions,
+        materials: if args.materials.is_empty() {
+            default_materials()
+        } else {
+            args.materials
+        },
         intensity: args.intensity,
         noise_relative: args.noise_relative,
         noise_absolute: args.noise_absolute,
@@ -109,4 +139,33 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.out.display()
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn materials_parse_and_bad_ones_say_why() {
+        assert_eq!(
+            parse_material("0.2, 0.3,15,45"),
+            Ok(BrdfParams {
+                rs: 0.2,
+                rd: 0.3,
+                nx: 15.0,
+                ny: 45.0
+            })
+        );
+        for (text, needle) in [
+            ("0.2,0.3,15", "four numbers"),
+            ("0.2,0.3,15,45,1", "four numbers"),
+            ("0.2,x,15,45", "four numbers"),
+            ("1.2,0.3,15,45", "[0, 1]"),
+            ("0.2,0.3,-1,45", "≥ 0"),
+            ("0.2,0.3,15,inf", "≥ 0"),
+        ] {
+            let err = parse_material(text).unwrap_err();
+            assert!(err.contains(needle), "{text}: {err}");
+        }
+    }
 }
