@@ -1,14 +1,19 @@
 //! `surfmap roughness`: ISO 25178-2 parameters of a height map (`.npy` float32/float64 or CSV)
 //! after least-squares plane levelling and optional ISO 16610-61 Gaussian S-/L-filtering: the
 //! height parameters (Sa, Sq, Sp, Sv, Sz, Ssk, Sku), the texture direction Std, the spatial
-//! parameters Sal and Str and the hybrid parameters Sdq and Sdr (`surfmap::roughness::analyse`);
-//! prints the JSON, optionally writes it and the angular spectrum (CSV) to files.
+//! parameters Sal and Str and the hybrid parameters Sdq and Sdr (`surfmap::roughness::analyse`),
+//! and with `--brdf-params` the fitted lobe's direction over the same pixels beside Std (key
+//! `lobe`, `surfmap::roughness::lobe`); prints the JSON, optionally writes it and the angular
+//! spectrum (CSV) to files.
 
 use std::path::PathBuf;
 
 use anyhow::Context;
 
-use surfmap::roughness::{analyse, AngularSpectrum, Filters, HeightMap};
+use serde::Serialize;
+
+use surfmap::roughness::lobe::{lobe_direction, LobeDirection, LobeExponents};
+use surfmap::roughness::{analyse, AngularSpectrum, Filters, HeightMap, Parameters};
 
 /// Unit of the stored heights.
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -65,6 +70,22 @@ pub struct Args {
     /// the angle of the amplitude's maximum. Needs a map without NaN.
     #[arg(long)]
     pub spectrum: Option<PathBuf>,
+    /// `params.npy` of `surfmap brdf` on the same pixel grid as the height map (rows × cols × 4:
+    /// R_s, R_d, n_x, n_y; NaN where not fitted): print the fitted lobe's direction beside Std
+    /// under the key `lobe` (medians of n_x, n_y and of n_diff = n_y − n_x clamped ±200, the
+    /// fraction of pixels fitted, the lobe's axis in Std's convention — 0° when n_x < n_y, the
+    /// light scattering widely along the columns, 90° when n_x > n_y — and its angle to Std).
+    #[arg(long = "brdf-params")]
+    pub brdf_params: Option<PathBuf>,
+}
+
+/// The printed JSON: the parameters, then the lobe when asked for.
+#[derive(Serialize)]
+struct Output<'a> {
+    #[serde(flatten)]
+    parameters: &'a Parameters,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    lobe: Option<LobeDirection>,
 }
 
 /// Run the command.
@@ -80,9 +101,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             ("--out", args.out.as_deref()),
             ("--spectrum", args.spectrum.as_deref()),
         ],
-        &[("--height", Some(&args.height))],
+        &[
+            ("--height", Some(&args.height)),
+            ("--brdf-params", args.brdf_params.as_deref()),
+        ],
     )?;
     let map = HeightMap::read(&args.height, args.height_unit.to_um())?;
+    let exponents = match &args.brdf_params {
+        Some(path) => Some(LobeExponents::read(path, map.rows, map.cols)?),
+        None => None,
+    };
     let filters = Filters {
         s_filter_um: args.s_filter_um,
         l_filter_um: args.l_filter_um,
@@ -97,13 +125,21 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             args.height.display()
         ),
     };
+    let lobe = match &exponents {
+        Some(e) => Some(lobe_direction(e, &map, analysis.parameters.std_deg)?),
+        None => None,
+    };
+    let output = Output {
+        parameters: &analysis.parameters,
+        lobe,
+    };
     if let Some(out) = &args.out {
-        surfmap::atomic::write_json(out, &analysis.parameters)?;
+        surfmap::atomic::write_json(out, &output)?;
     }
     if let Some((path, csv)) = spectrum_csv {
         surfmap::atomic::write_bytes(path, csv.as_bytes())?;
     }
-    println!("{}", serde_json::to_string_pretty(&analysis.parameters)?);
+    println!("{}", serde_json::to_string_pretty(&output)?);
     Ok(())
 }
 

@@ -16,9 +16,11 @@
 //! filtered into the SL-surface by [`filter::Filters`]: ISO 16610-61 Gaussian S- and L-filters)
 //! the texture direction `Std` and the angular spectrum ([`spectrum`]), the spatial parameters
 //! `Sal` and `Str` from the autocorrelation function ([`autocorrelation`]) and the hybrid
-//! parameters `Sdq` and `Sdr` ([`hybrid`]). Axis convention everywhere: x along the columns, y
-//! along the rows (row 0 first); angles in degrees, counter-clockwise from +x with y pointing up
-//! the displayed map (row 0 at the top), in `[0°, 180°)`. Lengths are micrometres.
+//! parameters `Sdq` and `Sdr` ([`hybrid`]); [`lobe`] sets the direction of a fitted BRDF lobe
+//! of the same pixels (`n_x`, `n_y` of `surfmap brdf`'s `params.npy`) beside `Std`. Axis
+//! convention everywhere: x along the columns, y along the rows (row 0 first); angles in
+//! degrees, counter-clockwise from +x with y pointing up the displayed map (row 0 at the top),
+//! in `[0°, 180°)`. Lengths are micrometres.
 
 use std::path::Path;
 
@@ -30,6 +32,7 @@ pub mod autocorrelation;
 mod fft;
 pub mod filter;
 pub mod hybrid;
+pub mod lobe;
 pub mod spectrum;
 
 pub use filter::Filters;
