@@ -245,19 +245,22 @@ pub fn fuse_log(
             &plan.report().dropped_by_reason,
         ));
     }
-    let mut work = map.clone();
-    let fused = fuse_plan_into(&mut work, path, &log, &plan, &run, inputs, on_frame)?;
-    if fused.frames.is_empty() {
-        return Err(no_usable_frame(path, color_images, &fused.frames_dropped));
+    let prepared = prepare_plan(map, path, &log, &plan, &run, inputs, on_frame)?;
+    if prepared.fused.frames.is_empty() {
+        return Err(no_usable_frame(
+            path,
+            color_images,
+            &prepared.fused.frames_dropped,
+        ));
     }
+    let fused = prepared.apply(map)?;
     let accuracies: Vec<f64> = fused
         .frames
         .iter()
         .filter_map(|r| r.single_view_accuracy)
         .collect();
     let tallies = &fused.tallies;
-    let same_pixel = (!tallies.is_empty()).then(|| same_pixel::compare(&work, tallies));
-    *map = work;
+    let same_pixel = (!tallies.is_empty()).then(|| same_pixel::compare(map, tallies));
     Ok(FuseReport {
         run: run.name,
         color_source,
@@ -302,7 +305,11 @@ pub(crate) fn no_usable_frame(
 /// counts and provenance in the map updated (its fused and dropped frames added to those it
 /// has). A plan without a fused frame only adds its dropped images. `on_frame(report, total)`
 /// is called after each frame, `total` being the plan's frames. On an error `map` is
-/// unchanged. Call [`check_map`] first.
+/// unchanged: everything that can fail (reading, analysing, integrating every frame, checking
+/// the records against the map) is done before the map changes, without copying it (a copy of
+/// the demo's map took 14 ms, and a copy grows with the map while a batch does not;
+/// benches/README.md, `follow_batch`).
+/// Call [`check_map`] first.
 pub fn fuse_plan(
     map: &mut SurfelMap,
     path: &Path,
@@ -312,30 +319,47 @@ pub fn fuse_plan(
     inputs: &FuseInputs<'_>,
     on_frame: impl FnMut(&FrameReport, usize) + Send,
 ) -> Result<PlanFused> {
-    let mut work = map.clone();
-    let fused = fuse_plan_into(&mut work, path, log, plan, run, inputs, on_frame)?;
-    *map = work;
-    Ok(fused)
+    prepare_plan(map, path, log, plan, run, inputs, on_frame)?.apply(map)
 }
 
-/// [`fuse_plan`] into a map the caller throws away on an error.
-fn fuse_plan_into(
-    work: &mut SurfelMap,
+/// What fusing a plan adds to a map, made without changing it ([`prepare_plan`]).
+struct PreparedPlan {
+    /// The frames to add, in plan order.
+    records: Vec<FrameRecord>,
+    /// The run's counts and provenance with the plan's added.
+    info: RunInfo,
+    /// What the plan's frames did.
+    fused: PlanFused,
+}
+
+impl PreparedPlan {
+    /// Add the frames and the run's information to `map` (the map `prepare_plan` saw): all of
+    /// them, or on an error none ([`SurfelMap::add_frames`]).
+    fn apply(self, map: &mut SurfelMap) -> Result<PlanFused> {
+        map.add_frames(self.records)?;
+        map.set_run_info(self.info);
+        Ok(self.fused)
+    }
+}
+
+/// The frames of `plan` fused for `map` ([`fuse_plan`]), without changing it.
+fn prepare_plan(
+    map: &SurfelMap,
     path: &Path,
     log: &InspectionLog,
     plan: &SyncPlan,
     run: &FuseRun,
     inputs: &FuseInputs<'_>,
     mut on_frame: impl FnMut(&FrameReport, usize) + Send,
-) -> Result<PlanFused> {
+) -> Result<PreparedPlan> {
     let model = inputs.classifier.model();
     let chain = inputs.robot.chain(inputs.camera_frame)?;
     let mut dropped: BTreeMap<String, usize> = plan.report().dropped_by_reason;
     let total = plan.frames.len();
     let registered_depth_frames = plan.registered_depth_frames();
-    let cell_size_m = work.config().cell_size_m;
-    let classes = work.class_count();
-    let rule = work.config().rule;
+    let cell_size_m = map.config().cell_size_m;
+    let classes = map.class_count();
+    let rule = map.config().rule;
     // One frame: FK, the single-view core, integration and its statistics.
     type Processed = (FrameRecord, FrameReport, Option<PixelTally>);
     // each worker analyses its frames into the buffers of its previous frame
@@ -441,6 +465,7 @@ fn fuse_plan_into(
         Ok((read_error, done))
     })?;
     done.sort_by_key(|d| d.0);
+    let mut records = Vec::with_capacity(done.len());
     let mut reports = Vec::with_capacity(done.len());
     let mut tallies = Vec::new();
     for (_, out) in done {
@@ -448,7 +473,7 @@ fn fuse_plan_into(
         if record.is_empty() {
             *dropped.entry("nothing_classified".into()).or_default() += 1;
         } else {
-            work.add_frame(record)?;
+            records.push(record);
             if let Some(t) = tally {
                 tallies.push((report.index, t));
             }
@@ -458,7 +483,7 @@ fn fuse_plan_into(
     if let Some(e) = read_error {
         return Err(e);
     }
-    let mut info = work
+    let mut info = map
         .runs()
         .iter()
         .find(|r| r.source == run.name)
@@ -494,13 +519,16 @@ fn fuse_plan_into(
         info.provenance
             .insert("fused_at_unix_s".into(), t.as_secs().to_string());
     }
-    work.set_run_info(info);
-    Ok(PlanFused {
-        color_images: plan.frames.len() + plan.dropped.len(),
-        frames_used: reports.len(),
-        registered_depth_frames,
-        frames_dropped: dropped,
-        frames: reports,
-        tallies,
+    Ok(PreparedPlan {
+        records,
+        info,
+        fused: PlanFused {
+            color_images: plan.frames.len() + plan.dropped.len(),
+            frames_used: reports.len(),
+            registered_depth_frames,
+            frames_dropped: dropped,
+            frames: reports,
+            tallies,
+        },
     })
 }

@@ -326,6 +326,34 @@ impl SurfelMap {
 
     /// Add a frame's contributions. A frame already in the map is an error (it would count twice).
     pub fn add_frame(&mut self, record: FrameRecord) -> Result<()> {
+        self.check_frame(&record)?;
+        self.add_checked(record);
+        Ok(())
+    }
+
+    /// Add frames' contributions, in order, or none of them: every record is checked as
+    /// [`SurfelMap::add_frame`] checks it (and two records of one identity are an error) before
+    /// the map changes. The map is the one `add_frame` of each record in turn makes.
+    pub fn add_frames(&mut self, records: Vec<FrameRecord>) -> Result<()> {
+        let mut ids = HashSet::with_capacity(records.len());
+        for record in &records {
+            self.check_frame(record)?;
+            if !ids.insert(&record.id) {
+                return Err(Error::InvalidInput(format!(
+                    "frame {} is twice among the frames to add (it would be counted twice)",
+                    record.id
+                )));
+            }
+        }
+        for record in records {
+            self.add_checked(record);
+        }
+        Ok(())
+    }
+
+    /// Why `record` cannot be added, if it cannot: its values do not fit the map's classes, or
+    /// it is in the map already.
+    fn check_frame(&self, record: &FrameRecord) -> Result<()> {
         let k = self.classes.len();
         if record.keys.len() != record.contributions.len()
             || record.log_likelihood.len() != record.keys.len() * k
@@ -343,6 +371,12 @@ impl SurfelMap {
                 record.id
             )));
         }
+        Ok(())
+    }
+
+    /// Add a record [`SurfelMap::check_frame`] accepted.
+    fn add_checked(&mut self, record: FrameRecord) {
+        let k = self.classes.len();
         let max_samples = self.config.max_samples as usize;
         let cell = self.config.cell_size_m;
         let origin = record.sample_origin();
@@ -373,7 +407,6 @@ impl SurfelMap {
             }
         }
         self.frames.push(record);
-        Ok(())
     }
 
     /// Remove a frame: its contributions are subtracted, the best incidence/distance and the

@@ -210,6 +210,33 @@ fn frame_added_twice_is_refused() {
 }
 
 #[test]
+fn frames_added_together_are_added_all_or_none() {
+    let all = frames("t", 4);
+    let before = fuse(&[0, 1], &all);
+    let (r2, r3) = (record(&before, &all[2]), record(&before, &all[3]));
+    // a good record before one already in the map, and two of one identity: nothing changes
+    for (batch, says) in [
+        (
+            vec![r2.clone(), record(&before, &all[1])],
+            "already in the map",
+        ),
+        (vec![r2.clone(), r3.clone(), r2.clone()], "twice among"),
+    ] {
+        let mut m = before.clone();
+        let e = m.add_frames(batch).unwrap_err().to_string();
+        assert!(e.contains(says), "{e}");
+        assert_eq!(m.frames(), before.frames());
+        assert_eq!(max_difference(&m, &before), 0.0);
+    }
+    // else the map of adding them one by one, bit for bit
+    let mut together = before.clone();
+    together.add_frames(vec![r2, r3]).unwrap();
+    let one_by_one = fuse(&[0, 1, 2, 3], &all);
+    assert_eq!(together.frames(), one_by_one.frames());
+    assert_eq!(max_difference(&together, &one_by_one), 0.0);
+}
+
+#[test]
 fn reintegration_after_pose_correction() {
     let all = frames("p", 3);
     let mut m = fuse(&[0, 1, 2], &all);
