@@ -8,6 +8,8 @@
 //! (the next split file opened before the previous one is closed, no metadata.yaml at a split, and
 //! at the end metadata.yaml before the last file's last chunk and footer, as in its Humble-era
 //! code, or after them, as in Rolling's newer `SequentialWriter::close`) is followed to its end. A
+//! bag folder whose oldest files the recorder deletes at its splits (`--max-bag-files`) keeps what
+//! was fused of them and says so. A
 //! log that stays cut ends on the idle timeout with the `--allow-truncated` map of the cut log; a
 //! log that never appears, and wrong follow options, are one-line errors with exit status 2 and
 //! nothing written.
@@ -417,6 +419,146 @@ fn a_bag_folder_written_as_rosbag2_splits_and_closes_it_is_followed_to_its_end()
     let s: serde_json::Value = serde_json::from_slice(&std::fs::read(&stats).unwrap()).unwrap();
     assert_eq!(s["closed"], true);
     assert_eq!(s["frames_used"], want.frames().len());
+}
+
+/// A bag folder recorded as `ros2 bag record --max-bag-size .. --max-bag-files keep` leaves it
+/// (ros2/rosbag2 PR #2218, merged for Rolling: `SequentialWriter::switch_to_next_storage` opens
+/// the next file, the previous one is closed as its storage is replaced, then
+/// `delete_oldest_files_if_needed` deletes the oldest files until `keep` are left, and drops them
+/// from the metadata.yaml written at the end), replayed into `live` of `dir` from the finished
+/// bag `bag` of `files` files; the followed map, what the follower printed and its `--stats`.
+fn follow_deleting_oldest(
+    dir: &Path,
+    bag: &Path,
+    files: usize,
+    keep: usize,
+) -> (SurfelMap, String, serde_json::Value) {
+    let live = dir.join("live");
+    let out = dir.join("live.surfmap");
+    let stats = dir.join("live.json");
+    let mut child = follow(
+        dir,
+        &live,
+        &out,
+        &["--idle-timeout-s", "30", "--stats", stats.to_str().unwrap()],
+    );
+    std::fs::create_dir(&live).unwrap();
+    let name = |k: usize| live.join(format!("live_{k}.mcap"));
+    for k in 0..files {
+        let bytes = std::fs::read(bag.join(format!("finished_{k}.mcap"))).unwrap();
+        let open_part = chunk_extents(&bytes).last().unwrap().0 as usize;
+        for piece in bytes[..open_part].chunks(16 << 10) {
+            append(&name(k), piece);
+            std::thread::sleep(Duration::from_millis(30));
+        }
+        if k + 1 < files {
+            append(&name(k + 1), &[]);
+            append(&name(k), &bytes[open_part..]);
+            if k + 2 > keep {
+                std::fs::remove_file(name(k + 1 - keep)).unwrap();
+            }
+            std::thread::sleep(Duration::from_millis(150));
+            child = still_following(child, "after a file was deleted");
+        } else {
+            append(&name(k), &bytes[open_part..]);
+            let mut yaml = std::fs::read_to_string(bag.join("metadata.yaml"))
+                .unwrap()
+                .replace("finished_", "live_");
+            for gone in 0..files - keep {
+                yaml = yaml.replace(&format!("    - live_{gone}.mcap\n"), "");
+            }
+            std::fs::write(live.join("metadata.yaml"), yaml).unwrap();
+        }
+    }
+    let stdout = finished(child);
+    let s = serde_json::from_slice(&std::fs::read(&stats).unwrap()).unwrap();
+    (SurfelMap::read(&out).unwrap(), stdout, s)
+}
+
+/// The oldest file deleted at a split, as `--max-bag-files 2` deletes it, after the follower
+/// read it: nothing fused is lost, the deletion is said, and the map is the map of the whole
+/// recording, more than a plain `fuse` of the bag as it is left gives.
+#[test]
+fn a_bag_folder_whose_oldest_files_are_deleted_while_followed_keeps_what_was_fused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let finished_log = finished_sweep(d);
+    let bag = d.join("finished");
+    let options = mcap::WriteOptions::new()
+        .compression(None)
+        .chunk_size(Some(64 << 10));
+    let files = split_with(
+        &finished_log,
+        &bag,
+        messages(&finished_log).len() / 4 + 1,
+        true,
+        options,
+    );
+    assert_eq!(files, 4);
+    let want = plain(d, &bag, "plain.surfmap", &[]);
+    let (got, stdout, s) = follow_deleting_oldest(d, &bag, files, 2);
+    assert!(stdout.contains("ended as the bag was closed"), "{stdout}");
+    assert!(
+        stdout.contains("deleted while followed: live_0.mcap, live_1.mcap"),
+        "{stdout}"
+    );
+    assert_eq!(
+        s["deleted_files"],
+        serde_json::json!(["live_0.mcap", "live_1.mcap"])
+    );
+    assert_same_run(
+        &want,
+        &got,
+        &d.join("live"),
+        "bag folder whose oldest files were deleted",
+    );
+    let left = plain(d, &d.join("live"), "left.surfmap", &[]);
+    assert!(
+        left.frames().len() < got.frames().len(),
+        "the bag as left holds {} frames, the followed map {}",
+        left.frames().len(),
+        got.frames().len()
+    );
+}
+
+/// `--max-bag-files 1`: each file deleted as soon as it is closed, before the follower has read
+/// its last chunk (whether a read or a second pass is under way then is left to chance):
+/// following goes on to the end, and every frame fused is one of the recording's.
+#[test]
+fn a_bag_folder_whose_files_are_deleted_as_they_close_is_followed_to_its_end() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let finished_log = finished_sweep(d);
+    let bag = d.join("finished");
+    let options = mcap::WriteOptions::new()
+        .compression(None)
+        .chunk_size(Some(64 << 10));
+    let files = split_with(
+        &finished_log,
+        &bag,
+        messages(&finished_log).len() / 3 + 1,
+        true,
+        options,
+    );
+    assert_eq!(files, 3);
+    let want = plain(d, &bag, "plain.surfmap", &[]);
+    let (got, stdout, s) = follow_deleting_oldest(d, &bag, files, 1);
+    assert!(stdout.contains("ended as the bag was closed"), "{stdout}");
+    assert!(
+        stdout.contains("deleted while followed: live_0.mcap, live_1.mcap"),
+        "{stdout}"
+    );
+    assert_eq!(s["frames_used"], got.frames().len());
+    // every frame fused is a frame of the recording, the deleted files' among them
+    for f in got.frames() {
+        assert!(
+            want.contains_frame(&f.id),
+            "{} is not in the recording",
+            f.id
+        );
+    }
+    let left = plain(d, &d.join("live"), "left.surfmap", &[]);
+    assert!(left.frames().len() < got.frames().len());
 }
 
 #[test]

@@ -353,6 +353,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 r.reads,
                 r.snapshots
             );
+            if !r.deleted_files.is_empty() {
+                println!(
+                    "deleted while followed: {} (as `ros2 bag record --max-bag-files` deletes \
+                     the oldest files): the frames fused from them stay in the map, though the \
+                     bag no longer holds them",
+                    r.deleted_files.join(", ")
+                );
+            }
             &r.fuse
         }
     };

@@ -35,10 +35,23 @@
 //! the file first. Either way "closed" needs both, the footer and the metadata.
 //! `tests/fuse_follow.rs` replays the split and the older close.
 //!
+//! The recorder may delete a bag's oldest files while it records: `ros2 bag record
+//! --max-bag-files N` (ros2/rosbag2 PR #2218, Rolling; not in the versions at 77662e59 and
+//! 016c042, whose `--max-recording-size`/`-duration` stop the recording instead) deletes them
+//! in `switch_to_next_storage` (`delete_oldest_files_if_needed`), once the next file is open
+//! and the previous one closed, until N files are left, and leaves them out of the
+//! `metadata.yaml` written at the end. A deleted file changes the folder's list of files, so
+//! the next read starts again from the start of the files that are left ([`GrowingLog`]), and
+//! the frames after the last decided one are fused from them; what the map fused of a deleted file stays in it (more than a plain
+//! `fuse` of the bag as it is left gives). A file deleted while a read or a batch's second pass
+//! reads it is no error: the batch leaves the map as it was ([`fuse_plan`]) and the files left
+//! are read at the next look. The deleted files are reported ([`FollowReport::deleted_files`]).
+//! After a deletion the frames' `index` counts from the files that are left.
+//!
 //! [`fuse_log`]: super::fuse::fuse_log
 
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use serde::Serialize;
@@ -83,6 +96,53 @@ pub struct FollowReport {
     pub snapshots: usize,
     /// The log was closed when following ended; false after the idle timeout.
     pub closed: bool,
+    /// Files of the bag folder that were deleted while it was followed (their names, in the
+    /// order they were missed; absent from the JSON when none): what the map fused of them
+    /// stays in it, though the bag no longer holds it.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub deleted_files: Vec<String>,
+}
+
+/// The files of a bag folder seen while following it, to tell the files the recorder deleted
+/// (rosbag2's `--max-bag-files`, see the module documentation) from a log that is wrong.
+#[derive(Default)]
+struct SeenFiles {
+    /// Every file listed so far and not deleted.
+    known: Vec<PathBuf>,
+    /// The names of those deleted, in the order they were missed.
+    deleted: Vec<String>,
+}
+
+impl SeenFiles {
+    /// Note the files of the bag folder at `path` now (nothing for a single file, or a folder
+    /// that cannot be listed), and those deleted since the last look.
+    fn look(&mut self, path: &Path) {
+        self.note_deleted();
+        if !path.is_dir() {
+            return;
+        }
+        for f in crate::log::bag::log_files(path).unwrap_or_default() {
+            if !self.known.contains(&f) {
+                self.known.push(f);
+            }
+        }
+    }
+
+    /// Note the known files that are gone; true if there were any.
+    fn note_deleted(&mut self) -> bool {
+        let (kept, gone): (Vec<PathBuf>, Vec<PathBuf>) = std::mem::take(&mut self.known)
+            .into_iter()
+            .partition(|f| f.is_file());
+        self.known = kept;
+        for f in &gone {
+            let name = f.file_name().map_or_else(
+                || f.display().to_string(),
+                |n| n.to_string_lossy().into_owned(),
+            );
+            self.deleted.push(name);
+        }
+        !gone.is_empty()
+    }
 }
 
 /// Size of the log's files (and whether a bag folder has its metadata), to see it grow.
@@ -240,6 +300,11 @@ pub fn follow_log(
     let mut last_read: Option<(InspectionLog, SyncPlan)> = None;
     let mut last_error: Option<Error> = None;
     let mut growing = GrowingLog::new(path, &options.topics);
+    let mut files = SeenFiles::default();
+    let mut fuse =
+        |map: &mut SurfelMap, log: &InspectionLog, batch: &SyncPlan, fused: &mut Fused| {
+            fuse_batch(map, path, log, batch, &run, inputs, fused, &mut on_frame)
+        };
     loop {
         let state = log_state(path);
         if seen != Some(state) {
@@ -249,8 +314,18 @@ pub fn follow_log(
         }
         if unread && readable(path) {
             unread = false;
+            files.look(path);
+            let log = match growing.read() {
+                Ok(log) => log,
+                // a file deleted while it was read: read what is left at the next look
+                Err(_) if files.note_deleted() => {
+                    unread = true;
+                    std::thread::sleep(follow.poll);
+                    continue;
+                }
+                Err(e) => return Err(e),
+            };
             reads += 1;
-            let log = growing.read()?;
             closed = log.truncated.is_none() && (!path.is_dir() || state.1);
             match log.synchronise(&sync) {
                 Ok(plan) => {
@@ -258,17 +333,21 @@ pub fn follow_log(
                     // a whole bag folder not closed is between two files: nothing is decided
                     if log.truncated.is_some() || closed {
                         let (batch, until) = decided(&plan, decided_until, closed);
-                        decided_until = until;
-                        since_snapshot += fuse_batch(
-                            map,
-                            path,
-                            &log,
-                            &batch,
-                            &run,
-                            inputs,
-                            &mut fused,
-                            &mut on_frame,
-                        )?;
+                        match fuse(map, &log, &batch, &mut fused) {
+                            Ok(n) => {
+                                decided_until = until;
+                                since_snapshot += n;
+                            }
+                            // the images of a deleted file: the map is as it was; the next
+                            // read plans the frames of the files that are left
+                            Err(_) if files.note_deleted() => {
+                                unread = true;
+                                closed = false;
+                                std::thread::sleep(follow.poll);
+                                continue;
+                            }
+                            Err(e) => return Err(e),
+                        }
                         if !closed && since_snapshot >= follow.snapshot_every {
                             snapshot(map, fused.frames.len())?;
                             snapshots += 1;
@@ -304,20 +383,25 @@ pub fn follow_log(
             })
         }
     };
-    if !closed {
+    let (log, plan) = if closed {
+        (log, plan)
+    } else {
         // ended on the idle timeout: what the cut held back is final now
         let (batch, _) = decided(&plan, decided_until, true);
-        fuse_batch(
-            map,
-            path,
-            &log,
-            &batch,
-            &run,
-            inputs,
-            &mut fused,
-            &mut on_frame,
-        )?;
-    }
+        let last = fuse(map, &log, &batch, &mut fused);
+        match last {
+            Ok(_) => (log, plan),
+            // a file deleted since the last read: the files that are left, read again
+            Err(_) if files.note_deleted() => {
+                let log = growing.read()?;
+                let plan = log.synchronise(&sync)?;
+                let (batch, _) = decided(&plan, decided_until, true);
+                fuse(map, &log, &batch, &mut fused)?;
+                (log, plan)
+            }
+            Err(e) => return Err(e),
+        }
+    };
     if fused.frames.is_empty() {
         if let Some(message) = plan.unregistered_depth_error(&log.topics) {
             return Err(Error::Log {
@@ -365,6 +449,7 @@ pub fn follow_log(
         pass_two_bytes: growing.pass_two_bytes(),
         snapshots,
         closed,
+        deleted_files: files.deleted,
     })
 }
 
