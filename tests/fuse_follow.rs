@@ -368,70 +368,33 @@ fn a_bag_folder_written_as_rosbag2_splits_and_closes_it_is_followed_to_its_end()
     let held_back = colour_in(&last) - colour_in(&last[..before_close(&last)]);
     assert!(held_back > 0, "the last chunk holds no colour image");
 
-    let live = d.join("live");
-    let out = d.join("live.surfmap");
-    let stats = d.join("live.json");
-    let mut child = follow(
-        d,
-        &live,
-        &out,
-        &["--idle-timeout-s", "30", "--stats", stats.to_str().unwrap()],
-    );
-    std::fs::create_dir(&live).unwrap();
-    let name = |k: usize| live.join(format!("live_{k}.mcap"));
-    for k in 0..files {
-        let bytes = file(k);
-        let open_part = before_close(&bytes);
-        for piece in bytes[..open_part].chunks(16 << 10) {
-            append(&name(k), piece);
-            std::thread::sleep(Duration::from_millis(30));
-        }
-        if k + 1 < files {
-            // split: the next file is there (empty: the writer's magic and header are still in
-            // its buffer) before this one gets its last chunk and footer
-            append(&name(k + 1), &[]);
-            std::thread::sleep(Duration::from_millis(150));
-            child = still_following(child, "at a split");
-            append(&name(k), &bytes[open_part..]);
-            std::thread::sleep(Duration::from_millis(100));
-        } else {
-            // close: metadata.yaml first, the last chunk and the footer after it
-            let yaml = std::fs::read_to_string(bag.join("metadata.yaml")).unwrap();
-            std::fs::write(
-                live.join("metadata.yaml"),
-                yaml.replace("finished_", "live_"),
-            )
-            .unwrap();
-            std::thread::sleep(Duration::from_millis(300));
-            child = still_following(child, "at metadata.yaml, before the last file was closed");
-            append(&name(k), &bytes[open_part..]);
-        }
-    }
-    let stdout = finished(child);
+    let (got, stdout, s) = follow_as_rosbag2(d, &bag, files, files, true);
     assert!(stdout.contains("ended as the bag was closed"), "{stdout}");
-    let got = SurfelMap::read(&out).unwrap();
     assert_same_run(
         &want,
         &got,
-        &live,
+        &d.join("live"),
         "bag folder followed as rosbag2 writes it",
     );
-    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(&stats).unwrap()).unwrap();
     assert_eq!(s["closed"], true);
     assert_eq!(s["frames_used"], want.frames().len());
 }
 
-/// A bag folder recorded as `ros2 bag record --max-bag-size .. --max-bag-files keep` leaves it
-/// (ros2/rosbag2 PR #2218, merged for Rolling: `SequentialWriter::switch_to_next_storage` opens
-/// the next file, the previous one is closed as its storage is replaced, then
-/// `delete_oldest_files_if_needed` deletes the oldest files until `keep` are left, and drops them
-/// from the metadata.yaml written at the end), replayed into `live` of `dir` from the finished
-/// bag `bag` of `files` files; the followed map, what the follower printed and its `--stats`.
-fn follow_deleting_oldest(
+/// The finished bag `bag` of `files` files recorded again into `live` of `dir` as rosbag2's
+/// `SequentialWriter` leaves it on disk (see the test below), followed; the followed map, what
+/// the follower printed and its `--stats`. At a split the next file is there (empty: the
+/// writer's magic and header are still in its buffer) before the previous one gets its last
+/// chunk and footer; then, as `--max-bag-files keep` makes it (ros2/rosbag2 PR #2218, Rolling:
+/// `switch_to_next_storage` calls `delete_oldest_files_if_needed` once the next file is open and
+/// the previous one closed), the oldest files are deleted until `keep` are left, and they are
+/// left out of metadata.yaml. At the end metadata.yaml comes before the last file's last chunk
+/// and footer when `metadata_first` (the Humble-era `close`), else after them.
+fn follow_as_rosbag2(
     dir: &Path,
     bag: &Path,
     files: usize,
     keep: usize,
+    metadata_first: bool,
 ) -> (SurfelMap, String, serde_json::Value) {
     let live = dir.join("live");
     let out = dir.join("live.surfmap");
@@ -446,6 +409,7 @@ fn follow_deleting_oldest(
     let name = |k: usize| live.join(format!("live_{k}.mcap"));
     for k in 0..files {
         let bytes = std::fs::read(bag.join(format!("finished_{k}.mcap"))).unwrap();
+        // what of a file is on disk before it is closed: the chunks before its last one
         let open_part = chunk_extents(&bytes).last().unwrap().0 as usize;
         for piece in bytes[..open_part].chunks(16 << 10) {
             append(&name(k), piece);
@@ -453,21 +417,29 @@ fn follow_deleting_oldest(
         }
         if k + 1 < files {
             append(&name(k + 1), &[]);
+            std::thread::sleep(Duration::from_millis(150));
+            child = still_following(child, "at a split");
             append(&name(k), &bytes[open_part..]);
             if k + 2 > keep {
                 std::fs::remove_file(name(k + 1 - keep)).unwrap();
             }
-            std::thread::sleep(Duration::from_millis(150));
-            child = still_following(child, "after a file was deleted");
+            std::thread::sleep(Duration::from_millis(100));
         } else {
-            append(&name(k), &bytes[open_part..]);
             let mut yaml = std::fs::read_to_string(bag.join("metadata.yaml"))
                 .unwrap()
                 .replace("finished_", "live_");
-            for gone in 0..files - keep {
+            for gone in 0..files.saturating_sub(keep) {
                 yaml = yaml.replace(&format!("    - live_{gone}.mcap\n"), "");
             }
-            std::fs::write(live.join("metadata.yaml"), yaml).unwrap();
+            if metadata_first {
+                std::fs::write(live.join("metadata.yaml"), yaml).unwrap();
+                std::thread::sleep(Duration::from_millis(300));
+                child = still_following(child, "at metadata.yaml, before the last file was closed");
+                append(&name(k), &bytes[open_part..]);
+            } else {
+                append(&name(k), &bytes[open_part..]);
+                std::fs::write(live.join("metadata.yaml"), yaml).unwrap();
+            }
         }
     }
     let stdout = finished(child);
@@ -496,7 +468,7 @@ fn a_bag_folder_whose_oldest_files_are_deleted_while_followed_keeps_what_was_fus
     );
     assert_eq!(files, 4);
     let want = plain(d, &bag, "plain.surfmap", &[]);
-    let (got, stdout, s) = follow_deleting_oldest(d, &bag, files, 2);
+    let (got, stdout, s) = follow_as_rosbag2(d, &bag, files, 2, false);
     assert!(stdout.contains("ended as the bag was closed"), "{stdout}");
     assert!(
         stdout.contains("deleted while followed: live_0.mcap, live_1.mcap"),
@@ -542,7 +514,7 @@ fn a_bag_folder_whose_files_are_deleted_as_they_close_is_followed_to_its_end() {
     );
     assert_eq!(files, 3);
     let want = plain(d, &bag, "plain.surfmap", &[]);
-    let (got, stdout, s) = follow_deleting_oldest(d, &bag, files, 1);
+    let (got, stdout, s) = follow_as_rosbag2(d, &bag, files, 1, false);
     assert!(stdout.contains("ended as the bag was closed"), "{stdout}");
     assert!(
         stdout.contains("deleted while followed: live_0.mcap, live_1.mcap"),
