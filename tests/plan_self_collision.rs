@@ -1,7 +1,8 @@
 //! `surfmap plan` keeps the arm's links clear of each other, not only of the structure. On the
 //! bridge (`maps/bridge_channel.json`) the unchecked planner's views bring the bundled UR5e's
 //! upper arm within 1 cm of its base; checked (`--self-clearance`, 1 cm), every view keeps its
-//! links 1 cm apart. The links' self distance is measured here independently of the planner,
+//! links 1 cm apart. (Not enforced by default: with the bundled cylinders it costs views, README
+//! "The arm's links checked against each other"; unenforced, `plan` warns.) The links' self distance is measured here independently of the planner,
 //! for the pairs of the URDF's collision cylinders that can meet (links at least two moving
 //! joints apart, less the two pairs that are within 1 cm with every joint at 0: the shoulder-lift
 //! housing against the base, which it touches at any configuration, and wrist 1 against wrist
@@ -209,23 +210,42 @@ fn view_self_distances(dir: &Path, stdout: &str) -> Vec<(f64, f64, f64, String, 
 #[test]
 fn views_keep_the_arms_links_apart_where_the_unchecked_planner_folds_them_together() {
     let free = tempfile::tempdir().unwrap();
-    let out = plan(free.path(), &["--self-clearance", "0"]);
+    // the default: measured, not enforced (and warned about)
+    let out = plan(free.path(), &[]);
     assert!(
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
     let unchecked = view_self_distances(free.path(), &String::from_utf8_lossy(&out.stdout));
+    let near: Vec<usize> = (0..unchecked.len())
+        .filter(|&i| unchecked[i].1 < 0.01)
+        .collect();
     assert!(
-        unchecked.iter().any(|c| c.1 < 0.01),
+        !near.is_empty(),
         "the unchecked planner must fold some view's links within 1 cm: {unchecked:?}"
     );
+    let err = String::from_utf8_lossy(&out.stderr);
+    for i in near {
+        assert!(
+            err.contains(&format!("warning: view {}: links", i + 1)),
+            "view {} is not warned about: {err}",
+            i + 1
+        );
+    }
 
     let dir = tempfile::tempdir().unwrap();
     let mcap = dir.path().join("views.mcap");
     let out = plan(
         dir.path(),
-        &["--mcap", mcap.to_str().unwrap(), "--start-joints", HOME],
+        &[
+            "--self-clearance",
+            "0.01",
+            "--mcap",
+            mcap.to_str().unwrap(),
+            "--start-joints",
+            HOME,
+        ],
     );
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
@@ -273,7 +293,14 @@ fn a_folded_start_fails_with_one_line_unless_the_srdf_disables_the_pair() {
     let (lo, _, _) = self_distance(&robot, &JointPositions::parse(FOLDED).unwrap());
     let dir = tempfile::tempdir().unwrap();
     let mcap = dir.path().join("views.mcap");
-    let args = ["--views", "2", "--mcap", mcap.to_str().unwrap()];
+    let args = [
+        "--views",
+        "2",
+        "--self-clearance",
+        "0.01",
+        "--mcap",
+        mcap.to_str().unwrap(),
+    ];
     let out = plan(
         dir.path(),
         &[&args[..], &["--start-joints", FOLDED]].concat(),

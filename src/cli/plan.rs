@@ -266,11 +266,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             } else {
                 String::new()
             },
-            match own.and_then(|c| c.links.map(|l| (c.distance_m, l))) {
+            match own.as_ref().and_then(|c| c.links.as_ref().map(|l| (c.distance_m, l))) {
                 Some((d, (a, b))) => format!(", {d:.4} m from each other ({a}–{b})"),
                 None => String::new(),
             }
         );
+        if let Some((d, (a, b))) = own.and_then(|c| c.links.map(|l| (c.distance_m, l))) {
+            if d < SELF_WARNING_M && rules.self_clearance_m < SELF_WARNING_M {
+                eprintln!(
+                    "warning: view {}: links '{a}' and '{b}' are {d:.4} m apart (not enforced: --self-clearance {} m; --self-clearance {SELF_WARNING_M} keeps every view and move that far apart)",
+                    i + 1,
+                    rules.self_clearance_m
+                );
+            }
+        }
     }
     if plan.views.len() < args.views {
         eprintln!(
@@ -326,9 +335,22 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             },
             if !from_start { " (the move to the first view is not checked: give --start-joints)" } else { "" }
         );
+        if route.least_self_clearance_m < SELF_WARNING_M && rules.self_clearance_m < SELF_WARNING_M
+        {
+            eprintln!(
+                "warning: {}: the moves bring the arm's links within {:.4} m of each other (not enforced: --self-clearance {} m)",
+                path.display(),
+                route.least_self_clearance_m,
+                rules.self_clearance_m
+            );
+        }
     }
     Ok(())
 }
+
+/// A view whose links come nearer each other than this while `--self-clearance` asks less is
+/// warned about (metres).
+const SELF_WARNING_M: f64 = 0.01;
 
 /// The joint trajectory through the views (with via points where a move would take the camera
 /// into the structure), the views' camera poses, the route, and whether the start was known.
