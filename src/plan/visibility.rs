@@ -224,7 +224,8 @@ pub fn reached_is_clear(
 ) -> bool {
     camera_is_clear(&reached.camera_to_base, occ, rules)
         && robot.body_clearance(&reached.joints, occ) >= rules.arm_clearance_m
-        && robot.self_clearance(&reached.joints) >= rules.self_clearance_m
+        && (rules.self_clearance_m <= 0.0
+            || robot.self_clearance(&reached.joints) >= rules.self_clearance_m)
 }
 
 /// True if the camera body at `camera_to_base` is clear of the structure.
