@@ -447,13 +447,9 @@ fn follow_as_rosbag2(
     (SurfelMap::read(&out).unwrap(), stdout, s)
 }
 
-/// The oldest file deleted at a split, as `--max-bag-files 2` deletes it, after the follower
-/// read it: nothing fused is lost, the deletion is said, and the map is the map of the whole
-/// recording, more than a plain `fuse` of the bag as it is left gives.
-#[test]
-fn a_bag_folder_whose_oldest_files_are_deleted_while_followed_keeps_what_was_fused() {
-    let dir = tempfile::tempdir().unwrap();
-    let d = dir.path();
+/// The finished sweep split into `parts` uncompressed files of 64 KiB chunks with metadata, as a
+/// bag folder `d/finished`, and the map a plain `fuse` of it makes.
+fn split_finished_sweep(d: &Path, parts: usize) -> (PathBuf, usize, SurfelMap) {
     let finished_log = finished_sweep(d);
     let bag = d.join("finished");
     let options = mcap::WriteOptions::new()
@@ -462,12 +458,23 @@ fn a_bag_folder_whose_oldest_files_are_deleted_while_followed_keeps_what_was_fus
     let files = split_with(
         &finished_log,
         &bag,
-        messages(&finished_log).len() / 4 + 1,
+        messages(&finished_log).len() / parts + 1,
         true,
         options,
     );
-    assert_eq!(files, 4);
+    assert_eq!(files, parts);
     let want = plain(d, &bag, "plain.surfmap", &[]);
+    (bag, files, want)
+}
+
+/// The oldest file deleted at a split, as `--max-bag-files 2` deletes it, after the follower
+/// read it: nothing fused is lost, the deletion is said, and the map is the map of the whole
+/// recording, more than a plain `fuse` of the bag as it is left gives.
+#[test]
+fn a_bag_folder_whose_oldest_files_are_deleted_while_followed_keeps_what_was_fused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (bag, files, want) = split_finished_sweep(d, 4);
     let (got, stdout, s) = follow_as_rosbag2(d, &bag, files, 2, false);
     assert!(stdout.contains("ended as the bag was closed"), "{stdout}");
     assert!(
@@ -500,20 +507,7 @@ fn a_bag_folder_whose_oldest_files_are_deleted_while_followed_keeps_what_was_fus
 fn a_bag_folder_whose_files_are_deleted_as_they_close_is_followed_to_its_end() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let finished_log = finished_sweep(d);
-    let bag = d.join("finished");
-    let options = mcap::WriteOptions::new()
-        .compression(None)
-        .chunk_size(Some(64 << 10));
-    let files = split_with(
-        &finished_log,
-        &bag,
-        messages(&finished_log).len() / 3 + 1,
-        true,
-        options,
-    );
-    assert_eq!(files, 3);
-    let want = plain(d, &bag, "plain.surfmap", &[]);
+    let (bag, files, want) = split_finished_sweep(d, 3);
     let (got, stdout, s) = follow_as_rosbag2(d, &bag, files, 1, false);
     assert!(stdout.contains("ended as the bag was closed"), "{stdout}");
     assert!(
