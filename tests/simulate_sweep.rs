@@ -135,6 +135,62 @@ fn unreachable_structure_is_an_error() {
     assert!(!out.exists(), "no half-written log");
 }
 
+/// A 0.6 m × 0.3 m plate 0.8 m in front of the arm, written into `dir`.
+fn plate(dir: &Path) -> std::path::PathBuf {
+    let structure = dir.join("plate.json");
+    std::fs::write(
+        &structure,
+        r#"{"name":"plate","classes":["painted","timber","rusted","blasted"],
+            "view":{"point":[0.8,0,0.35],"normal":[-1,0,0]},
+            "surfaces":[{"type":"quad","name":"plate","origin":[0.8,-0.3,0.2],
+              "u":[0,0,0.3],"v":[0,0.6,0],"class":"painted",
+              "patches":[{"class":"rusted","rect":[0.0,0.0,0.15,0.2]}]}]}"#,
+    )
+    .unwrap();
+    structure
+}
+
+/// The coverage layout keeps the arm's links clear of the structure; a link whose collision
+/// mesh is not on this machine is named on stderr (as `plan` names it), and the sweep is
+/// still written.
+#[test]
+fn coverage_layout_names_a_link_whose_collision_mesh_is_missing() {
+    let dir = tempfile::tempdir().unwrap();
+    let structure = plate(dir.path());
+    let urdf = std::fs::read_to_string("robots/ur5e_camera.urdf").unwrap();
+    let cylinder = r#"<geometry><cylinder radius="0.05" length="0.3922"/></geometry>"#;
+    assert!(urdf.contains(cylinder));
+    let robot = dir.path().join("arm.urdf");
+    std::fs::write(
+        &robot,
+        urdf.replace(
+            cylinder,
+            r#"<geometry><mesh filename="package://not_here/forearm.stl"/></geometry>"#,
+        ),
+    )
+    .unwrap();
+    let out = dir.path().join("sweep.mcap");
+    let done = succeeds(
+        surfmap()
+            .args(["simulate", "sweep", "--robot"])
+            .arg(&robot)
+            .arg("--structure")
+            .arg(&structure)
+            .arg("--out")
+            .arg(&out)
+            .args(["--layout", "coverage", "--coverage-layers", "1"])
+            .args(["--width", "64", "--height", "48", "--focal-px", "52.5"])
+            .args(["--base-pose", "0.05,0,0,0,0,0.1"]),
+    );
+    let err = String::from_utf8_lossy(&done.stderr);
+    assert!(
+        err.contains("link 'forearm_link' is not checked for collisions")
+            && err.contains("not_here/forearm.stl"),
+        "{err}"
+    );
+    assert!(out.exists());
+}
+
 /// `--layout coverage` flies the planner's coverage sweep of the whole structure (here a
 /// 0.6 m × 0.3 m plate in front of an arm whose base is moved and turned): every surfel of the
 /// plate is in the working range of some logged view, and with two layers of at least two.
@@ -145,16 +201,7 @@ fn coverage_layout_sees_the_whole_structure_twice() {
     use surfmap::plan::view::{surfel_in_view, Sensor};
 
     let dir = tempfile::tempdir().unwrap();
-    let structure = dir.path().join("plate.json");
-    std::fs::write(
-        &structure,
-        r#"{"name":"plate","classes":["painted","timber","rusted","blasted"],
-            "view":{"point":[0.8,0,0.35],"normal":[-1,0,0]},
-            "surfaces":[{"type":"quad","name":"plate","origin":[0.8,-0.3,0.2],
-              "u":[0,0,0.3],"v":[0,0.6,0],"class":"painted",
-              "patches":[{"class":"rusted","rect":[0.0,0.0,0.15,0.2]}]}]}"#,
-    )
-    .unwrap();
+    let structure = plate(dir.path());
     let out = dir.path().join("sweep.mcap");
     succeeds(
         sweep(&structure, &out)

@@ -204,14 +204,7 @@ impl PlannerArgs {
             arm.chain(),
             &PackageSearch::from_env(&self.package_path),
         )?;
-        for u in body.unchecked() {
-            eprintln!(
-                "warning: {}: link '{}' is not checked for collisions: {}",
-                robot_path.display(),
-                u.link,
-                u.reason
-            );
-        }
+        warn_unchecked(&body, robot_path);
         if body.is_empty() {
             eprintln!(
                 "note: {} gives no usable collision shape for the links the camera chain moves: \
@@ -323,6 +316,19 @@ impl PlannerArgs {
             explore_fraction: self.explore_fraction,
             confident: self.confident,
         }
+    }
+}
+
+/// Name on stderr the links of `body` (read from `robot_path`) whose collision shapes are not
+/// checked, and why.
+pub fn warn_unchecked(body: &ArmBody, robot_path: &std::path::Path) {
+    for u in body.unchecked() {
+        eprintln!(
+            "warning: {}: link '{}' is not checked for collisions: {}",
+            robot_path.display(),
+            u.link,
+            u.reason
+        );
     }
 }
 

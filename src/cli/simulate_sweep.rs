@@ -316,6 +316,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         package_search: surfmap::robot::mesh::PackageSearch::from_env(&a.package_path),
         ..SweepOptions::default()
     };
+    if matches!(options.layout, SweepLayout::Coverage(_)) {
+        // the coverage layout keeps the arm's links clear of the structure: say which are not
+        let chain = robot.chain(&a.camera_link)?;
+        let body = surfmap::plan::arm_body::ArmBody::of(&robot, &chain, &options.package_search)?;
+        super::planner_args::warn_unchecked(&body, &a.robot);
+    }
     let mut folders = Vec::new();
     for path in [&a.out, &truth_path] {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
