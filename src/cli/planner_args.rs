@@ -191,7 +191,7 @@ impl PlannerArgs {
     /// The arm of `chain` with the collision shapes of `robot` (read from `robot_path`) that
     /// the chain moves, checked against the structure and against each other (with `--srdf`'s
     /// exemptions); links left out are named on stderr, and so are link pairs exempt because
-    /// they are already within `--self-clearance` with every joint at 0.
+    /// they are already within 1 cm (or `--self-clearance`, if more) with every joint at 0.
     pub fn arm(
         &self,
         robot: &RobotModel,

@@ -8,11 +8,13 @@
 //! configuration (every joint at 0, clamped into its limits; MoveIt's "Default" reason: modelled
 //! shapes that overlap where the arm is known to be fine; the floor keeps the exemptions the
 //! same when the clearance is only measured, at 0). Every exempted pair is listed with its reason ([`SelfCollision::exempt`]) for the
-//! caller to say so. Distances are parry3d's (f32) between the shapes placed by forward
-//! kinematics in the chain's base frame (a self distance does not depend on where the arm is
-//! placed); branch and bound over the shapes' bounding balls (the centres' distance less both
-//! radii bounds a pair's distance from below) measures the nearest pair first and skips pairs
-//! that cannot be nearer. Metres.
+//! caller to say so. Distances are between the shapes placed by forward kinematics in the
+//! chain's base frame (a self distance does not depend on where the arm is placed): for two
+//! convex shapes a certified lower bound from parry3d's GJK (`separation_lower_bound`; parry3d's
+//! own distance overstated it by up to 9.8 mm on the bundled cylinders), else parry3d's
+//! distance (f32). Branch and bound over the shapes' bounding balls (the centres' distance less
+//! both radii bounds a pair's distance from below) measures the nearest pair first and skips
+//! pairs that cannot be nearer. Metres.
 
 use nalgebra::Isometry3;
 
