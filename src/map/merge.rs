@@ -60,14 +60,14 @@ impl SurfelMap {
                 f.id
             )));
         }
+        // the frames all or none first (SurfelMap::add_frames): a bad record leaves this map,
+        // run counts included, as it was
+        self.add_frames(other.frames)?;
         for run in other.runs {
             match self.runs.iter_mut().find(|r| r.source == run.source) {
                 Some(r) => merge_run(r, run),
                 None => self.runs.push(run),
             }
-        }
-        for f in other.frames {
-            self.add_frame(f)?;
         }
         Ok(())
     }

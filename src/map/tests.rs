@@ -237,6 +237,27 @@ fn frames_added_together_are_added_all_or_none() {
 }
 
 #[test]
+fn a_merge_with_a_bad_record_leaves_the_map_as_it_was() {
+    let all = frames("t", 4);
+    let before = fuse(&[0, 1], &all);
+    let mut other = fuse(&[2, 3], &all);
+    other.runs.push(RunInfo {
+        source: "t".into(),
+        frames_used: 2,
+        frames_dropped: Default::default(),
+        provenance: Default::default(),
+    });
+    // the second record of the other map lost a value: refused after the first was checked
+    other.frames[1].log_likelihood.pop();
+    let mut m = before.clone();
+    let e = m.absorb(other).unwrap_err().to_string();
+    assert!(e.contains("log-likelihood values"), "{e}");
+    assert_eq!(m.frames(), before.frames());
+    assert_eq!(m.runs(), before.runs());
+    assert_eq!(max_difference(&m, &before), 0.0);
+}
+
+#[test]
 fn reintegration_after_pose_correction() {
     let all = frames("p", 3);
     let mut m = fuse(&[0, 1, 2], &all);
