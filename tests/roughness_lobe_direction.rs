@@ -225,20 +225,23 @@ fn wrong_parameter_files_are_refused_with_one_line_naming_them() {
         ),
     ];
     let out = d.join("r.json");
-    for (name, bytes, needle) in cases {
-        let path = d.join(name);
-        std::fs::write(&path, bytes).unwrap();
-        let (code, err) = run_surfmap(&[
+    let roughness = |params: &Path, out: &Path| {
+        run_surfmap(&[
             "roughness",
             "--height",
             height.to_str().unwrap(),
             "--spacing-um",
             "1",
             "--brdf-params",
-            path.to_str().unwrap(),
+            params.to_str().unwrap(),
             "--out",
             out.to_str().unwrap(),
-        ]);
+        ])
+    };
+    for (name, bytes, needle) in cases {
+        let path = d.join(name);
+        std::fs::write(&path, bytes).unwrap();
+        let (code, err) = roughness(&path, &out);
         assert_eq!(code, 2, "{name}: {err}");
         assert!(err.contains(name) && err.contains(needle), "{name}: {err}");
         assert!(!out.exists(), "{name}: wrote {}", out.display());
@@ -247,17 +250,7 @@ fn wrong_parameter_files_are_refused_with_one_line_naming_them() {
     let params = d.join("params.npy");
     let bytes = surfmap::npy::encode_f32(&[ROWS, COLS, 4], &good(ROWS * COLS));
     std::fs::write(&params, &bytes).unwrap();
-    let (code, err) = run_surfmap(&[
-        "roughness",
-        "--height",
-        height.to_str().unwrap(),
-        "--spacing-um",
-        "1",
-        "--brdf-params",
-        params.to_str().unwrap(),
-        "--out",
-        params.to_str().unwrap(),
-    ]);
+    let (code, err) = roughness(&params, &params);
     assert_eq!(code, 2);
     assert!(
         err.contains("would overwrite the input --brdf-params"),

@@ -184,13 +184,10 @@ impl ArmBody {
         if self.parts.is_empty() {
             return f64::INFINITY;
         }
-        let mut links = Vec::with_capacity(chain.joints().len() + 1);
-        chain.link_poses_into(q, &mut links);
         let placed: Vec<(f64, Isometry3<f64>)> = self
-            .parts
-            .iter()
-            .map(|p| {
-                let pose = base_to_world * links[p.anchor] * p.offset;
+            .placed(chain, q, base_to_world)
+            .into_iter()
+            .map(|(p, pose)| {
                 let (centre, radius) = p.bound;
                 (occ.clearance(&(pose * centre)) - radius, pose)
             })
