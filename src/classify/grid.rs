@@ -888,7 +888,7 @@ impl LookupGrid {
     /// every axis and face separately.
     ///
     /// A child of a decision cube (`under_decision`) that would be neither a posterior nor a
-    /// decision cube becomes [`Node::Parent`]: its parent's decision values serve it.
+    /// decision cube becomes [`Decided::Parent`]: its parent's decision values serve it.
     fn decide(
         &self,
         exact: &ExactSvm,

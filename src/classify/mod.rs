@@ -1,6 +1,6 @@
 //! Per-pixel surface-type classification (paper 1, section II.E): a multi-class C-SVC with
 //! LIBSVM's pairwise-coupled probability outputs ("PWC-PSVM", `-b 1`), trained on feature images
-//! ([`train`]), stored as a model file ([`SurfaceModel`]), and evaluated per pixel either exactly
+//! ([`train()`]), stored as a model file ([`SurfaceModel`]), and evaluated per pixel either exactly
 //! ([`ExactSvm`], the reference) or through the lazily filled feature-space lookup grid
 //! ([`LookupGrid`], the default), giving class posteriors per pixel that sum to 1. Also the
 //! evaluation against labels ([`Confusion`]) and the class colour pictures ([`palette`]).
