@@ -50,7 +50,6 @@
 //!
 //! [`fuse_log`]: super::fuse::fuse_log
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -58,9 +57,8 @@ use serde::Serialize;
 
 use super::fuse::{
     check_map, fuse_plan, no_usable_frame, sync_options, FrameReport, FuseInputs, FuseOptions,
-    FuseReport, FuseRun,
+    FuseReport, FuseRun, PlanFused,
 };
-use super::same_pixel::{self, PixelTally};
 use super::SurfelMap;
 use crate::error::{Error, Result};
 use crate::log::{DropReason, GrowingLog, InspectionLog, SyncPlan};
@@ -216,18 +214,8 @@ fn decided(plan: &SyncPlan, decided_until_ns: Option<i64>, last: bool) -> (SyncP
     (batch, until)
 }
 
-/// The sums of the batches fused so far.
-#[derive(Default)]
-struct Fused {
-    color_images: usize,
-    planned: usize,
-    registered_depth_frames: usize,
-    dropped: BTreeMap<String, usize>,
-    frames: Vec<FrameReport>,
-    tallies: Vec<(usize, PixelTally)>,
-}
-
-/// Fuse `batch` of `log` into `map` and add it to `fused`.
+/// Fuse `batch` of `log` into `map` and add it to `fused`; `planned` counts the frames planned
+/// so far. The frames fused, or 0 for an empty batch.
 #[allow(clippy::too_many_arguments)]
 fn fuse_batch(
     map: &mut SurfelMap,
@@ -236,25 +224,21 @@ fn fuse_batch(
     batch: &SyncPlan,
     run: &FuseRun,
     inputs: &FuseInputs<'_>,
-    fused: &mut Fused,
+    fused: &mut PlanFused,
+    planned: &mut usize,
     on_frame: &mut (impl FnMut(&FrameReport, usize) + Send),
 ) -> Result<usize> {
     if batch.frames.is_empty() && batch.dropped.is_empty() {
         return Ok(0);
     }
-    let before = fused.planned;
+    let before = *planned;
     let r = fuse_plan(map, path, log, batch, run, inputs, |f, n| {
         on_frame(f, before + n)
     })?;
-    fused.color_images += r.color_images;
-    fused.planned += batch.frames.len();
-    fused.registered_depth_frames += r.registered_depth_frames;
-    for (k, v) in r.frames_dropped {
-        *fused.dropped.entry(k).or_default() += v;
-    }
-    fused.frames.extend(r.frames);
-    fused.tallies.extend(r.tallies);
-    Ok(r.frames_used)
+    *planned += batch.frames.len();
+    let frames_used = r.frames_used;
+    fused.add(r);
+    Ok(frames_used)
 }
 
 /// Follow the recording at `path` (a file or a bag folder) into `map` (see the module
@@ -289,7 +273,7 @@ pub fn follow_log(
         .iter()
         .find(|r| r.source == run.name)
         .and_then(|r| r.provenance.get("truncated").cloned());
-    let mut fused = Fused::default();
+    let mut fused = PlanFused::default();
     let (mut reads, mut snapshots, mut closed) = (0, 0, false);
     let mut seen: Option<(u64, bool)> = None;
     // the log grew since it was last read
@@ -301,9 +285,21 @@ pub fn follow_log(
     let mut last_error: Option<Error> = None;
     let mut growing = GrowingLog::new(path, &options.topics);
     let mut files = SeenFiles::default();
+    // the frames planned so far, in all the batches
+    let mut planned = 0;
     let mut fuse =
-        |map: &mut SurfelMap, log: &InspectionLog, batch: &SyncPlan, fused: &mut Fused| {
-            fuse_batch(map, path, log, batch, &run, inputs, fused, &mut on_frame)
+        |map: &mut SurfelMap, log: &InspectionLog, batch: &SyncPlan, fused: &mut PlanFused| {
+            fuse_batch(
+                map,
+                path,
+                log,
+                batch,
+                &run,
+                inputs,
+                fused,
+                &mut planned,
+                &mut on_frame,
+            )
         };
     loop {
         let state = log_state(path);
@@ -403,13 +399,8 @@ pub fn follow_log(
         }
     };
     if fused.frames.is_empty() {
-        if let Some(message) = plan.unregistered_depth_error(&log.topics) {
-            return Err(Error::Log {
-                path: path.to_path_buf(),
-                message,
-            });
-        }
-        return Err(no_usable_frame(path, fused.color_images, &fused.dropped));
+        let (color_images, dropped) = (fused.color_images, &fused.frames_dropped);
+        return Err(no_usable_frame(path, &log, &plan, color_images, dropped));
     }
     if closed {
         // the earlier reads of the cut log marked the run as truncated
@@ -421,29 +412,9 @@ pub fn follow_log(
             map.set_run_info(info);
         }
     }
-    let accuracies: Vec<f64> = fused
-        .frames
-        .iter()
-        .filter_map(|r| r.single_view_accuracy)
-        .collect();
-    let same_pixel = (!fused.tallies.is_empty()).then(|| same_pixel::compare(map, &fused.tallies));
+    let truncated = if closed { None } else { log.truncated.clone() };
     Ok(FollowReport {
-        fuse: FuseReport {
-            run: run.name,
-            color_source: log.color_source(),
-            depth_source: log.depth_source(),
-            color_images: fused.color_images,
-            frames_used: fused.frames.len(),
-            registered_depth_frames: fused.registered_depth_frames,
-            frames_dropped: fused.dropped,
-            mean_single_view_accuracy: (!accuracies.is_empty())
-                .then(|| accuracies.iter().sum::<f64>() / accuracies.len() as f64),
-            same_pixel,
-            frames: fused.frames,
-            summary: map.summary(),
-            truncated: if closed { None } else { log.truncated.clone() },
-            seconds: start.elapsed().as_secs_f64(),
-        },
+        fuse: fused.report(map, run.name, &log, truncated, start),
         reads,
         pass_one_bytes: growing.total_read().bytes,
         pass_two_bytes: growing.pass_two_bytes(),

@@ -194,8 +194,9 @@ pub fn check_map(
     Ok(())
 }
 
-/// What fusing the frames of one [`SyncPlan`] did ([`fuse_plan`]).
-#[derive(Debug, Clone, PartialEq)]
+/// What fusing the frames of one [`SyncPlan`] did ([`fuse_plan`]), or of several plans of one
+/// run added up ([`PlanFused::add`]).
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct PlanFused {
     /// Colour images of the plan (frames and dropped images).
     pub color_images: usize,
@@ -210,6 +211,56 @@ pub struct PlanFused {
     /// The labelled pixels of the fused frames with labels, by plan index, for
     /// [`same_pixel::compare`] against the final map.
     pub tallies: Vec<(usize, PixelTally)>,
+}
+
+impl PlanFused {
+    /// Add what fusing a later plan of the same run did (its frames after these).
+    pub fn add(&mut self, later: PlanFused) {
+        self.color_images += later.color_images;
+        self.frames_used += later.frames_used;
+        self.registered_depth_frames += later.registered_depth_frames;
+        for (k, v) in later.frames_dropped {
+            *self.frames_dropped.entry(k).or_default() += v;
+        }
+        self.frames.extend(later.frames);
+        self.tallies.extend(later.tallies);
+    }
+
+    /// The report of the run `run` fused from `log` into `map` (the map afterwards: the
+    /// same-pixel comparison is against it), started at `start`, `truncated` where the log was
+    /// cut; [`fuse_log`]'s, and [`super::follow`]'s of its batches added up.
+    pub(crate) fn report(
+        self,
+        map: &SurfelMap,
+        run: String,
+        log: &InspectionLog,
+        truncated: Option<Truncation>,
+        start: Instant,
+    ) -> FuseReport {
+        let accuracies: Vec<f64> = self
+            .frames
+            .iter()
+            .filter_map(|r| r.single_view_accuracy)
+            .collect();
+        let tallies = &self.tallies;
+        let same_pixel = (!tallies.is_empty()).then(|| same_pixel::compare(map, tallies));
+        FuseReport {
+            run,
+            color_source: log.color_source(),
+            depth_source: log.depth_source(),
+            color_images: self.color_images,
+            frames_used: self.frames_used,
+            registered_depth_frames: self.registered_depth_frames,
+            frames_dropped: self.frames_dropped,
+            mean_single_view_accuracy: (!accuracies.is_empty())
+                .then(|| accuracies.iter().sum::<f64>() / accuracies.len() as f64),
+            same_pixel,
+            frames: self.frames,
+            summary: map.summary(),
+            truncated,
+            seconds: start.elapsed().as_secs_f64(),
+        }
+    }
 }
 
 /// Fuse every usable frame of the log at `path` into `map`. `on_frame(report, total)` is called
@@ -228,63 +279,40 @@ pub fn fuse_log(
     check_map(map, path, inputs, &run)?;
     let chain = inputs.robot.chain(inputs.camera_frame)?;
     let log = InspectionLog::open_with(path, &options.topics, options.truncated)?;
-    let (color_source, depth_source) = (log.color_source(), log.depth_source());
     let sync = sync_options(&chain, options);
     let plan = log.synchronise(&sync)?;
     let color_images = plan.frames.len() + plan.dropped.len();
     if plan.frames.is_empty() {
-        if let Some(message) = plan.unregistered_depth_error(&log.topics) {
-            return Err(Error::Log {
-                path: path.to_path_buf(),
-                message,
-            });
-        }
-        return Err(no_usable_frame(
-            path,
-            color_images,
-            &plan.report().dropped_by_reason,
-        ));
+        let dropped = plan.report().dropped_by_reason;
+        return Err(no_usable_frame(path, &log, &plan, color_images, &dropped));
     }
     let prepared = prepare_plan(map, path, &log, &plan, &run, inputs, on_frame)?;
     if prepared.fused.frames.is_empty() {
-        return Err(no_usable_frame(
-            path,
-            color_images,
-            &prepared.fused.frames_dropped,
-        ));
+        let dropped = &prepared.fused.frames_dropped;
+        return Err(no_usable_frame(path, &log, &plan, color_images, dropped));
     }
     let fused = prepared.apply(map)?;
-    let accuracies: Vec<f64> = fused
-        .frames
-        .iter()
-        .filter_map(|r| r.single_view_accuracy)
-        .collect();
-    let tallies = &fused.tallies;
-    let same_pixel = (!tallies.is_empty()).then(|| same_pixel::compare(map, tallies));
-    Ok(FuseReport {
-        run: run.name,
-        color_source,
-        depth_source,
-        color_images,
-        frames_used: fused.frames_used,
-        registered_depth_frames: fused.registered_depth_frames,
-        frames_dropped: fused.frames_dropped,
-        mean_single_view_accuracy: (!accuracies.is_empty())
-            .then(|| accuracies.iter().sum::<f64>() / accuracies.len() as f64),
-        same_pixel,
-        frames: fused.frames,
-        summary: map.summary(),
-        truncated: log.truncated.clone(),
-        seconds: start.elapsed().as_secs_f64(),
-    })
+    let truncated = log.truncated.clone();
+    Ok(fused.report(map, run.name, &log, truncated, start))
 }
 
-/// The error of a log without a usable frame: its colour images and why each was dropped.
+/// The error of the log at `path` when no frame of it could be fused: when `plan` (the log's)
+/// has no frame because the depth could not be registered, what registration lacks
+/// ([`SyncPlan::unregistered_depth_error`]); else its `color_images` colour images and why
+/// each was `dropped`.
 pub(crate) fn no_usable_frame(
     path: &Path,
+    log: &InspectionLog,
+    plan: &SyncPlan,
     color_images: usize,
     dropped: &BTreeMap<String, usize>,
 ) -> Error {
+    if let Some(message) = plan.unregistered_depth_error(&log.topics) {
+        return Error::Log {
+            path: path.to_path_buf(),
+            message,
+        };
+    }
     let why: Vec<String> = dropped.iter().map(|(k, v)| format!("{k} {v}")).collect();
     Error::Log {
         path: path.to_path_buf(),
