@@ -151,7 +151,13 @@ fn a_growing_log_fuses_to_the_map_of_the_finished_log() {
     assert!(chunks.len() > 10, "{} chunks", chunks.len());
     let finished_log = d.join("finished.mcap");
     std::fs::write(&finished_log, &bytes).unwrap();
-    let want = plain(d, &finished_log, "plain.surfmap", &[]);
+    let plain_stats = d.join("plain.json");
+    let want = plain(
+        d,
+        &finished_log,
+        "plain.surfmap",
+        &["--stats", plain_stats.to_str().unwrap()],
+    );
     let frames = want.frames().len();
     assert!(frames >= 6 && want.len() > 100, "{frames} frames");
 
@@ -223,6 +229,11 @@ fn a_growing_log_fuses_to_the_map_of_the_finished_log() {
     assert!(s["snapshots"].as_u64().unwrap() >= 1, "{}", s["snapshots"]);
     assert!(s.get("truncated").is_none(), "{}", s["truncated"]);
     assert!(s["same_pixel"].is_object(), "the sweep has labels");
+    // the frames are numbered as a plain `fuse` of the finished log numbers them
+    assert_indices_increase(&s, "followed while written");
+    let plain_stats: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&plain_stats).unwrap()).unwrap();
+    assert_eq!(frame_indices(&s), frame_indices(&plain_stats));
     // the reads went on from where the last one stopped: every byte of the log once, and at
     // each read at most the record the file ended in again (a read from the start each time
     // would take the sum of the lengths at the reads); the second passes, one per batch of
@@ -467,15 +478,53 @@ fn split_finished_sweep(d: &Path, parts: usize) -> (PathBuf, usize, SurfelMap) {
     (bag, files, want)
 }
 
+/// The `index` of each frame in the `--stats` `s`, in the order they are listed.
+fn frame_indices(s: &serde_json::Value) -> Vec<u64> {
+    s["frames"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["index"].as_u64().unwrap())
+        .collect()
+}
+
+/// Assert that the frames of the `--stats` `s` have indices that increase (so none is
+/// reported twice), and that the same-pixel comparison's frames are among them.
+fn assert_indices_increase(s: &serde_json::Value, what: &str) {
+    let indices = frame_indices(s);
+    assert!(!indices.is_empty(), "{what}: no frame");
+    assert!(
+        indices.windows(2).all(|w| w[0] < w[1]),
+        "{what}: frame indices {indices:?} do not increase"
+    );
+    if let Some(per_frame) = s["same_pixel"]["per_frame"].as_array() {
+        for f in per_frame {
+            let i = f["index"].as_u64().unwrap();
+            assert!(indices.contains(&i), "{what}: same-pixel frame {i}");
+        }
+    }
+}
+
 /// The oldest file deleted at a split, as `--max-bag-files 2` deletes it, after the follower
 /// read it: nothing fused is lost, the deletion is said, and the map is the map of the whole
-/// recording, more than a plain `fuse` of the bag as it is left gives.
+/// recording, more than a plain `fuse` of the bag as it is left gives. The frames' indices go
+/// on over the deleted files: they are the plain `fuse`'s of the whole recording.
 #[test]
 fn a_bag_folder_whose_oldest_files_are_deleted_while_followed_keeps_what_was_fused() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let (bag, files, want) = split_finished_sweep(d, 4);
+    let whole = d.join("whole.json");
+    plain(
+        d,
+        &bag,
+        "whole.surfmap",
+        &["--stats", whole.to_str().unwrap()],
+    );
+    let whole: serde_json::Value = serde_json::from_slice(&std::fs::read(&whole).unwrap()).unwrap();
     let (got, stdout, s) = follow_as_rosbag2(d, &bag, files, 2, false);
+    assert_indices_increase(&s, "--max-bag-files 2");
+    assert_eq!(frame_indices(&s), frame_indices(&whole));
     assert!(stdout.contains("ended as the bag was closed"), "{stdout}");
     assert!(
         stdout.contains("deleted while followed: live_0.mcap, live_1.mcap"),
@@ -509,6 +558,7 @@ fn a_bag_folder_whose_files_are_deleted_as_they_close_is_followed_to_its_end() {
     let d = dir.path();
     let (bag, files, want) = split_finished_sweep(d, 3);
     let (got, stdout, s) = follow_as_rosbag2(d, &bag, files, 1, false);
+    assert_indices_increase(&s, "--max-bag-files 1");
     assert!(stdout.contains("ended as the bag was closed"), "{stdout}");
     assert!(
         stdout.contains("deleted while followed: live_0.mcap, live_1.mcap"),

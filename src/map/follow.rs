@@ -46,7 +46,9 @@
 //! `fuse` of the bag as it is left gives). A file deleted while a read or a batch's second pass
 //! reads it is no error: the batch leaves the map as it was ([`fuse_plan`]) and the files left
 //! are read at the next look. The deleted files are reported ([`FollowReport::deleted_files`]).
-//! After a deletion the frames' `index` counts from the files that are left.
+//! A frame's [`FrameReport::index`] counts the frames planned over the whole run, those of the
+//! deleted files among them (the plan of the files that are left numbers its frames from 0
+//! again): no index is reported twice.
 //!
 //! [`fuse_log`]: super::fuse::fuse_log
 
@@ -215,13 +217,15 @@ fn decided(plan: &SyncPlan, decided_until_ns: Option<i64>, last: bool) -> (SyncP
 }
 
 /// Fuse `batch` of `log` into `map` and add it to `fused`; `planned` counts the frames planned
-/// so far. The frames fused, or 0 for an empty batch.
+/// so far, in all the batches, and the batch's frames are numbered on from there
+/// ([`FrameReport::index`]: their plan's index starts again at 0 once a deleted file changed the
+/// log). The frames fused, or 0 for an empty batch.
 #[allow(clippy::too_many_arguments)]
 fn fuse_batch(
     map: &mut SurfelMap,
     path: &Path,
     log: &InspectionLog,
-    batch: &SyncPlan,
+    mut batch: SyncPlan,
     run: &FuseRun,
     inputs: &FuseInputs<'_>,
     fused: &mut PlanFused,
@@ -232,7 +236,10 @@ fn fuse_batch(
         return Ok(0);
     }
     let before = *planned;
-    let r = fuse_plan(map, path, log, batch, run, inputs, |f, n| {
+    for (k, f) in batch.frames.iter_mut().enumerate() {
+        f.index = before + k;
+    }
+    let r = fuse_plan(map, path, log, &batch, run, inputs, |f, n| {
         on_frame(f, before + n)
     })?;
     *planned += batch.frames.len();
@@ -288,7 +295,7 @@ pub fn follow_log(
     // the frames planned so far, in all the batches
     let mut planned = 0;
     let mut fuse =
-        |map: &mut SurfelMap, log: &InspectionLog, batch: &SyncPlan, fused: &mut PlanFused| {
+        |map: &mut SurfelMap, log: &InspectionLog, batch: SyncPlan, fused: &mut PlanFused| {
             fuse_batch(
                 map,
                 path,
@@ -329,7 +336,7 @@ pub fn follow_log(
                     // a whole bag folder not closed is between two files: nothing is decided
                     if log.truncated.is_some() || closed {
                         let (batch, until) = decided(&plan, decided_until, closed);
-                        match fuse(map, &log, &batch, &mut fused) {
+                        match fuse(map, &log, batch, &mut fused) {
                             Ok(n) => {
                                 decided_until = until;
                                 since_snapshot += n;
@@ -384,7 +391,7 @@ pub fn follow_log(
     } else {
         // ended on the idle timeout: what the cut held back is final now
         let (batch, _) = decided(&plan, decided_until, true);
-        let last = fuse(map, &log, &batch, &mut fused);
+        let last = fuse(map, &log, batch, &mut fused);
         match last {
             Ok(_) => (log, plan),
             // a file deleted since the last read: the files that are left, read again
@@ -392,7 +399,7 @@ pub fn follow_log(
                 let log = growing.read()?;
                 let plan = log.synchronise(&sync)?;
                 let (batch, _) = decided(&plan, decided_until, true);
-                fuse(map, &log, &batch, &mut fused)?;
+                fuse(map, &log, batch, &mut fused)?;
                 (log, plan)
             }
             Err(e) => return Err(e),

@@ -52,7 +52,13 @@ pub struct FuseOptions {
 /// Statistics of one fused frame.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct FrameReport {
-    /// Position in the log's synchronised frames.
+    /// Position of the frame among the run's planned frames (synchronised, in stamp order:
+    /// 0, 1, ...). For [`fuse_log`] its index in the log's [`SyncPlan`]; when following a
+    /// recording ([`super::follow`]), among all the frames planned while it was followed, the
+    /// frames of files deleted in the meantime (rosbag2's `--max-bag-files`) counted too, so
+    /// that it is unique and increases over the run (and is `fuse_log`'s of the finished log
+    /// when no file was deleted). A planned frame dropped as `nothing_classified` has no
+    /// report but keeps its index: the indices of the fused frames may have gaps.
     pub index: usize,
     /// Colour stamp, ns.
     pub stamp_ns: i64,

@@ -165,7 +165,9 @@ impl PixelCounts {
 /// One frame's figures in the comparison.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct FrameComparison {
-    /// The caller's index of the frame (`fuse`: its position among the log's synchronised frames).
+    /// The caller's index of the frame (`fuse`: its [`FrameReport::index`]).
+    ///
+    /// [`FrameReport::index`]: super::fuse::FrameReport::index
     pub index: usize,
     /// Its pixel counts.
     pub counts: PixelCounts,
