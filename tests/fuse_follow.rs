@@ -407,6 +407,52 @@ fn follow_as_rosbag2(
     keep: usize,
     metadata_first: bool,
 ) -> (SurfelMap, String, serde_json::Value) {
+    let recorder = Recorder {
+        keep,
+        metadata_first,
+        compress_files: false,
+    };
+    let stdout = finished(record_as_rosbag2(dir, bag, files, recorder));
+    let stats = std::fs::read(dir.join("live.json")).unwrap();
+    let s = serde_json::from_slice(&stats).unwrap();
+    (
+        SurfelMap::read(&dir.join("live.surfmap")).unwrap(),
+        stdout,
+        s,
+    )
+}
+
+/// How [`record_as_rosbag2`] records.
+#[derive(Clone, Copy)]
+struct Recorder {
+    /// `--max-bag-files keep`.
+    keep: usize,
+    /// metadata.yaml before the last file's last chunk and footer.
+    metadata_first: bool,
+    /// `--compression-mode file --compression-format zstd`: each file, once closed, is
+    /// compressed to `X.mcap.zstd` and `X.mcap` removed, the last one too before metadata.yaml
+    /// is written (which lists the compressed files, `compression_mode: FILE`), as
+    /// ros2/rosbag2's `SequentialCompressionWriter` does (`split_bagfile` queues the closed file,
+    /// `compress_file` writes the `.zstd` then removes the file, `reset` compresses the last one
+    /// and then writes the metadata; read at 028f859; `ZstdCompressor::compress_uri` at
+    /// 08cb768, one zstd frame at level 1).
+    compress_files: bool,
+}
+
+/// The recording of [`follow_as_rosbag2`] as `recorder` makes it, written while `surfmap fuse
+/// --follow` follows it (`--stats` to `live.json`, the map to `live.surfmap` of `dir`); the
+/// follower, not waited for.
+fn record_as_rosbag2(
+    dir: &Path,
+    bag: &Path,
+    files: usize,
+    recorder: Recorder,
+) -> std::process::Child {
+    let Recorder {
+        keep,
+        metadata_first,
+        compress_files,
+    } = recorder;
     let live = dir.join("live");
     let out = dir.join("live.surfmap");
     let stats = dir.join("live.json");
@@ -418,6 +464,13 @@ fn follow_as_rosbag2(
     );
     std::fs::create_dir(&live).unwrap();
     let name = |k: usize| live.join(format!("live_{k}.mcap"));
+    let compress = |file: &Path| {
+        let bytes = std::fs::read(file).unwrap();
+        let mut to = file.as_os_str().to_owned();
+        to.push(".zstd");
+        std::fs::write(to, zstd::bulk::compress(&bytes, 1).unwrap()).unwrap();
+        std::fs::remove_file(file).unwrap();
+    };
     for k in 0..files {
         let bytes = std::fs::read(bag.join(format!("finished_{k}.mcap"))).unwrap();
         // what of a file is on disk before it is closed: the chunks before its last one
@@ -429,10 +482,16 @@ fn follow_as_rosbag2(
         if k + 1 < files {
             append(&name(k + 1), &[]);
             std::thread::sleep(Duration::from_millis(150));
-            child = still_following(child, "at a split");
+            // (the first file compressed ends a follower of a file-compressed bag)
+            if k == 0 || !compress_files {
+                child = still_following(child, "at a split");
+            }
             append(&name(k), &bytes[open_part..]);
             if k + 2 > keep {
                 std::fs::remove_file(name(k + 1 - keep)).unwrap();
+            }
+            if compress_files {
+                compress(&name(k));
             }
             std::thread::sleep(Duration::from_millis(100));
         } else {
@@ -442,6 +501,12 @@ fn follow_as_rosbag2(
             for gone in 0..files.saturating_sub(keep) {
                 yaml = yaml.replace(&format!("    - live_{gone}.mcap\n"), "");
             }
+            if compress_files {
+                yaml = yaml
+                    .replace(".mcap\n", ".mcap.zstd\n")
+                    .replace("compression_format: \"\"", "compression_format: zstd")
+                    .replace("compression_mode: \"\"", "compression_mode: FILE");
+            }
             if metadata_first {
                 std::fs::write(live.join("metadata.yaml"), yaml).unwrap();
                 std::thread::sleep(Duration::from_millis(300));
@@ -449,13 +514,14 @@ fn follow_as_rosbag2(
                 append(&name(k), &bytes[open_part..]);
             } else {
                 append(&name(k), &bytes[open_part..]);
+                if compress_files {
+                    compress(&name(k));
+                }
                 std::fs::write(live.join("metadata.yaml"), yaml).unwrap();
             }
         }
     }
-    let stdout = finished(child);
-    let s = serde_json::from_slice(&std::fs::read(&stats).unwrap()).unwrap();
-    (SurfelMap::read(&out).unwrap(), stdout, s)
+    child
 }
 
 /// The finished sweep split into `parts` uncompressed files of 64 KiB chunks with metadata, as a
@@ -575,6 +641,98 @@ fn a_bag_folder_whose_files_are_deleted_as_they_close_is_followed_to_its_end() {
     }
     let left = plain(d, &d.join("live"), "left.surfmap", &[]);
     assert!(left.frames().len() < got.frames().len());
+}
+
+/// A bag recorded with `ros2 bag record --compression-mode file` ([`Recorder::compress_files`]):
+/// each closed split is replaced by `X.mcap.zstd`, which surfmap does not read. Following it
+/// ends at the first compressed split with a one-line error naming it and saying so, rather
+/// than taking the uncompressed file for one the recorder deleted, and nothing is written (no
+/// snapshot was due); a plain `fuse` of the closed bag refuses it, and so it does of a killed
+/// recording (compressed splits, the last file not, no metadata.yaml) instead of fusing the
+/// last file alone.
+#[test]
+fn a_bag_folder_compressed_file_by_file_is_a_one_line_error_naming_the_split() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (bag, files, _) = split_finished_sweep(d, 3);
+    let recorder = Recorder {
+        keep: files,
+        metadata_first: false,
+        compress_files: true,
+    };
+    let done = record_as_rosbag2(d, &bag, files, recorder)
+        .wait_with_output()
+        .unwrap();
+    let (stdout, err) = (
+        String::from_utf8_lossy(&done.stdout),
+        String::from_utf8_lossy(&done.stderr),
+    );
+    assert_eq!(done.status.code(), Some(2), "{stdout}{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    let live = d.join("live");
+    let first = live.join("live_0.mcap.zstd");
+    let names_it = |err: &str| {
+        err.contains(&format!("{}: ", first.display()))
+            && err.contains("compressed file by file")
+            && err.contains("are not read")
+    };
+    assert!(names_it(&err), "{err}");
+    assert!(
+        !format!("{stdout}{err}").contains("deleted"),
+        "{stdout}{err}"
+    );
+    // `cargo test --test fuse_follow -- --nocapture` prints it
+    eprintln!(
+        "following a bag compressed file by file: {}",
+        err.trim_end()
+    );
+    assert!(!d.join("live.surfmap").exists(), "a map was written");
+    // the bag left is as rosbag2 leaves it: the compressed splits and the metadata
+    let mut left: Vec<String> = std::fs::read_dir(&live)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    left.sort();
+    assert_eq!(
+        left,
+        [
+            "live_0.mcap.zstd",
+            "live_1.mcap.zstd",
+            "live_2.mcap.zstd",
+            "metadata.yaml"
+        ]
+    );
+    let yaml = std::fs::read_to_string(live.join("metadata.yaml")).unwrap();
+    assert!(yaml.contains("    - live_2.mcap.zstd\n") && yaml.contains("compression_mode: FILE"));
+    for k in 0..files {
+        let split = std::fs::File::open(live.join(format!("live_{k}.mcap.zstd"))).unwrap();
+        let original = std::fs::read(bag.join(format!("finished_{k}.mcap"))).unwrap();
+        assert!(zstd::decode_all(split).unwrap() == original, "split {k}");
+    }
+
+    let (model, light) = (d.join("model.json"), d.join("light.json"));
+    let plain_out = d.join("refused.surfmap");
+    let plain_args = fuse_args(
+        live.to_str().unwrap(),
+        model.to_str().unwrap(),
+        light.to_str().unwrap(),
+        plain_out.to_str().unwrap(),
+    );
+    let (code, err) = run_surfmap(&plain_args);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("metadata.yaml: the bag is compressed file by file (compression_mode FILE)"),
+        "{err}"
+    );
+    // killed while the last file was recorded: it is not compressed, there is no metadata
+    std::fs::remove_file(live.join("metadata.yaml")).unwrap();
+    std::fs::remove_file(live.join("live_2.mcap.zstd")).unwrap();
+    std::fs::copy(bag.join("finished_2.mcap"), live.join("live_2.mcap")).unwrap();
+    let (code, err) = run_surfmap(&plain_args);
+    assert_eq!(code, 2, "{err}");
+    assert!(names_it(&err), "{err}");
+    assert!(!plain_out.exists(), "a map was written");
 }
 
 #[test]

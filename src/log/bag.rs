@@ -7,7 +7,9 @@
 //! `_` of the name (`run_0.mcap`, `run_1.mcap`, …, `run_10.mcap`), or the number before the first
 //! `_` of a name ending in the time the file was opened (`0_run_2026_01_01-11_59_58.mcap`, as
 //! rosbag2 names files since ros2/rosbag2 PR #2265). Errors of the MCAP stream name the file
-//! inside the folder and count the messages read from that file.
+//! inside the folder and count the messages read from that file. A bag compressed file by file
+//! (`--compression-mode file`: `X.mcap.zstd` splits) is refused with what to do, by its
+//! metadata or, without it, by its first compressed split.
 
 use std::fs::File;
 use std::io::BufReader;
@@ -71,12 +73,10 @@ pub fn metadata_files(text: &str) -> std::result::Result<Vec<String>, String> {
     }
     if let Some(mode) = value("compression_mode") {
         if mode.eq_ignore_ascii_case("file") {
-            return Err(
-                "the bag is compressed file by file (compression_mode FILE); decompress its \
-                 files first (`ros2 bag decompress`, or zstd -d), or record with message or \
-                 MCAP chunk compression"
-                    .into(),
-            );
+            return Err(format!(
+                "the bag is compressed file by file (compression_mode FILE), which surfmap does \
+                 not read: {FILE_COMPRESSION_FIX}"
+            ));
         }
     }
     let mut lines = text.lines();
@@ -120,11 +120,38 @@ pub fn metadata_files(text: &str) -> std::result::Result<Vec<String>, String> {
         if !n.ends_with(".mcap") {
             return Err(format!(
                 "relative_file_paths: '{n}' is not an MCAP file (surfmap reads MCAP bags; \
-                 a '.zstd' file is compressed file by file: decompress it first)"
+                 a '.zstd' file is compressed file by file: {FILE_COMPRESSION_FIX})"
             ));
         }
     }
     Ok(names)
+}
+
+/// What to do with a bag compressed file by file (ros2/rosbag2 issues #1626, #1533).
+const FILE_COMPRESSION_FIX: &str = "convert the closed bag to an uncompressed one (`ros2 bag \
+     convert -i BAG -o out.yaml`, out.yaml's `output_bags` without compression), or record with \
+     MCAP chunk compression (`ros2 bag record -s mcap --storage-config-file` with `compression: \
+     Zstd`)";
+
+/// The error of a bag folder `dir` holding a split compressed file by file, when `names` (of
+/// its files) has one: `X.mcap.zstd`, by which `ros2 bag record --compression-mode file`
+/// replaces each split `X.mcap` once it is closed (ros2/rosbag2
+/// `rosbag2_compression/src/rosbag2_compression/sequential_compression_writer.cpp`,
+/// `compress_file`, read at 028f859). Such splits are not read; the error names the first in
+/// split order.
+pub(crate) fn file_compressed_split(dir: &Path, names: &[String]) -> Option<Error> {
+    let first = names
+        .iter()
+        .filter_map(|n| n.strip_suffix(".zstd").filter(|m| m.ends_with(".mcap")))
+        .min_by_key(|m| (split_index(m), m.to_string()))?;
+    Some(Error::invalid_file(
+        dir.join(format!("{first}.zstd")),
+        format!(
+            "a split compressed file by file (`ros2 bag record --compression-mode file` replaces \
+             each closed X.mcap by X.mcap.zstd): file-compressed splits are not read; \
+             {FILE_COMPRESSION_FIX}"
+        ),
+    ))
 }
 
 /// `"x"` or `'x'` without its quotes.
@@ -137,15 +164,21 @@ fn unquote(s: &str) -> &str {
     s
 }
 
-/// The `.mcap` files of a folder without metadata, by split index then name.
+/// The `.mcap` files of a folder without metadata, by split index then name; an error when it
+/// holds a split compressed file by file ([`file_compressed_split`]).
 fn folder_mcap_files(dir: &Path) -> Result<Vec<String>> {
-    let mut names = Vec::new();
+    let (mut names, mut others) = (Vec::new(), Vec::new());
     for entry in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
         let entry = entry.map_err(|e| Error::io(dir, e))?;
         let name = entry.file_name().to_string_lossy().to_string();
         if name.ends_with(".mcap") && entry.path().is_file() {
             names.push(name);
+        } else {
+            others.push(name);
         }
+    }
+    if let Some(e) = file_compressed_split(dir, &others) {
+        return Err(e);
     }
     if names.is_empty() {
         return Err(Error::invalid_file(
@@ -391,6 +424,22 @@ mod tests {
         // the list may stand at the key's own indentation (YAML allows it)
         let flush = "x:\n  relative_file_paths:\n  - b_0.mcap\n  - b_1.mcap\n  duration: 1\n";
         assert_eq!(metadata_files(flush).unwrap(), vec!["b_0.mcap", "b_1.mcap"]);
+    }
+
+    #[test]
+    fn the_first_split_compressed_file_by_file_is_named() {
+        let dir = Path::new("bag");
+        let names = |n: &[&str]| n.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        let none = names(&["metadata.yaml", "notes.zstd", "bag_3.mcap.tmp"]);
+        assert!(file_compressed_split(dir, &none).is_none());
+        // by split index, not by name: bag_2 before bag_10
+        let two = names(&["bag_10.mcap.zstd", "metadata.yaml", "bag_2.mcap.zstd"]);
+        let e = file_compressed_split(dir, &two).unwrap().to_string();
+        assert!(
+            e.starts_with("bag/bag_2.mcap.zstd: a split compressed file by file"),
+            "{e}"
+        );
+        assert!(e.contains("file-compressed splits are not read"), "{e}");
     }
 
     #[test]

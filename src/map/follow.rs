@@ -50,6 +50,16 @@
 //! deleted files among them (the plan of the files that are left numbers its frames from 0
 //! again): no index is reported twice.
 //!
+//! A bag recorded with `ros2 bag record --compression-mode file` is not followed: rosbag2's
+//! `SequentialCompressionWriter` (`rosbag2_compression/src/rosbag2_compression/
+//! sequential_compression_writer.cpp`, read at 028f859) hands each file it closes at a split
+//! to a compression thread, which writes `X.mcap.zstd` (one zstd frame of the whole file,
+//! `ZstdCompressor::compress_uri`) and then removes `X.mcap`; at the end it compresses the last
+//! file too and only then writes `metadata.yaml` (`compression_mode: FILE`, the `.zstd` names).
+//! The follower would have taken each removed file for one the recorder deleted and gone on
+//! without it (the frames it had not read yet lost), to fail only at `metadata.yaml`; it fails
+//! instead at the first look that sees a `.mcap.zstd` split, with an error naming it.
+//!
 //! [`fuse_log`]: super::fuse::fuse_log
 
 use std::path::{Path, PathBuf};
@@ -145,21 +155,29 @@ impl SeenFiles {
     }
 }
 
-/// Size of the log's files (and whether a bag folder has its metadata), to see it grow.
-fn log_state(path: &Path) -> (u64, bool) {
+/// Size of the log's files (and whether a bag folder has its metadata), to see it grow. Fails
+/// once a bag folder holds a split compressed file by file, which is not read
+/// ([`crate::log::bag::file_compressed_split`]).
+fn log_state(path: &Path) -> Result<(u64, bool)> {
     let size = |p: &Path| std::fs::metadata(p).map_or(0, |m| m.len());
     if !path.is_dir() {
-        return (size(path), false);
+        return Ok((size(path), false));
     }
-    let mut total = 0;
+    let (mut total, mut others) = (0, Vec::new());
     if let Ok(entries) = std::fs::read_dir(path) {
         for e in entries.flatten() {
-            if e.file_name().to_string_lossy().ends_with(".mcap") {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if name.ends_with(".mcap") {
                 total += size(&e.path());
+            } else {
+                others.push(name);
             }
         }
     }
-    (total, path.join("metadata.yaml").is_file())
+    if let Some(e) = crate::log::bag::file_compressed_split(path, &others) {
+        return Err(e);
+    }
+    Ok((total, path.join("metadata.yaml").is_file()))
 }
 
 /// True once the log can be read: its file (for a bag folder, the last of its files) has at
@@ -309,7 +327,7 @@ pub fn follow_log(
             )
         };
     loop {
-        let state = log_state(path);
+        let state = log_state(path)?;
         if seen != Some(state) {
             seen = Some(state);
             last_growth = Instant::now();
