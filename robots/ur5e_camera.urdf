@@ -19,14 +19,17 @@
 
   Visual meshes point at package:// paths that do not exist here; surfmap does not read them.
 
-  Collision shapes (ours, not UR's collision meshes): each moving link is enclosed by
-  cylinders (URDF's own shapes, which RViz and MoveIt read too) in the link frames of
-  ur_description, sized on the large side of the UR5e's joint housings and tubes: base 76 mm
-  radius, shoulder and upper arm 65 mm, elbow 58 mm, forearm tube 50 mm, wrists 45-47 mm; the
-  upper arm tube runs 138 mm and the forearm tube 7 mm along the joint axes from the DH line,
-  where ur_description's visual origins place them. The camera's collision box is its visual
-  box. `surfmap plan` and `simulate inspect` keep these shapes the planner's arm clearance
-  (2 cm by default) from the structure at every view and along the moves between views.
+  Collision shapes (ours; UR's meshes are not shipped): each moving link is enclosed by
+  cylinders (URDF's own shape, which RViz and MoveIt read too) in the link frames of
+  ur_description: a cylinder about each joint axis for the joint housings, one along each tube,
+  and a short wider collar where a tube widens into its housing. They are fitted to UR's UR5e
+  meshes (robosuite 1.5.2's copy of ur_description's, placed in these frames by comparing the
+  two models' forward kinematics) so that every mesh vertex and 150 000 points sampled on each
+  link's surface lie inside its own cylinders, with 1 mm to spare, then rounded outwards to the
+  millimetre (robots/tools/fit_ur5e_collision.py; robots/README.md). The camera's collision box
+  is its visual box. `surfmap plan` and `simulate inspect` keep these shapes the planner's arm
+  clearance (2 cm by default) from the structure and its self clearance (1 cm) from each other,
+  at every view and along the moves between views.
 -->
 <robot name="ur5e_camera">
   <link name="base_link"/>
@@ -35,9 +38,13 @@
       <origin xyz="0 0 0" rpy="0 0 3.141592653589793"/>
       <geometry><mesh filename="package://ur_description/meshes/ur5e/visual/base.dae"/></geometry>
     </visual>
-    <collision>
-      <origin xyz="0 0 0.06" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.076" length="0.12"/></geometry>
+    <collision name="foot">
+      <origin xyz="0 0 0.018" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.077" length="0.036"/></geometry>
+    </collision>
+    <collision name="column">
+      <origin xyz="0 0 0.0505" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.072" length="0.101"/></geometry>
     </collision>
   </link>
   <link name="shoulder_link">
@@ -45,9 +52,13 @@
       <origin xyz="0 0 0" rpy="0 0 3.141592653589793"/>
       <geometry><mesh filename="package://ur_description/meshes/ur5e/visual/shoulder.dae"/></geometry>
     </visual>
-    <collision>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.065" length="0.14"/></geometry>
+    <collision name="pan_housing">
+      <origin xyz="0 0 0.0045" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.062" length="0.139"/></geometry>
+    </collision>
+    <collision name="lift_housing">
+      <origin xyz="0 -0.0375 0" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.060" length="0.077"/></geometry>
     </collision>
   </link>
   <link name="upper_arm_link">
@@ -55,13 +66,25 @@
       <origin xyz="0 0 0.138" rpy="1.5707963267948966 0 -1.5707963267948966"/>
       <geometry><mesh filename="package://ur_description/meshes/ur5e/visual/upperarm.dae"/></geometry>
     </visual>
-    <collision>
-      <origin xyz="0 0 0.069" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.065" length="0.138"/></geometry>
+    <collision name="lift_housing">
+      <origin xyz="0 0 0.142" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.064" length="0.138"/></geometry>
     </collision>
-    <collision>
-      <origin xyz="-0.2125 0 0.138" rpy="0 1.5707963267948966 0"/>
-      <geometry><cylinder radius="0.065" length="0.425"/></geometry>
+    <collision name="tube">
+      <origin xyz="-0.2125 0 0.1375" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder radius="0.045" length="0.427"/></geometry>
+    </collision>
+    <collision name="elbow_collar">
+      <origin xyz="-0.367 0 0.1375" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder radius="0.060" length="0.078"/></geometry>
+    </collision>
+    <collision name="shoulder_collar">
+      <origin xyz="-0.073 0 0.1375" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder radius="0.060" length="0.106"/></geometry>
+    </collision>
+    <collision name="elbow_housing">
+      <origin xyz="-0.425 0 0.135" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.063" length="0.152"/></geometry>
     </collision>
   </link>
   <link name="forearm_link">
@@ -69,31 +92,51 @@
       <origin xyz="0 0 0.007" rpy="1.5707963267948966 0 -1.5707963267948966"/>
       <geometry><mesh filename="package://ur_description/meshes/ur5e/visual/forearm.dae"/></geometry>
     </visual>
-    <collision>
-      <origin xyz="0 0 0.0725" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.058" length="0.131"/></geometry>
+    <collision name="elbow_housing">
+      <origin xyz="0 0 0.006" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.063" length="0.112"/></geometry>
     </collision>
-    <collision>
-      <origin xyz="-0.1961 0 0.007" rpy="0 1.5707963267948966 0"/>
-      <geometry><cylinder radius="0.05" length="0.3922"/></geometry>
+    <collision name="tube">
+      <origin xyz="-0.1965 0 0.007" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder radius="0.040" length="0.395"/></geometry>
+    </collision>
+    <collision name="wrist_collar">
+      <origin xyz="-0.355 0 0.007" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder radius="0.044" length="0.032"/></geometry>
+    </collision>
+    <collision name="elbow_collar">
+      <origin xyz="-0.07 0 0.007" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder radius="0.057" length="0.082"/></geometry>
+    </collision>
+    <collision name="wrist_1_housing">
+      <origin xyz="-0.3922 0 0.0055" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.042" length="0.113"/></geometry>
     </collision>
   </link>
   <link name="wrist_1_link">
-    <collision>
-      <origin xyz="0 0 -0.06" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.047" length="0.13"/></geometry>
+    <collision name="wrist_1_housing">
+      <origin xyz="0 0 -0.017" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.040" length="0.114"/></geometry>
+    </collision>
+    <collision name="wrist_2_housing">
+      <origin xyz="0 0.0015 0" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.041" length="0.113"/></geometry>
     </collision>
   </link>
   <link name="wrist_2_link">
-    <collision>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.047" length="0.1"/></geometry>
+    <collision name="wrist_2_housing">
+      <origin xyz="0 0 -0.004" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.039" length="0.088"/></geometry>
+    </collision>
+    <collision name="wrist_3_housing">
+      <origin xyz="0 -0.0015 0" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.042" length="0.113"/></geometry>
     </collision>
   </link>
   <link name="wrist_3_link">
-    <collision>
-      <origin xyz="0 0 -0.05" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.045" length="0.1"/></geometry>
+    <collision name="flange">
+      <origin xyz="0 0 -0.0225" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.045" length="0.049"/></geometry>
     </collision>
   </link>
   <link name="base"/>

@@ -1,16 +1,16 @@
 //! `surfmap plan` keeps the arm's links clear of each other, not only of the structure. On the
-//! bridge (`maps/bridge_channel.json`) the unchecked planner's views bring the bundled UR5e's
-//! upper arm within 1 cm of its base; checked (`--self-clearance`, 1 cm), every view keeps its
-//! links 1 cm apart. (Not enforced by default: with the bundled cylinders it costs views, README
-//! "The arm's links checked against each other"; unenforced, `plan` warns.) The links' self distance is measured here independently of the planner,
-//! for the pairs of the URDF's collision cylinders that can meet (links at least two moving
-//! joints apart, less the two pairs that are within 1 cm with every joint at 0: the shoulder-lift
-//! housing against the base, which it touches at any configuration, and wrist 1 against wrist
-//! 3): each cylinder placed by FK of its link's own chain, points sampled on its surface every
-//! ≤ 1 mm, and their exact distance from the other solid cylinder. The least of these bounds a
-//! pair's distance from above, and less the samples' spacing (≤ 0.71 mm) from below. (The
-//! camera's box is checked by the planner too, not here: the printed clearance may be less than
-//! the cylinders' but never more.)
+//! bridge (`maps/bridge_channel.json`) the unchecked planner (`--self-clearance 0`, seed 3)
+//! brings the bundled UR5e's links within 1 cm of each other at a view (and `plan` warns of it); by
+//! default (1 cm) every view keeps its links 1 cm apart. The links' self distance is measured
+//! here independently of the planner, for the pairs of the URDF's collision cylinders that can
+//! meet (links at least two moving joints apart, less the one pair within 1 cm with every joint
+//! at 0: the upper arm's shoulder-lift housing against the base's column, 1 mm apart at any
+//! configuration, since the housing turns about its own axis): each cylinder placed by FK of
+//! its link's own chain, points sampled on its surface every ≤ 1 mm, and their exact distance
+//! from the other solid cylinder. The least of these bounds a pair's distance from above, and
+//! less the samples' spacing (≤ 0.71 mm) from below. (The camera's box is checked by the
+//! planner too, not here: the printed clearance may be less than the cylinders' but never
+//! more.)
 
 mod common;
 
@@ -34,7 +34,9 @@ fn root() -> PathBuf {
 }
 
 fn plan(dir: &Path, extra: &[&str]) -> std::process::Output {
-    let mut args = vec!["--candidates", "300"];
+    // seed 3: unchecked, one of its 8 views brings the forearm within 6 mm of wrist 3 (at seed
+    // 1 all 8 keep 11.6 mm with the fitted cylinders)
+    let mut args = vec!["--candidates", "300", "--seed", "3"];
     if !extra.contains(&"--views") {
         args.extend(["--views", "8"]);
     }
@@ -145,18 +147,21 @@ fn cylinders(robot: &RobotModel, q: &JointPositions) -> Vec<Placed> {
 /// least that less the samples' spacing bound `delta`.
 fn self_distance(robot: &RobotModel, q: &JointPositions) -> (f64, f64, String) {
     let cyl = cylinders(robot, q);
-    assert_eq!(cyl.len(), 9, "the bundled URDF's arm cylinders");
+    assert_eq!(cyl.len(), 19, "the bundled URDF's arm cylinders");
     let (mut lower, mut upper) = (f64::INFINITY, f64::INFINITY);
     let mut pairs = 0;
     let mut nearest = String::new();
     for (i, a) in cyl.iter().enumerate() {
         for b in &cyl[i + 1..] {
             let (ba, bb) = (body_of(&a.link), body_of(&b.link));
-            let housing =
-                |s: &Placed| s.link == "upper_arm_link" && (s.length - 0.138).abs() < 1e-9;
-            let exempt = ba.abs_diff(bb) < 2
-                || (ba.min(bb) == 0 && (housing(a) || housing(b)))
-                || (ba.min(bb), ba.max(bb)) == (4, 6);
+            // the upper arm's shoulder-lift housing (138 mm long) and the base's column (101 mm)
+            let is = |s: &Placed, link: &str, length: f64| {
+                s.link == link && (s.length - length).abs() < 1e-9
+            };
+            let reference = |s: &Placed, t: &Placed| {
+                is(s, "upper_arm_link", 0.138) && is(t, "base_link_inertia", 0.101)
+            };
+            let exempt = ba.abs_diff(bb) < 2 || reference(a, b) || reference(b, a);
             if exempt {
                 continue;
             }
@@ -173,9 +178,10 @@ fn self_distance(robot: &RobotModel, q: &JointPositions) -> (f64, f64, String) {
             lower = lower.min(d - a.delta);
         }
     }
-    // at least two joints apart: the base with 7 cylinders, the shoulder with 5, the upper
-    // arm's 2 with 3, the forearm's 2 with 2, wrist 1 with 1 (23), less the 2 within 1 cm at 0
-    assert_eq!(pairs, 21);
+    // at least two joints apart (cylinders per link: base 2, shoulder 2, upper arm 5, forearm 5,
+    // wrists 2, 2, 1): the base's with 15, the shoulder's with 10, the upper arm's with 5, the
+    // forearm's with 3, wrist 1's with 1 (92), less the 1 within 1 cm at 0
+    assert_eq!(pairs, 91);
     (lower.max(0.0), upper, nearest)
 }
 
@@ -210,8 +216,8 @@ fn view_self_distances(dir: &Path, stdout: &str) -> Vec<(f64, f64, f64, String, 
 #[test]
 fn views_keep_the_arms_links_apart_where_the_unchecked_planner_folds_them_together() {
     let free = tempfile::tempdir().unwrap();
-    // the default: measured, not enforced (and warned about)
-    let out = plan(free.path(), &[]);
+    // unchecked: measured, not enforced (and warned about)
+    let out = plan(free.path(), &["--self-clearance", "0"]);
     assert!(
         out.status.success(),
         "{}",
@@ -236,16 +242,10 @@ fn views_keep_the_arms_links_apart_where_the_unchecked_planner_folds_them_togeth
 
     let dir = tempfile::tempdir().unwrap();
     let mcap = dir.path().join("views.mcap");
+    // the default: 1 cm
     let out = plan(
         dir.path(),
-        &[
-            "--self-clearance",
-            "0.01",
-            "--mcap",
-            mcap.to_str().unwrap(),
-            "--start-joints",
-            HOME,
-        ],
+        &["--mcap", mcap.to_str().unwrap(), "--start-joints", HOME],
     );
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(

@@ -88,10 +88,10 @@ pub struct PlannerArgs {
     /// Least distance between the arm's own links, metres: pairs of the URDF's `<collision>`
     /// shapes that can meet (not one rigid body, not joined by one joint, not disabled by
     /// --srdf, not within 1 cm with every joint at 0) keep this far apart at every view and
-    /// along the moves. 0 (the default): measured and reported, not enforced; with the bundled
-    /// UR5e's enclosing cylinders, 0.01 costs views (README "The arm's links checked against
-    /// each other").
-    #[arg(long, default_value_t = 0.0)]
+    /// along the moves (1 cm by default: a margin for the moves between their checked samples,
+    /// README "The arm's links checked against each other"). 0: measured and reported, not
+    /// enforced.
+    #[arg(long, default_value_t = 0.01)]
     pub self_clearance: f64,
     /// The robot's SRDF (MoveIt): its `<disable_collisions>` link pairs are not checked against
     /// each other.

@@ -361,6 +361,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .crediting(m.max_incidence_deg(), fusion_limit),
         None => planner.rules()?.crediting(fusion_limit, fusion_limit),
     };
+    let (arm_rule_m, self_rule_m) = (rules.arm_clearance_m, rules.self_clearance_m);
     let layout = planner.pass_layout(&rules.range)?;
     let sources = planner.candidate_sources(CandidateSources {
         sweep: true,
@@ -643,7 +644,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     s.travel_s,
                     t0.elapsed().as_secs_f64(),
                     if s.move_blocked {
-                        "  move blocked: the camera passes the structure closer than its radius"
+                        blocked_reason(s, arm_rule_m, self_rule_m)
                     } else if s.via_points > 0 {
                         "  via point (the straight move passes through the structure)"
                     } else {
@@ -731,4 +732,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     );
     folder.keep();
     Ok(())
+}
+
+/// Why a move with no clear via point is blocked, from what was measured along its straight
+/// line: the links against each other or against the structure, else the camera.
+fn blocked_reason(s: &StepResult, arm_rule_m: f64, self_rule_m: f64) -> &'static str {
+    if s.move_self_clearance_m.is_some_and(|d| d < self_rule_m) {
+        "  move blocked: the arm's links pass closer to each other than --self-clearance"
+    } else if s.move_arm_clearance_m.is_some_and(|d| d < arm_rule_m) {
+        "  move blocked: the arm's links pass the structure closer than --arm-clearance"
+    } else {
+        "  move blocked: the camera passes the structure closer than its radius"
+    }
 }

@@ -517,7 +517,8 @@ mod tests {
             &crate::robot::mesh::PackageSearch::default(),
         )
         .unwrap();
-        assert_eq!(body.parts().len(), 10);
+        // 19 cylinders and the camera's box
+        assert_eq!(body.parts().len(), 20);
         let arm = ArmReach::new(chain.clone()).with_body(body.clone());
         // a floor 0.3 m below the base, two triangles of 4 m
         let p = |x: f64, y: f64| nalgebra::Point3::new(x, y, -0.3);

@@ -51,7 +51,7 @@ impl Default for RouteOptions {
         RouteOptions {
             clearance_m: 0.06,
             arm_clearance_m: 0.02,
-            self_clearance_m: 0.0,
+            self_clearance_m: 0.01,
             max_step_rad: 0.01,
             via_candidates: 400,
             seed: 1,

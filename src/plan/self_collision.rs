@@ -512,15 +512,16 @@ mod tests {
         let body = ArmBody::of(&robot, &chain, &PackageSearch::default()).unwrap();
         let sc = SelfCollision::new(&body, &chain, &[], 0.01);
         assert!(sc.checked_pairs() > 0);
-        // the shoulder-lift housing touches the base cylinder at every configuration (it turns
-        // about its own axis): exempt, also when the clearance is only measured (0)
+        // the upper arm's shoulder-lift housing is 1 mm from the base's column at every
+        // configuration (it turns about its own axis): exempt, also when the clearance is only
+        // measured (0); the upper arm's other 4 cylinders against the base's 2 are checked
         let measured = SelfCollision::new(&body, &chain, &[], 0.0);
         assert_eq!(measured.exempt(), sc.exempt());
         assert_eq!(measured.checked_pairs(), sc.checked_pairs());
         assert!(sc.exempt().iter().any(|e| e.link1 == "base_link_inertia"
             && e.link2 == "upper_arm_link"
             && matches!(e.reason, ExemptReason::AtReference(d) if d < 1e-3)
-            && (e.shape_pairs, e.of_shape_pairs) == (1, 2)));
+            && (e.shape_pairs, e.of_shape_pairs) == (1, 10)));
         let mut rng = crate::rng::SplitMix64::new(5);
         let (mut near, mut touching) = (0, 0);
         for _ in 0..2000 {

@@ -159,8 +159,8 @@ pub struct VisibilityRules {
     /// ([`super::Reachability::body_clearance`]; arms without collision shapes are not checked).
     pub arm_clearance_m: f64,
     /// Least distance between the arm's own links that can meet, metres
-    /// ([`super::Reachability::self_clearance`]; 0, the default: measured, not enforced — see
-    /// the README's "The arm's links checked against each other" for why).
+    /// ([`super::Reachability::self_clearance`]; 1 cm by default, see the README's "The arm's
+    /// links checked against each other" for why; 0: measured, not enforced).
     pub self_clearance_m: f64,
     /// Surfels a view sees beyond the working range's incidence, up to this angle (degrees),
     /// are *credited* to the view's expected gain ([`Visible::oblique`]): the map fuses pixels
@@ -198,7 +198,7 @@ impl Default for VisibilityRules {
             check_shadow: true,
             camera_radius_m: 0.06,
             arm_clearance_m: 0.02,
-            self_clearance_m: 0.0,
+            self_clearance_m: 0.01,
             credit_max_incidence_deg: WorkingRange::default().max_incidence_deg,
         }
     }
