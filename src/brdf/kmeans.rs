@@ -1,8 +1,7 @@
 //! K-means clustering of fitted BRDF parameters into reflectance classes (paper 2, section
 //! 3.2.4): Lloyd iterations from k-means++ seeding (Arthur & Vassilvitskii 2007), several seeded
 //! restarts, the lowest within-cluster sum of squares kept; clusters are numbered in increasing
-//! order of their centroid's first coordinate so that results are stable. Also the adjusted Rand
-//! index (Hubert & Arabie 1985) to compare a clustering with known regions, and the feature
+//! order of their centroid's first coordinate so that results are stable. Also the feature
 //! vector used for parameters: `(R_s, R_d, ln(1+n_x), ln(1+n_y))`, standardised per feature.
 
 use rayon::prelude::*;
@@ -10,6 +9,9 @@ use rayon::prelude::*;
 use super::ashikhmin_shirley::BrdfParams;
 use crate::error::{Error, Result};
 use crate::rng::SplitMix64;
+
+/// The adjusted Rand index of a clustering against known regions ([`super::rand_index`]).
+pub use super::rand_index::adjusted_rand_index;
 
 /// Settings of K-means.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -233,48 +235,9 @@ pub fn standardise(points: &mut [f64], dim: usize) {
     }
 }
 
-/// The adjusted Rand index of two labellings of the same points (1 = identical up to renaming,
-/// ≈ 0 = chance). Panics if the lengths differ.
-pub fn adjusted_rand_index(a: &[usize], b: &[usize]) -> f64 {
-    assert_eq!(a.len(), b.len(), "labellings of different length");
-    let n = a.len();
-    if n < 2 {
-        return 1.0;
-    }
-    let ka = a.iter().max().map_or(0, |m| m + 1);
-    let kb = b.iter().max().map_or(0, |m| m + 1);
-    let mut table = vec![0u64; ka * kb];
-    for (&x, &y) in a.iter().zip(b) {
-        table[x * kb + y] += 1;
-    }
-    let c2 = |x: u64| (x as f64) * (x as f64 - 1.0) / 2.0;
-    let index: f64 = table.iter().map(|&x| c2(x)).sum();
-    let rows: f64 = (0..ka)
-        .map(|i| c2(table[i * kb..(i + 1) * kb].iter().sum()))
-        .sum();
-    let cols: f64 = (0..kb)
-        .map(|j| c2((0..ka).map(|i| table[i * kb + j]).sum()))
-        .sum();
-    let expected = rows * cols / c2(n as u64);
-    let max = 0.5 * (rows + cols);
-    if (max - expected).abs() < 1e-12 {
-        return 1.0;
-    }
-    (index - expected) / (max - expected)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn ari_of_hand_worked_cases() {
-        assert!((adjusted_rand_index(&[0, 0, 1, 1], &[1, 1, 0, 0]) - 1.0).abs() < 1e-12);
-        // Hand-worked: a = {0,0,0,1,1,1}, b = {0,0,1,1,2,2}: index = 2, rows = 6, cols = 3,
-        // expected = 6·3/15 = 1.2, max = 4.5, ARI = 0.8/3.3.
-        let ari = adjusted_rand_index(&[0, 0, 0, 1, 1, 1], &[0, 0, 1, 1, 2, 2]);
-        assert!((ari - 0.8 / 3.3).abs() < 1e-12, "{ari}");
-    }
 
     #[test]
     fn separates_well_separated_blobs() {

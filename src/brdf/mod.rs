@@ -3,7 +3,8 @@
 //! model ([`ashikhmin_shirley`]) fitted per point by bounded nonlinear least squares ([`fit`],
 //! [`joint`], [`point`]) — per pixel of a stack ([`image_fit`]) or per surfel of a map
 //! ([`surfel`], on [`fit_samples`]) — K-means reflectance classes ([`kmeans`], [`classes`]), the output folder
-//! of `surfmap brdf` ([`outputs`]) and the comparison with simulated truth ([`truth`]).
+//! of `surfmap brdf` ([`outputs`]) and the comparison with simulated truth ([`truth`], with the
+//! (adjusted) Rand index of [`rand_index`]).
 
 pub mod ashikhmin_shirley;
 pub mod classes;
@@ -14,6 +15,7 @@ pub mod kmeans;
 pub mod outputs;
 pub mod photometric_stereo;
 pub mod point;
+pub mod rand_index;
 pub mod stack;
 pub mod surfel;
 #[cfg(test)]

@@ -1,7 +1,14 @@
 //! Comparison of a stack fit with the truth written by the stack simulator
 //! ([`crate::sim::stack`]): angular normal error, per-region relative errors of `R_s, R_d, n_x,
-//! n_y` (medians and 90th percentiles over the region's fitted pixels) and the adjusted Rand
-//! index of the K-means classes against the simulated regions.
+//! n_y` (medians and 90th percentiles over the region's fitted pixels) and the agreement of the
+//! K-means classes with the simulated regions over the pixels that have both
+//! ([`super::rand_index`]): the adjusted Rand index, the plain Rand index and the share of the
+//! pixels in the largest class. When those pixels have a single true region (a stack of one
+//! material, `simulate stack --regions 1`) the adjusted Rand index is not reported (`null`, with
+//! [`TruthComparison::adjusted_rand_index_reason`] saying why): its formula is then defined but
+//! gives exactly 0 for any split into two or more classes and 1 for one class, so it says nothing
+//! about how the classes split the material; the Rand index (the fraction of pixel pairs in the
+//! same class) and the largest class's share still do, and are 1 for a single class.
 
 use std::path::Path;
 
@@ -9,7 +16,7 @@ use serde::{Deserialize, Serialize};
 
 use super::classes::{ClassMap, NO_CLASS};
 use super::image_fit::StackFit;
-use super::kmeans::adjusted_rand_index;
+use super::rand_index::PairCounts;
 use crate::error::{Error, Result};
 
 /// Region value of pixels without a sample in the truth.
@@ -128,8 +135,50 @@ pub struct TruthComparison {
     pub normal_error_deg: Spread,
     /// Per region.
     pub regions: Vec<RegionAccuracy>,
-    /// Adjusted Rand index of the classes against the regions (over pixels with both).
+    /// Adjusted Rand index of the classes against the regions (over pixels with both); `None`
+    /// when there are no such pixels or they have a single region
+    /// ([`Self::adjusted_rand_index_reason`]).
     pub adjusted_rand_index: Option<f64>,
+    /// Why [`Self::adjusted_rand_index`] is `None` (`None` when it is given).
+    #[serde(default)]
+    pub adjusted_rand_index_reason: Option<String>,
+    /// Rand index of the classes against the regions: the fraction of pairs of pixels (with both)
+    /// that are in the same class and region or in different ones; for a single region, the
+    /// fraction of pairs in the same class. `None` when no pixel has both.
+    #[serde(default)]
+    pub rand_index: Option<f64>,
+    /// Fraction of the pixels with a class and a region that are in the most populous class.
+    #[serde(default)]
+    pub largest_class_fraction: Option<f64>,
+}
+
+/// The adjusted Rand index, or why it is not given, from the pair counts of the classes
+/// against the regions (`None`: no pixel has both).
+fn adjusted_or_reason(
+    classes_given: bool,
+    pairs: Option<&PairCounts>,
+) -> (Option<f64>, Option<String>) {
+    let Some(p) = pairs else {
+        let reason = if classes_given {
+            "no classified pixel has a region in the truth"
+        } else {
+            "no classes to compare"
+        };
+        return (None, Some(reason.into()));
+    };
+    if p.clusters_b < 2 {
+        return (
+            None,
+            Some(format!(
+                "the truth has a single region over the {} classified pixels, which are in {} \
+                 class(es): the adjusted Rand index is then 0 for any split into 2 or more classes \
+                 and 1 for a single class, whatever the split; see rand_index and \
+                 largest_class_fraction",
+                p.points, p.clusters_a
+            )),
+        );
+    }
+    (Some(p.adjusted_rand_index()), None)
 }
 
 /// Compare `fit` (and its classes) with `truth`.
@@ -199,10 +248,138 @@ pub fn compare(
             ny_rel_error: spread(&mut e[3]),
         })
         .collect();
+    let pairs = (!la.is_empty()).then(|| PairCounts::new(&la, &lb));
+    let (adjusted_rand_index, adjusted_rand_index_reason) =
+        adjusted_or_reason(classes.is_some(), pairs.as_ref());
     Ok(TruthComparison {
         pixels_compared: compared,
         normal_error_deg: spread(&mut normal_err),
         regions,
-        adjusted_rand_index: (!la.is_empty()).then(|| adjusted_rand_index(&la, &lb)),
+        adjusted_rand_index,
+        adjusted_rand_index_reason,
+        rand_index: pairs.map(|p| p.rand_index()),
+        largest_class_fraction: pairs.map(|p| p.largest_a as f64 / p.points as f64),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::brdf::ashikhmin_shirley::BrdfParams;
+    use crate::brdf::fit::BrdfFit;
+    use crate::brdf::point::PointFit;
+
+    const P: [f32; 4] = [0.2, 0.3, 15.0, 45.0];
+
+    /// A 4×2 fit with every pixel fitted at the truth `P`, facing the camera.
+    fn fit() -> StackFit {
+        let point = PointFit {
+            normal: nalgebra::Vector3::new(0.0, 0.0, -1.0),
+            albedo: 0.3,
+            fit: BrdfFit {
+                params: BrdfParams {
+                    rs: P[0] as f64,
+                    rd: P[1] as f64,
+                    nx: P[2] as f64,
+                    ny: P[3] as f64,
+                },
+                rms_error: 0.0,
+                repeatability: 1.0,
+                samples: 42,
+            },
+        };
+        StackFit {
+            width: 4,
+            height: 2,
+            pixels: vec![Some(point); 8],
+            selected: 8,
+        }
+    }
+
+    fn truth(regions: [u8; 8]) -> Truth {
+        Truth {
+            width: 4,
+            height: 2,
+            params: vec![P; 8],
+            normals: vec![[0.0, 0.0, -1.0]; 8],
+            regions: regions.to_vec(),
+        }
+    }
+
+    fn classes(labels: [u8; 8]) -> ClassMap {
+        ClassMap {
+            labels: labels.to_vec(),
+            classes: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn single_region_withholds_the_adjusted_index_and_reports_the_split() {
+        // Pixel 7 is off the sample, pixel 6 has no class: 6 pixels compared, classes
+        // {0,0,0,0,1,2}: pairs in one class C(4,2) = 6 of C(6,2) = 15.
+        let t = truth([0, 0, 0, 0, 0, 0, 0, NO_REGION]);
+        let c = classes([0, 0, 1, 0, 2, 0, NO_CLASS, 1]);
+        let r = compare(&fit(), Some(&c), &t).unwrap();
+        assert_eq!(r.pixels_compared, 7);
+        assert_eq!(r.adjusted_rand_index, None);
+        let reason = r.adjusted_rand_index_reason.unwrap();
+        assert!(
+            reason.contains("single region over the 6 classified pixels"),
+            "{reason}"
+        );
+        assert!(reason.contains("in 3 class(es)"), "{reason}");
+        assert!((r.rand_index.unwrap() - 6.0 / 15.0).abs() < 1e-12);
+        assert!((r.largest_class_fraction.unwrap() - 4.0 / 6.0).abs() < 1e-12);
+
+        // One class over one region: the index would be 1, still withheld; the others are 1.
+        let r = compare(&fit(), Some(&classes([3; 8])), &t).unwrap();
+        assert_eq!(r.adjusted_rand_index, None);
+        assert!(r
+            .adjusted_rand_index_reason
+            .unwrap()
+            .contains("in 1 class(es)"));
+        assert_eq!(
+            (r.rand_index, r.largest_class_fraction),
+            (Some(1.0), Some(1.0))
+        );
+    }
+
+    #[test]
+    fn two_regions_give_the_adjusted_index() {
+        // Regions {0,0,0,1,1,1} (pixels 6 and 7 off), classes {0,0,1,1,2,2}: ARI 0.8/3.3 as in
+        // rand_index's hand-worked case; RI: tp 2, fp 1, fn 4, tn 8 → 10/15.
+        let t = truth([0, 0, 0, 1, 1, 1, NO_REGION, NO_REGION]);
+        let c = classes([0, 0, 1, 1, 2, 2, 0, 0]);
+        let r = compare(&fit(), Some(&c), &t).unwrap();
+        assert!((r.adjusted_rand_index.unwrap() - 0.8 / 3.3).abs() < 1e-12);
+        assert_eq!(r.adjusted_rand_index_reason, None);
+        assert!((r.rand_index.unwrap() - 10.0 / 15.0).abs() < 1e-12);
+        assert!((r.largest_class_fraction.unwrap() - 2.0 / 6.0).abs() < 1e-12);
+        assert_eq!(r.regions.len(), 2);
+        assert_eq!(r.normal_error_deg.median, 0.0);
+    }
+
+    #[test]
+    fn no_classes_or_no_classified_pixel_say_so() {
+        let t = truth([0, 1, 0, 1, 0, 1, 0, 1]);
+        let r = compare(&fit(), None, &t).unwrap();
+        assert_eq!(
+            (
+                r.adjusted_rand_index,
+                r.rand_index,
+                r.largest_class_fraction
+            ),
+            (None, None, None)
+        );
+        assert_eq!(
+            r.adjusted_rand_index_reason.as_deref(),
+            Some("no classes to compare")
+        );
+        let r = compare(&fit(), Some(&classes([NO_CLASS; 8])), &t).unwrap();
+        assert_eq!(r.adjusted_rand_index, None);
+        assert_eq!(
+            r.adjusted_rand_index_reason.as_deref(),
+            Some("no classified pixel has a region in the truth")
+        );
+    }
 }

@@ -82,7 +82,9 @@ pub struct Args {
     #[arg(long, default_value_t = 0x5EED)]
     pub seed: u64,
     /// Folder with simulator truth (truth_params.npy, truth_normals.npy, truth_regions.png):
-    /// adds the accuracy and the adjusted Rand index to report.json.
+    /// adds the accuracy, the adjusted and plain Rand index of the classes and the largest
+    /// class's share to report.json (the adjusted index is null, with a reason, when the truth
+    /// has a single region).
     #[arg(long)]
     pub truth: Option<PathBuf>,
 }
@@ -196,12 +198,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.out.display()
     );
     if let Some(t) = &report.truth {
-        let ari = t.adjusted_rand_index.map_or_else(
-            || "not computed (no region truth)".to_string(),
-            |a| format!("{a:.4}"),
-        );
+        let ari = match (t.adjusted_rand_index, &t.adjusted_rand_index_reason) {
+            (Some(a), _) => format!("{a:.4}"),
+            (None, Some(why)) => format!("not given ({why})"),
+            (None, None) => "not given".to_string(),
+        };
+        let split = match (t.rand_index, t.largest_class_fraction) {
+            (Some(ri), Some(f)) => format!(
+                "; Rand index {ri:.4}, largest class {:.1} % of the classified pixels",
+                100.0 * f
+            ),
+            _ => String::new(),
+        };
         println!(
-            "truth: normal error median {:.3}°, adjusted Rand index {ari}",
+            "truth: normal error median {:.3}°, adjusted Rand index {ari}{split}",
             t.normal_error_deg.median
         );
     }
