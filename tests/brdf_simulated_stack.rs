@@ -49,6 +49,18 @@ fn ari(a: &[usize], b: &[usize]) -> f64 {
     (sum_ij - e) / (0.5 * (sa + sb) - e)
 }
 
+/// Rand index: the fraction of pairs together in both or apart in both, by enumerating pairs.
+fn rand_index(a: &[usize], b: &[usize]) -> f64 {
+    let (mut agree, mut all) = (0u64, 0u64);
+    for i in 0..a.len() {
+        for j in i + 1..a.len() {
+            all += 1;
+            agree += u64::from((a[i] == a[j]) == (b[i] == b[j]));
+        }
+    }
+    agree as f64 / all as f64
+}
+
 #[test]
 fn recovers_normals_parameters_and_regions_of_a_simulated_stack() {
     let tmp = tempfile::tempdir().unwrap();
@@ -136,6 +148,13 @@ fn recovers_normals_parameters_and_regions_of_a_simulated_stack() {
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
     let t = &report["truth"];
     assert!((t["adjusted_rand_index"].as_f64().unwrap() - index).abs() < 1e-9);
+    assert!(t["adjusted_rand_index_reason"].is_null(), "{t}");
+    let ri = rand_index(&la, &lb);
+    println!("Rand index {ri:.4}");
+    assert!((t["rand_index"].as_f64().unwrap() - ri).abs() < 1e-9);
+    let largest = (0..4).map(|c| la.iter().filter(|&&x| x == c).count()).max();
+    let share = largest.unwrap() as f64 / la.len() as f64;
+    assert!((t["largest_class_fraction"].as_f64().unwrap() - share).abs() < 1e-12);
     assert!((t["normal_error_deg"]["median"].as_f64().unwrap() - normal_median).abs() < 1e-3);
     assert_eq!(report["lights_used"], 42);
     assert_eq!(report["pixels_fitted"], report["pixels_illuminated"]);

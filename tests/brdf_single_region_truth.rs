@@ -101,6 +101,11 @@ fn one_region_reports_no_adjusted_rand_index_but_the_rand_index_and_largest_clas
         4,
         "K-means split the one material into 4 classes"
     );
+    let sizes: Vec<usize> = classes
+        .iter()
+        .map(|&c| both.iter().filter(|p| p.0 == c).count())
+        .collect();
+    println!("{} pixels in classes of {sizes:?}", both.len());
     // The sample disc covers about half of the 48 × 36 image; every pixel on it is classified.
     assert_eq!(t["pixels_compared"].as_u64().unwrap() as usize, both.len());
 

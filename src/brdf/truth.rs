@@ -143,8 +143,9 @@ pub struct TruthComparison {
     #[serde(default)]
     pub adjusted_rand_index_reason: Option<String>,
     /// Rand index of the classes against the regions: the fraction of pairs of pixels (with both)
-    /// that are in the same class and region or in different ones; for a single region, the
-    /// fraction of pairs in the same class. `None` when no pixel has both.
+    /// that are in the same class and the same region, or in different classes and different
+    /// regions; for a single region, the fraction of pairs in the same class. `None` when no
+    /// pixel has both.
     #[serde(default)]
     pub rand_index: Option<f64>,
     /// Fraction of the pixels with a class and a region that are in the most populous class.
