@@ -57,7 +57,7 @@ fn link_clearance(robot: &RobotModel, scene: &Scene, q: &JointPositions) -> (f64
             upper = upper.min(if ball_inside { d - radius } else { d });
         }
     }
-    assert_eq!(cylinders, 9, "the bundled URDF's arm cylinders");
+    assert_eq!(cylinders, 19, "the bundled URDF's arm cylinders");
     (lower, upper)
 }
 
@@ -214,7 +214,7 @@ fn a_bad_arm_clearance_or_a_broken_collision_mesh_fails_with_one_line() {
     let urdf = std::fs::read_to_string(root().join("robots/ur5e_camera.urdf")).unwrap();
     let mesh = dir.path().join("forearm.stl");
     std::fs::write(&mesh, "solid forearm\n  vertex 0 0\nendsolid\n").unwrap();
-    let cylinder = r#"<geometry><cylinder radius="0.05" length="0.3922"/></geometry>"#;
+    let cylinder = r#"<geometry><cylinder radius="0.040" length="0.395"/></geometry>"#;
     assert!(urdf.contains(cylinder));
     let broken = urdf.replace(
         cylinder,
