@@ -220,18 +220,18 @@ impl PlannerArgs {
         for e in own.exempt() {
             if let ExemptReason::AtReference(_) = e.reason {
                 eprintln!(
-                    "note: {}: links '{}' and '{}' are not checked against each other{}: {}",
+                    "note: {}: {}links '{}' and '{}' not checked against each other: {}",
                     robot_path.display(),
-                    e.link1,
-                    e.link2,
                     if e.shape_pairs < e.of_shape_pairs {
                         format!(
-                            " in {} of their {} pairs of collision shapes",
+                            "{} of the {} shape pairs of ",
                             e.shape_pairs, e.of_shape_pairs
                         )
                     } else {
                         String::new()
                     },
+                    e.link1,
+                    e.link2,
                     e.reason
                 );
             }

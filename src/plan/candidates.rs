@@ -308,8 +308,9 @@ pub enum Infeasible {
 }
 
 /// The view at `pose` if it is feasible: the camera body clear of the structure (at the pose and
-/// at the FK of the IK answer, and the arm's links at the IK answer), reachable (IK from
-/// `seed`), seeing at least one surfel.
+/// at the FK of the IK answer, and the arm's links at the IK answer, clear of the structure and
+/// of each other), reachable (IK from `seed`; when that answer's links are not clear, the other
+/// IK solutions are tried, [`Reachability::reach_where`]), seeing at least one surfel.
 pub fn feasible_view(
     pose: &Isometry3<f64>,
     seed: Option<&super::reach::JointValues>,
@@ -322,10 +323,15 @@ pub fn feasible_view(
     if !camera_is_clear(pose, occ, rules) {
         return Err(Infeasible::Collision);
     }
-    let reached = robot.reach(pose, seed).ok_or(Infeasible::Unreachable)?;
-    if !reached_is_clear(&reached, robot, occ, rules) {
-        return Err(Infeasible::Collision);
-    }
+    let first = robot.reach(pose, seed).ok_or(Infeasible::Unreachable)?;
+    let reached = if reached_is_clear(&first, robot, occ, rules) {
+        first
+    } else {
+        // another IK branch of the arm may keep its links clear
+        robot
+            .reach_where(pose, seed, &|r| reached_is_clear(r, robot, occ, rules))
+            .ok_or(Infeasible::Collision)?
+    };
     let visible = visible_split(&reached.camera_to_base, surfels, sensor, occ, rules);
     if visible.seen.is_empty() {
         return Err(Infeasible::SeesNothing);

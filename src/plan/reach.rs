@@ -61,6 +61,17 @@ pub trait Reachability: Sync {
     /// within 0.1°, joint limits respected), starting from `seed` if given; `None` if unreachable.
     fn reach(&self, camera_to_base: &Isometry3<f64>, seed: Option<&JointValues>)
         -> Option<Reached>;
+    /// [`Reachability::reach`], taking only a solution `accept` admits: an arm with several IK
+    /// solutions for the pose (elbow up or down, wrist flipped) tries the next one when one is
+    /// refused (e.g. its links hit the structure or each other). The default asks `reach` once.
+    fn reach_where(
+        &self,
+        camera_to_base: &Isometry3<f64>,
+        seed: Option<&JointValues>,
+        accept: &dyn Fn(&Reached) -> bool,
+    ) -> Option<Reached> {
+        self.reach(camera_to_base, seed).filter(|r| accept(r))
+    }
     /// Forward kinematics of `joints`.
     fn forward(&self, joints: &JointValues) -> Isometry3<f64>;
     /// Speed limit of each joint, in [`JointValues`] order (rad/s, m/s; `f64::INFINITY` where
@@ -283,6 +294,31 @@ impl Reachability for ArmReach {
             joints,
         })
     }
+    fn reach_where(
+        &self,
+        camera_to_base: &Isometry3<f64>,
+        seed: Option<&JointValues>,
+        accept: &dyn Fn(&Reached) -> bool,
+    ) -> Option<Reached> {
+        if self.bound.is_some_and(|b| !b.admits(camera_to_base, 0.01)) {
+            return None;
+        }
+        let seed = seed.map(|s| self.chain.positions_from(&s.0));
+        let reached = |q: &[f64]| {
+            let joints = JointValues(q.to_vec());
+            Reached {
+                camera_to_base: self.forward(&joints),
+                joints,
+            }
+        };
+        let sol = self
+            .chain
+            .inverse_where(camera_to_base, seed.as_ref(), &self.options, &|q| {
+                accept(&reached(q))
+            })
+            .ok()?;
+        Some(reached(&sol.variables))
+    }
     fn forward(&self, joints: &JointValues) -> Isometry3<f64> {
         self.chain.forward_vec(&joints.0)
     }
@@ -340,6 +376,23 @@ impl<R: Reachability> Reachability for PlacedArm<R> {
             camera_to_base: self.base_to_world * r.camera_to_base,
             joints: r.joints,
         })
+    }
+    fn reach_where(
+        &self,
+        camera_to_world: &Isometry3<f64>,
+        seed: Option<&JointValues>,
+        accept: &dyn Fn(&Reached) -> bool,
+    ) -> Option<Reached> {
+        let in_world = |r: Reached| Reached {
+            camera_to_base: self.base_to_world * r.camera_to_base,
+            joints: r.joints,
+        };
+        let r = self.arm.reach_where(
+            &(self.base_to_world.inverse() * camera_to_world),
+            seed,
+            &|r| accept(&in_world(r.clone())),
+        )?;
+        Some(in_world(r))
     }
     fn forward(&self, joints: &JointValues) -> Isometry3<f64> {
         self.base_to_world * self.arm.forward(joints)
@@ -493,6 +546,31 @@ mod tests {
         assert!(
             (placed.forward(&r.joints).to_homogeneous() - in_world.to_homogeneous()).norm() < 1e-12
         );
+    }
+
+    #[test]
+    fn a_refused_ik_solution_gives_way_to_another_branch_of_the_ur5e() {
+        let robot =
+            crate::robot::RobotModel::from_file(std::path::Path::new("robots/ur5e_camera.urdf"))
+                .unwrap();
+        let arm = ArmReach::new(robot.chain("camera_color_optical_frame").unwrap());
+        let placed = PlacedArm {
+            arm,
+            base_to_world: Isometry3::translation(0.1, -0.2, 0.3),
+        };
+        let q = JointValues(vec![0.4, -1.2, 1.3, -1.6, -1.4, 0.2]);
+        let pose = placed.forward(&q);
+        let first = placed.reach(&pose, None).unwrap();
+        let elbow = first.joints.0[2];
+        // refuse the first answer's elbow side: the other elbow reaches the same pose
+        let other = placed
+            .reach_where(&pose, None, &|r| r.joints.0[2] * elbow < 0.0)
+            .unwrap();
+        assert!(other.joints.0[2] * elbow < 0.0, "{:?}", other.joints);
+        let err = (other.camera_to_base.translation.vector - pose.translation.vector).norm();
+        assert!(err < 1e-3, "{err}");
+        assert!(other.camera_to_base.rotation.angle_to(&pose.rotation) < 1e-3);
+        assert!(placed.reach_where(&pose, None, &|_| false).is_none());
     }
 
     #[test]

@@ -146,6 +146,21 @@ impl Chain {
         seed: Option<&JointPositions>,
         options: &IkOptions,
     ) -> Result<IkSolution> {
+        self.inverse_where(target, seed, options, &|_| true)
+    }
+
+    /// [`Chain::inverse`], keeping only solutions `accept` admits (given the variables): a
+    /// refused solution sends the search on to the next seed, so another branch of the arm
+    /// (elbow up or down, wrist flipped) can serve. Fails as `inverse` does, saying so when
+    /// solutions were found but all refused.
+    pub fn inverse_where(
+        &self,
+        target: &Isometry3<f64>,
+        seed: Option<&JointPositions>,
+        options: &IkOptions,
+        accept: &dyn Fn(&[f64]) -> bool,
+    ) -> Result<IkSolution> {
+        let mut refused = 0usize;
         let seed_vec = seed.map(|s| self.variable_vector(s)).transpose()?;
         let n = self.dof();
         if n == 0 {
@@ -181,6 +196,10 @@ impl Chain {
                 if pe <= options.position_tolerance_m && re <= options.rotation_tolerance_rad {
                     if let Some(seed) = &seed_vec {
                         self.wrap_towards(&mut q, seed);
+                    }
+                    if !accept(&q) {
+                        refused += 1;
+                        continue 'seeds;
                     }
                     let sol = IkSolution {
                         positions: self.positions_from(&q),
@@ -265,6 +284,13 @@ impl Chain {
                 return Ok(best);
             }
         }
+        if refused > 0 {
+            return Err(Error::Robot(format!(
+                "IK for link '{}' reached the pose {refused} time(s) in {} seeds, each refused",
+                self.tip(),
+                options.seeds.max(1)
+            )));
+        }
         Err(Error::Robot(format!(
             "no IK solution for link '{}' within {:.1e} m / {:.1e} rad after {} seeds \
              (closest: {:.4} m, {:.4} rad); the pose may be out of reach or outside the joint limits",
@@ -295,6 +321,50 @@ mod tests {
       <joint name="tip" type="fixed"><parent link="c"/><child link="d"/>
         <origin xyz="1 0 0" rpy="0 0 0"/></joint>
     </robot>"#;
+
+    #[test]
+    fn a_refused_solution_sends_the_search_to_the_other_elbow() {
+        // A planar 3-link arm (links 1, 1, 0.5) reaches (x, y, θ) elbow up and elbow down:
+        // j2 = ±0.8 for the pose of (0.3, 0.8, −0.5).
+        let arm = r#"<robot name="p3">
+          <link name="a"/><link name="b"/><link name="c"/><link name="d"/><link name="e"/>
+          <joint name="j1" type="revolute"><parent link="a"/><child link="b"/>
+            <origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>
+            <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+          <joint name="j2" type="revolute"><parent link="b"/><child link="c"/>
+            <origin xyz="1 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>
+            <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+          <joint name="j3" type="revolute"><parent link="c"/><child link="d"/>
+            <origin xyz="1 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>
+            <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+          <joint name="tip" type="fixed"><parent link="d"/><child link="e"/>
+            <origin xyz="0.5 0 0" rpy="0 0 0"/></joint>
+        </robot>"#;
+        let c = RobotModel::from_urdf_str(arm).unwrap().chain("e").unwrap();
+        let target = c.forward_vec(&[0.3, 0.8, -0.5]);
+        let o = IkOptions::default();
+        for sign in [1.0, -1.0] {
+            let s = c
+                .inverse_where(&target, None, &o, &|q| q[1] * sign > 0.0)
+                .unwrap();
+            assert!(
+                (s.variables[1] - 0.8 * sign).abs() < 1e-4,
+                "{:?}",
+                s.variables
+            );
+            let (dp, dr) = pose_error(&target, &c.forward_vec(&s.variables));
+            assert!(dp.norm() < 1e-5 && dr.norm() < 1e-5);
+        }
+        // the other elbow from j1 = 0.3 + 0.8 (the triangle's mirror): j1 = 1.1, j3 = 0.3
+        let down = c.inverse_where(&target, None, &o, &|q| q[1] < 0.0).unwrap();
+        assert!(
+            (down.variables[0] - 1.1).abs() < 1e-4,
+            "{:?}",
+            down.variables
+        );
+        let e = c.inverse_where(&target, None, &o, &|_| false).unwrap_err();
+        assert!(e.to_string().contains("refused"), "{e}");
+    }
 
     #[test]
     fn two_link_planar_elbow_up_from_limits() {
