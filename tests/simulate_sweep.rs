@@ -158,7 +158,7 @@ fn coverage_layout_names_a_link_whose_collision_mesh_is_missing() {
     let dir = tempfile::tempdir().unwrap();
     let structure = plate(dir.path());
     let urdf = std::fs::read_to_string("robots/ur5e_camera.urdf").unwrap();
-    let cylinder = r#"<geometry><cylinder radius="0.05" length="0.3922"/></geometry>"#;
+    let cylinder = r#"<geometry><cylinder radius="0.040" length="0.395"/></geometry>"#;
     assert!(urdf.contains(cylinder));
     let robot = dir.path().join("arm.urdf");
     std::fs::write(
