@@ -12,7 +12,7 @@
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
 use rayon::prelude::*;
 
-use super::reach::{Reachability, Reached, Workspace};
+use super::reach::{NotReached, Reachability, Reached, Workspace};
 use super::surfels::PlanSurfel;
 use super::view::{look_at, Sensor, SurfelInView};
 use super::visibility::{
@@ -323,15 +323,12 @@ pub fn feasible_view(
     if !camera_is_clear(pose, occ, rules) {
         return Err(Infeasible::Collision);
     }
-    let first = robot.reach(pose, seed).ok_or(Infeasible::Unreachable)?;
-    let reached = if reached_is_clear(&first, robot, occ, rules) {
-        first
-    } else {
-        // another IK branch of the arm may keep its links clear
-        robot
-            .reach_where(pose, seed, &|r| reached_is_clear(r, robot, occ, rules))
-            .ok_or(Infeasible::Collision)?
-    };
+    let reached = robot
+        .reach_where(pose, seed, &|r| reached_is_clear(r, robot, occ, rules))
+        .map_err(|e| match e {
+            NotReached::Unreachable => Infeasible::Unreachable,
+            NotReached::Refused => Infeasible::Collision,
+        })?;
     let visible = visible_split(&reached.camera_to_base, surfels, sensor, occ, rules);
     if visible.seen.is_empty() {
         return Err(Infeasible::SeesNothing);

@@ -53,6 +53,15 @@ impl Workspace {
     }
 }
 
+/// Why [`Reachability::reach_where`] gives no solution.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NotReached {
+    /// No joint values put the camera there.
+    Unreachable,
+    /// Some do, and each was refused.
+    Refused,
+}
+
 /// Something that knows which camera poses the arm can reach.
 pub trait Reachability: Sync {
     /// Names of the chain's joints, in the order of [`JointValues`].
@@ -69,8 +78,15 @@ pub trait Reachability: Sync {
         camera_to_base: &Isometry3<f64>,
         seed: Option<&JointValues>,
         accept: &dyn Fn(&Reached) -> bool,
-    ) -> Option<Reached> {
-        self.reach(camera_to_base, seed).filter(|r| accept(r))
+    ) -> Result<Reached, NotReached> {
+        let r = self
+            .reach(camera_to_base, seed)
+            .ok_or(NotReached::Unreachable)?;
+        if accept(&r) {
+            Ok(r)
+        } else {
+            Err(NotReached::Refused)
+        }
     }
     /// Forward kinematics of `joints`.
     fn forward(&self, joints: &JointValues) -> Isometry3<f64>;
@@ -299,9 +315,9 @@ impl Reachability for ArmReach {
         camera_to_base: &Isometry3<f64>,
         seed: Option<&JointValues>,
         accept: &dyn Fn(&Reached) -> bool,
-    ) -> Option<Reached> {
+    ) -> Result<Reached, NotReached> {
         if self.bound.is_some_and(|b| !b.admits(camera_to_base, 0.01)) {
-            return None;
+            return Err(NotReached::Unreachable);
         }
         let seed = seed.map(|s| self.chain.positions_from(&s.0));
         let reached = |q: &[f64]| {
@@ -311,13 +327,20 @@ impl Reachability for ArmReach {
                 joints,
             }
         };
-        let sol = self
+        let refused = std::cell::Cell::new(false);
+        let accepting = |q: &[f64]| {
+            let ok = accept(&reached(q));
+            refused.set(refused.get() || !ok);
+            ok
+        };
+        match self
             .chain
-            .inverse_where(camera_to_base, seed.as_ref(), &self.options, &|q| {
-                accept(&reached(q))
-            })
-            .ok()?;
-        Some(reached(&sol.variables))
+            .inverse_where(camera_to_base, seed.as_ref(), &self.options, &accepting)
+        {
+            Ok(sol) => Ok(reached(&sol.variables)),
+            Err(_) if refused.get() => Err(NotReached::Refused),
+            Err(_) => Err(NotReached::Unreachable),
+        }
     }
     fn forward(&self, joints: &JointValues) -> Isometry3<f64> {
         self.chain.forward_vec(&joints.0)
@@ -382,7 +405,7 @@ impl<R: Reachability> Reachability for PlacedArm<R> {
         camera_to_world: &Isometry3<f64>,
         seed: Option<&JointValues>,
         accept: &dyn Fn(&Reached) -> bool,
-    ) -> Option<Reached> {
+    ) -> Result<Reached, NotReached> {
         let in_world = |r: Reached| Reached {
             camera_to_base: self.base_to_world * r.camera_to_base,
             joints: r.joints,
@@ -392,7 +415,7 @@ impl<R: Reachability> Reachability for PlacedArm<R> {
             seed,
             &|r| accept(&in_world(r.clone())),
         )?;
-        Some(in_world(r))
+        Ok(in_world(r))
     }
     fn forward(&self, joints: &JointValues) -> Isometry3<f64> {
         self.base_to_world * self.arm.forward(joints)
@@ -566,11 +589,23 @@ mod tests {
         let other = placed
             .reach_where(&pose, None, &|r| r.joints.0[2] * elbow < 0.0)
             .unwrap();
+        assert_eq!(
+            placed.reach_where(&pose, None, &|_| true),
+            Ok(first.clone())
+        );
         assert!(other.joints.0[2] * elbow < 0.0, "{:?}", other.joints);
         let err = (other.camera_to_base.translation.vector - pose.translation.vector).norm();
         assert!(err < 1e-3, "{err}");
         assert!(other.camera_to_base.rotation.angle_to(&pose.rotation) < 1e-3);
-        assert!(placed.reach_where(&pose, None, &|_| false).is_none());
+        assert_eq!(
+            placed.reach_where(&pose, None, &|_| false),
+            Err(NotReached::Refused)
+        );
+        let far = Isometry3::translation(3.0, 0.0, 0.5);
+        assert_eq!(
+            placed.reach_where(&far, None, &|_| true),
+            Err(NotReached::Unreachable)
+        );
     }
 
     #[test]
