@@ -295,20 +295,7 @@ impl Reachability for ArmReach {
         camera_to_base: &Isometry3<f64>,
         seed: Option<&JointValues>,
     ) -> Option<Reached> {
-        // 1 cm of slack: IK accepts a pose within 1 mm, and the bound is exact geometry.
-        if self.bound.is_some_and(|b| !b.admits(camera_to_base, 0.01)) {
-            return None;
-        }
-        let seed = seed.map(|s| self.chain.positions_from(&s.0));
-        let sol = self
-            .chain
-            .inverse(camera_to_base, seed.as_ref(), &self.options)
-            .ok()?;
-        let joints = JointValues(sol.variables);
-        Some(Reached {
-            camera_to_base: self.forward(&joints),
-            joints,
-        })
+        self.reach_where(camera_to_base, seed, &|_| true).ok()
     }
     fn reach_where(
         &self,
@@ -316,6 +303,7 @@ impl Reachability for ArmReach {
         seed: Option<&JointValues>,
         accept: &dyn Fn(&Reached) -> bool,
     ) -> Result<Reached, NotReached> {
+        // 1 cm of slack: IK accepts a pose within 1 mm, and the bound is exact geometry.
         if self.bound.is_some_and(|b| !b.admits(camera_to_base, 0.01)) {
             return Err(NotReached::Unreachable);
         }
@@ -392,13 +380,7 @@ impl<R: Reachability> Reachability for PlacedArm<R> {
         camera_to_world: &Isometry3<f64>,
         seed: Option<&JointValues>,
     ) -> Option<Reached> {
-        let r = self
-            .arm
-            .reach(&(self.base_to_world.inverse() * camera_to_world), seed)?;
-        Some(Reached {
-            camera_to_base: self.base_to_world * r.camera_to_base,
-            joints: r.joints,
-        })
+        self.reach_where(camera_to_world, seed, &|_| true).ok()
     }
     fn reach_where(
         &self,

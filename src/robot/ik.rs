@@ -5,7 +5,9 @@
 //! clamped to the joint limits and accepted only if it lowers the error (then λ shrinks; else λ
 //! grows). Several seeds are tried in a fixed order (the caller's seed, the middle of the limits,
 //! then pseudo-random ones from a fixed generator), so results are deterministic. A pose that no
-//! seed reaches within tolerance is reported as a failure with the best error found.
+//! seed reaches within tolerance is reported as a failure with the best error found. A caller may
+//! refuse solutions ([`Chain::inverse_where`]: e.g. one whose links collide): the search then goes
+//! on from the next seed, which can land on another branch of the arm.
 
 use nalgebra::{DMatrix, DVector, Isometry3, Vector3, Vector6};
 
