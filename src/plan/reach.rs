@@ -68,26 +68,22 @@ pub trait Reachability: Sync {
     fn joint_names(&self) -> Vec<String>;
     /// Joint values that put the camera at `camera_to_base` (position within 1 mm, orientation
     /// within 0.1°, joint limits respected), starting from `seed` if given; `None` if unreachable.
-    fn reach(&self, camera_to_base: &Isometry3<f64>, seed: Option<&JointValues>)
-        -> Option<Reached>;
+    fn reach(
+        &self,
+        camera_to_base: &Isometry3<f64>,
+        seed: Option<&JointValues>,
+    ) -> Option<Reached> {
+        self.reach_where(camera_to_base, seed, &|_| true).ok()
+    }
     /// [`Reachability::reach`], taking only a solution `accept` admits: an arm with several IK
     /// solutions for the pose (elbow up or down, wrist flipped) tries the next one when one is
-    /// refused (e.g. its links hit the structure or each other). The default asks `reach` once.
+    /// refused (e.g. its links hit the structure or each other).
     fn reach_where(
         &self,
         camera_to_base: &Isometry3<f64>,
         seed: Option<&JointValues>,
         accept: &dyn Fn(&Reached) -> bool,
-    ) -> Result<Reached, NotReached> {
-        let r = self
-            .reach(camera_to_base, seed)
-            .ok_or(NotReached::Unreachable)?;
-        if accept(&r) {
-            Ok(r)
-        } else {
-            Err(NotReached::Refused)
-        }
-    }
+    ) -> Result<Reached, NotReached>;
     /// Forward kinematics of `joints`.
     fn forward(&self, joints: &JointValues) -> Isometry3<f64>;
     /// Speed limit of each joint, in [`JointValues`] order (rad/s, m/s; `f64::INFINITY` where
@@ -129,14 +125,25 @@ impl Reachability for FreeCamera {
     fn joint_names(&self) -> Vec<String> {
         ["x", "y", "z", "rx", "ry", "rz"].map(String::from).to_vec()
     }
-    fn reach(&self, camera_to_base: &Isometry3<f64>, _: Option<&JointValues>) -> Option<Reached> {
+    /// The pose itself, its one solution.
+    fn reach_where(
+        &self,
+        camera_to_base: &Isometry3<f64>,
+        _: Option<&JointValues>,
+        accept: &dyn Fn(&Reached) -> bool,
+    ) -> Result<Reached, NotReached> {
         let t = camera_to_base.translation.vector;
         let r = camera_to_base.rotation.scaled_axis();
         let joints = JointValues(vec![t.x, t.y, t.z, r.x, r.y, r.z]);
-        Some(Reached {
+        let reached = Reached {
             camera_to_base: self.forward(&joints),
             joints,
-        })
+        };
+        if accept(&reached) {
+            Ok(reached)
+        } else {
+            Err(NotReached::Refused)
+        }
     }
     fn forward(&self, j: &JointValues) -> Isometry3<f64> {
         Isometry3::new(
@@ -290,13 +297,6 @@ impl Reachability for ArmReach {
     fn joint_names(&self) -> Vec<String> {
         self.chain.variable_names().to_vec()
     }
-    fn reach(
-        &self,
-        camera_to_base: &Isometry3<f64>,
-        seed: Option<&JointValues>,
-    ) -> Option<Reached> {
-        self.reach_where(camera_to_base, seed, &|_| true).ok()
-    }
     fn reach_where(
         &self,
         camera_to_base: &Isometry3<f64>,
@@ -374,13 +374,6 @@ pub struct PlacedArm<R> {
 impl<R: Reachability> Reachability for PlacedArm<R> {
     fn joint_names(&self) -> Vec<String> {
         self.arm.joint_names()
-    }
-    fn reach(
-        &self,
-        camera_to_world: &Isometry3<f64>,
-        seed: Option<&JointValues>,
-    ) -> Option<Reached> {
-        self.reach_where(camera_to_world, seed, &|_| true).ok()
     }
     fn reach_where(
         &self,
