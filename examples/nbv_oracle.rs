@@ -16,13 +16,16 @@ use std::time::Instant;
 
 use surfmap::classify::{Classifier, SurfaceModel};
 use surfmap::map::{FrameId, MapConfig, SurfelMap};
+use surfmap::plan::arm_body::ArmBody;
 use surfmap::plan::candidates::{feasible_candidates, propose_poses, Candidate, CandidateOptions};
 use surfmap::plan::coverage::{feasible_pass_views, CoverageOptions};
 use surfmap::plan::from_map::matching_surfel;
 use surfmap::plan::inspect::InspectWorld;
 use surfmap::plan::reach::ArmReach;
+use surfmap::plan::self_collision::SelfCollision;
 use surfmap::plan::sweep::SweepOptions;
 use surfmap::plan::{Sensor, VisibilityRules};
+use surfmap::robot::mesh::PackageSearch;
 use surfmap::robot::RobotModel;
 use surfmap::sim::Scene;
 use surfmap::{CameraIntrinsics, LightSource};
@@ -67,12 +70,18 @@ fn main() -> anyhow::Result<()> {
         border_px: 4.0,
     };
     let rules = VisibilityRules::default();
+    // the arm as the closed loop has it: its links' collision shapes kept clear of the structure
+    // and (rules.self_clearance_m) of each other
+    let arm = ArmReach::new(chain);
+    let body = ArmBody::of(&robot, arm.chain(), &PackageSearch::from_env(&[]))?;
+    let own = SelfCollision::new(&body, arm.chain(), &[], rules.self_clearance_m);
+    let arm = arm.with_body(body).with_self_collision(own);
     let classes = scene.class_names().to_vec();
     assert_eq!(classes.len(), 4, "this harness is written for 4 classes");
     let classifier = Classifier::new(SurfaceModel::read(&model_path)?);
     let world = InspectWorld::new(
         scene,
-        ArmReach::new(chain),
+        arm,
         sensor,
         light,
         rules,

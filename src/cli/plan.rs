@@ -221,6 +221,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     } else {
         CandidateLibrary::new(Vec::new(), surfels.len())
     };
+    let route_options = RouteOptions {
+        clearance_m: rules.camera_radius_m,
+        arm_clearance_m: rules.arm_clearance_m,
+        self_clearance_m: rules.self_clearance_m,
+        seed: p.seed,
+        ..RouteOptions::default()
+    };
+    if let Some(q) = &start {
+        check_start(q, &arm, occluder.as_ref(), &route_options)?;
+    }
     let options = PlanOptions {
         views: args.views,
         candidates: CandidateOptions {
@@ -230,9 +240,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         },
         greedy: GreedyOptions {
             travel: TravelCost::of(&arm, p.view_time),
+            start: start.clone(),
             ..Default::default()
         },
         aimed: sources.aimed.then(|| p.steer()),
+        // the views are chosen with their moves routed as `--mcap` flies them: a view no clear
+        // move reaches from the previous one is passed over
+        route: Some(route_options.clone()),
     };
     let plan = plan_views_with(
         &surfels,
@@ -298,7 +312,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 &plan.views,
                 &arm,
                 occluder.as_ref(),
-                &rules,
+                &route_options,
                 start,
             )?,
         )),
@@ -360,7 +374,7 @@ fn ros_outputs(
     plan: &[output::PlannedView],
     arm: &ArmReach,
     occluder: &dyn surfmap::plan::Occluder,
-    rules: &surfmap::plan::VisibilityRules,
+    options: &RouteOptions,
     start: Option<JointValues>,
 ) -> anyhow::Result<(
     surfmap::log::joint_trajectory::JointTrajectoryMsg,
@@ -378,33 +392,6 @@ fn ros_outputs(
     };
     let names = arm.joint_names();
     let joints = trajectory::view_joints(plan, &names)?;
-    let options = RouteOptions {
-        clearance_m: rules.camera_radius_m,
-        arm_clearance_m: rules.arm_clearance_m,
-        self_clearance_m: rules.self_clearance_m,
-        seed: p.seed,
-        ..RouteOptions::default()
-    };
-    if let Some(q) = &timing.start {
-        let at = route::clearance_at(q, arm, occluder);
-        if !at.is_clear(&options) {
-            bail!(
-                "--start-joints: there the camera is {:.3} m and the arm's links {:.3} m from the structure and {} from each other (at least {:.3} m, {:.3} m and {:.3} m are kept): start from a clear configuration",
-                at.camera_m,
-                at.arm_m,
-                match arm.self_collision().map(|s| s.clearance(arm.chain(), &q.0)) {
-                    Some(c) => match c.links {
-                        Some((a, b)) => format!("{:.3} m ({a}–{b})", c.distance_m),
-                        None => format!("{:.3} m", c.distance_m),
-                    },
-                    None => "not checked".to_string(),
-                },
-                options.clearance_m,
-                options.arm_clearance_m,
-                options.self_clearance_m
-            );
-        }
-    }
     let route = route::route(
         timing.start.as_ref(),
         &joints,
@@ -412,7 +399,7 @@ fn ros_outputs(
         occluder,
         arm.chain().limits(),
         &TravelCost::of(arm, p.view_time),
-        &options,
+        options,
     );
     if !route.blocked.is_empty() && !args.allow_blocked_moves {
         let which: Vec<String> = route
@@ -423,9 +410,9 @@ fn ros_outputs(
         bail!(
             "{}: no move found that keeps the camera {:.3} m and the arm's links {:.3} m clear of the structure and the links {:.3} m from each other on the way to {} (straight in joint space or through one via point); nothing written (--allow-blocked-moves writes the trajectory anyway)",
             path.display(),
-            rules.camera_radius_m,
-            rules.arm_clearance_m,
-            rules.self_clearance_m,
+            options.clearance_m,
+            options.arm_clearance_m,
+            options.self_clearance_m,
             which.join(", ")
         );
     }
@@ -433,12 +420,41 @@ fn ros_outputs(
         eprintln!(
             "warning: the move to view {} takes the camera within {:.3} m or the arm's links within {:.3} m of the structure or {:.3} m of each other: check that path before running the trajectory",
             k + 1,
-            rules.camera_radius_m,
-            rules.arm_clearance_m,
-            rules.self_clearance_m
+            options.clearance_m,
+            options.arm_clearance_m,
+            options.self_clearance_m
         );
     }
     let trajectory = trajectory::joint_trajectory(&route.waypoints, &names, &timing)?;
     let poses = trajectory::view_poses(plan, arm.chain().base())?;
     Ok((trajectory, poses, route, timing.start.is_some()))
+}
+
+/// `--start-joints` must be clear of the structure and of the arm itself as the moves are kept:
+/// every move from it would be refused otherwise.
+fn check_start(
+    q: &JointValues,
+    arm: &ArmReach,
+    occluder: &dyn surfmap::plan::Occluder,
+    options: &RouteOptions,
+) -> anyhow::Result<()> {
+    let at = route::clearance_at(q, arm, occluder);
+    if !at.is_clear(options) {
+        bail!(
+            "--start-joints: there the camera is {:.3} m and the arm's links {:.3} m from the structure and {} from each other (at least {:.3} m, {:.3} m and {:.3} m are kept): start from a clear configuration",
+            at.camera_m,
+            at.arm_m,
+            match arm.self_collision().map(|s| s.clearance(arm.chain(), &q.0)) {
+                Some(c) => match c.links {
+                    Some((a, b)) => format!("{:.3} m ({a}–{b})", c.distance_m),
+                    None => format!("{:.3} m", c.distance_m),
+                },
+                None => "not checked".to_string(),
+            },
+            options.clearance_m,
+            options.arm_clearance_m,
+            options.self_clearance_m
+        );
+    }
+    Ok(())
 }

@@ -457,7 +457,9 @@ fn two_opt(order: &mut [usize], cost: &dyn Fn(usize, usize) -> f64) {
 }
 
 /// Solve each view's IK again from the previous view's joints and keep the answer if that is a
-/// shorter move in time (the camera pose is the same within the IK tolerance).
+/// shorter move in time (the camera pose is the same within the IK tolerance): the solution
+/// nearest the previous joints among those that are clear and quicker (the arm's next solution
+/// when one is refused, [`Reachability::reach_where`]).
 fn reseed_ik(
     views: &mut [SweepView],
     start: Option<&JointValues>,
@@ -469,12 +471,12 @@ fn reseed_ik(
     let mut previous = start.cloned();
     for v in views.iter_mut() {
         if let Some(prev) = &previous {
-            if let Some(r) = robot.reach(&v.reached.camera_to_base, Some(prev)) {
-                if reached_is_clear(&r, robot, occ, rules)
-                    && travel.seconds(prev, &r.joints) < travel.seconds(prev, &v.reached.joints)
-                {
-                    v.reached = r;
-                }
+            let current = travel.seconds(prev, &v.reached.joints);
+            let quicker = |r: &Reached| {
+                travel.seconds(prev, &r.joints) < current && reached_is_clear(r, robot, occ, rules)
+            };
+            if let Ok(r) = robot.reach_where(&v.reached.camera_to_base, Some(prev), &quicker) {
+                v.reached = r;
             }
         }
         previous = Some(v.reached.joints.clone());

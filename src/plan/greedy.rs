@@ -19,6 +19,15 @@
 //! leader is taken once its gain is current. With a diminishing-returns gain this picks exactly
 //! what the plain greedy picks, re-evaluating a few candidates per pick instead of all (the
 //! fused observation model's many outcomes made the plain version 5 s for 10 of 500 views).
+//!
+//! The moves are timed as they will be flown ([`MoveTime`]; in the closed loop and in `surfmap
+//! plan`, routed clear of the structure by [`super::route`]). The straight joint-space move's
+//! time is a lower bound of any route's (the time is a weighted maximum norm of the joint
+//! change, so a via point never shortens a move), so the score with the straight time is an upper bound, and
+//! the leader of the race is routed only once its gain is current; its score with the routed time
+//! goes back into the race, and a leader whose move cannot be flown clear (no via point found)
+//! is passed over for this pick. This picks what the plain greedy would pick with every
+//! candidate's move routed, routing one or a few candidates per pick instead of all.
 
 use rayon::prelude::*;
 
@@ -65,9 +74,27 @@ pub struct Selection {
     pub expected_gain_bits: f64,
     /// Surfels it sees.
     pub visible_surfels: usize,
-    /// Time of the move from the previous view (or the start), seconds; 0 for the first view
-    /// without a start.
+    /// Time of the move from the previous view (or the start) as it will be flown
+    /// ([`MoveTime`]), seconds; 0 for the first view without a start.
     pub travel_s: f64,
+    /// Candidates that scored higher but were passed over because their move from the previous
+    /// view could not be flown clear ([`MoveTime::move_seconds`] `None`).
+    pub moves_refused: usize,
+}
+
+/// The time of the move between two views as it will be flown, if it can be flown at all.
+pub trait MoveTime {
+    /// Seconds of the move `from → to`: never less than the straight joint-space move's
+    /// [`TravelCost::seconds`] with the same speed limits (the selection takes that as the bound,
+    /// module doc); `None` when no move clear of the structure is found.
+    fn move_seconds(&self, from: &JointValues, to: &JointValues) -> Option<f64>;
+}
+
+/// Straight joint-space moves, each taken as it is.
+impl MoveTime for TravelCost {
+    fn move_seconds(&self, from: &JointValues, to: &JointValues) -> Option<f64> {
+        Some(self.seconds(from, to))
+    }
 }
 
 /// Expected information gain of one candidate given the planned evidence of every surfel.
@@ -122,12 +149,26 @@ impl GainCache {
     }
 }
 
-/// Choose up to `options.views` views from `candidates` (see the module doc).
+/// Choose up to `options.views` views from `candidates` (see the module doc), the moves between
+/// them straight in joint space ([`GreedyOptions::travel`]).
 pub fn select_greedy(
     candidates: &[Candidate],
     surfels: &[PlanSurfel],
     model: &ObservationModel,
     options: &GreedyOptions,
+) -> Vec<Selection> {
+    select_greedy_with(candidates, surfels, model, options, &options.travel)
+}
+
+/// [`select_greedy`] with the moves timed, and refused, by `moves` (e.g. routed clear of the
+/// structure, [`super::route::RoutedMoves`]); `moves` must time them no faster than
+/// `options.travel` (module doc).
+pub fn select_greedy_with(
+    candidates: &[Candidate],
+    surfels: &[PlanSurfel],
+    model: &ObservationModel,
+    options: &GreedyOptions,
+    moves: &dyn MoveTime,
 ) -> Vec<Selection> {
     let bins = model.bin_count();
     // (surfel, bin) of everything each candidate sees.
@@ -170,19 +211,28 @@ pub fn select_greedy(
     let mut changed = vec![false; surfels.len()];
     let mut previous = options.start.clone();
     let mut out = Vec::new();
+    // The move to each candidate from the previous view as `moves` times it, once known this
+    // pick: `Some(Some(t))` flown in `t` s, `Some(None)` not clear; `None` not asked yet (its
+    // straight time is the bound).
+    let mut flown: Vec<Option<Option<f64>>> = vec![None; candidates.len()];
     for _ in 0..options.views {
-        let travel = |i: usize| {
-            previous.as_ref().map_or(0.0, |p| {
+        flown.iter_mut().for_each(|f| *f = None);
+        let mut refused = 0;
+        let travel = |i: usize, flown: &[Option<Option<f64>>]| match flown[i] {
+            Some(Some(t)) => t,
+            _ => previous.as_ref().map_or(0.0, |p| {
                 options.travel.seconds(p, &candidates[i].reached.joints)
-            })
+            }),
         };
         let best = loop {
-            // The best scores by the (possibly stale) gains; the first fresh one is the pick,
-            // else the stale ones among the leaders are summed again and the race re-run.
+            // The best scores by the (possibly stale) gains and the (possibly not yet routed)
+            // moves; the first fresh and routed one is the pick, else the stale ones among the
+            // leaders are summed again, or the leader's move is routed, and the race re-run.
             let mut ranked: Vec<(usize, f64, f64)> = (0..candidates.len())
                 .filter(|&i| !used[i] && gains[i] > options.min_gain_bits)
+                .filter(|&i| flown[i] != Some(None))
                 .map(|i| {
-                    let t = travel(i);
+                    let t = travel(i, &flown);
                     (i, gains[i] * options.travel.discount(t), t)
                 })
                 .collect();
@@ -198,8 +248,21 @@ pub fn select_greedy(
                 ranked.truncate(lead);
             }
             ranked.sort_by(order);
-            if !stale[ranked[0].0] {
-                break Some(ranked[0]);
+            let leader = ranked[0].0;
+            if !stale[leader] {
+                match (&previous, flown[leader]) {
+                    (None, _) | (_, Some(Some(_))) => break Some(ranked[0]),
+                    (Some(p), _) => {
+                        let to = &candidates[leader].reached.joints;
+                        let t = moves.move_seconds(p, to);
+                        if t.is_none() {
+                            refused += 1;
+                        }
+                        // never below the bound the race ranked it by
+                        flown[leader] = Some(t.map(|t| t.max(options.travel.seconds(p, to))));
+                        continue;
+                    }
+                }
             }
             let targets: Vec<usize> = ranked.iter().map(|r| r.0).filter(|&i| stale[i]).collect();
             let mut entries: Vec<usize> = targets
@@ -232,6 +295,7 @@ pub fn select_greedy(
             expected_gain_bits: gains[i],
             visible_surfels: candidates[i].seen.len(),
             travel_s: t,
+            moves_refused: refused,
         });
         changed.iter_mut().for_each(|c| *c = false);
         for &(s, b) in &seen[i] {
@@ -492,6 +556,114 @@ mod tests {
             at = cands[i].reached.joints.0[0];
         }
         assert_eq!(lazy, plain);
+    }
+
+    /// Moves of one joint past a wall at q = 0: crossing it detours 0.3 s more than the straight
+    /// move; a move from below 0.5 into (0.6, 1.5) is refused; every call counted.
+    struct WallMoves(std::cell::Cell<usize>);
+    impl WallMoves {
+        fn time(a: f64, b: f64) -> Option<f64> {
+            if a < 0.5 && (0.6..1.5).contains(&b) {
+                None
+            } else if (a < 0.0) != (b < 0.0) {
+                Some((b - a).abs() + 0.3)
+            } else {
+                Some((b - a).abs())
+            }
+        }
+    }
+    impl MoveTime for WallMoves {
+        fn move_seconds(&self, from: &JointValues, to: &JointValues) -> Option<f64> {
+            self.0.set(self.0.get() + 1);
+            Self::time(from.0[0], to.0[0])
+        }
+    }
+
+    #[test]
+    fn routed_selection_picks_what_the_plain_greedy_picks_with_every_move_routed() {
+        let mut rng = crate::rng::SplitMix64::new(11);
+        let s = surfels(80);
+        let cands: Vec<Candidate> = (0..60)
+            .map(|_| {
+                let ids: Vec<usize> = (0..80).filter(|_| rng.uniform() < 0.15).collect();
+                cand(&ids, rng.range(-3.0, 3.0))
+            })
+            .collect();
+        let m = model(0.8);
+        let opts = GreedyOptions {
+            views: 15,
+            start: Some(JointValues(vec![-0.5])),
+            travel: TravelCost::new(vec![1.0], 1.0),
+            ..Default::default()
+        };
+        let moves = WallMoves(std::cell::Cell::new(0));
+        let lazy = select_greedy_with(&cands, &s, &m, &opts, &moves);
+        let mut planned = vec![PlannedOutcomes::none(); s.len()];
+        let mut used = vec![false; cands.len()];
+        let mut at = -0.5;
+        let mut plain = Vec::new();
+        let mut refused_total = 0;
+        for _ in 0..opts.views {
+            let mut refused = 0;
+            let scored: Vec<(usize, f64, f64)> = (0..cands.len())
+                .filter(|&i| !used[i])
+                .filter_map(|i| {
+                    let g = candidate_gain(&cands[i], &s, &planned, &m);
+                    if g <= opts.min_gain_bits {
+                        return None;
+                    }
+                    WallMoves::time(at, cands[i].reached.joints.0[0]).map(|t| (i, g / (1.0 + t), t))
+                })
+                .collect();
+            let Some(&(i, score, t)) = scored
+                .iter()
+                .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)))
+            else {
+                break;
+            };
+            // refused candidates the straight move would have ranked above the pick
+            for j in (0..cands.len()).filter(|&j| !used[j]) {
+                let q = cands[j].reached.joints.0[0];
+                let g = candidate_gain(&cands[j], &s, &planned, &m);
+                if WallMoves::time(at, q).is_none() && g / (1.0 + (q - at).abs()) > score {
+                    refused += 1;
+                }
+            }
+            used[i] = true;
+            plain.push((i, t, refused));
+            refused_total += refused;
+            for v in &cands[i].seen {
+                planned[v.surfel].add(&s[v.surfel].belief, m.bin(0));
+            }
+            at = cands[i].reached.joints.0[0];
+        }
+        let got: Vec<(usize, f64, usize)> = lazy
+            .iter()
+            .map(|x| (x.candidate, x.travel_s, x.moves_refused))
+            .collect();
+        assert_eq!(got, plain);
+        // the case is one where routing matters: some higher-scored moves were refused, and
+        // some picks crossed the wall
+        let at_picks: Vec<f64> = plain
+            .iter()
+            .map(|p| cands[p.0].reached.joints.0[0])
+            .collect();
+        assert!(refused_total > 0, "{plain:?} {at_picks:?}");
+        assert!(plain.windows(2).any(|w| {
+            let (a, b) = (
+                cands[w[0].0].reached.joints.0[0],
+                cands[w[1].0].reached.joints.0[0],
+            );
+            (a < 0.0) != (b < 0.0)
+        }));
+        // and only the leaders were routed, not every candidate at every pick
+        assert!(
+            moves.0.get() < cands.len() * plain.len() / 2,
+            "{} routes for {} picks of {} candidates",
+            moves.0.get(),
+            plain.len(),
+            cands.len()
+        );
     }
 
     #[test]

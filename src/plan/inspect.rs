@@ -16,6 +16,8 @@
 //! set cover until every surfel a feasible view sees is seen, then again in further layers from
 //! other views), starting again when it runs out; **random** takes a feasible view of a
 //! uniformly drawn structure surfel from a random distance and direction inside the working range.
+//! NBV and random take a view only if the move to it is flown clear of the structure and of the
+//! arm itself (routed as below); NBV passes over the others, random draws again.
 //!
 //! Scoring is over the *inspectable* structure surfels: the prior surfels (a grid of `cell_m` on
 //! every face) that at least one feasible view of a large candidate pool or of the sweep's
@@ -29,8 +31,9 @@
 //! Each move between two views is routed as `plan --mcap` routes it ([`super::route`]: a via
 //! point when the straight joint-space move takes the camera closer to the structure than the
 //! camera body's radius), and its time is the routed legs' at the joints' speed limits
-//! ([`TravelCost`]); NBV still ranks candidates by the straight move's time (a via point would
-//! cost a route search per candidate).
+//! ([`TravelCost`]). NBV ranks its candidates by that routed time too, and passes over a view
+//! whose move from the current joints finds no clear route ([`select_greedy_with`] with
+//! [`route::RoutedMoves`]: only the leaders of its race are routed).
 
 use nalgebra::Isometry3;
 use serde::Serialize;
@@ -42,7 +45,7 @@ use super::candidates::{
 };
 use super::coverage::{cover_pass_views, feasible_pass_views, CoverageOptions, CoverageSweep};
 use super::from_map::{matching_surfel, update_from_map, update_from_map_calibrated};
-use super::greedy::{select_greedy, GreedyOptions};
+use super::greedy::{select_greedy_with, GreedyOptions, MoveTime};
 use super::measure::FusedBeliefCounter;
 use super::model::ObservationModel;
 use super::prior::{occluder_of, prior_from_scene, PriorStructure};
@@ -412,28 +415,42 @@ impl InspectWorld {
         .ok()
     }
 
-    /// `reached` solved again by IK from `seed` if that stays clear of the structure and is a
-    /// shorter move in time (the camera pose is the same within the IK tolerance); else `reached`.
-    pub fn reseeded(&self, reached: Reached, seed: Option<&JointValues>) -> Reached {
+    /// `reached` solved again by IK from `seed` (the arm's next solution if one is refused) if
+    /// that stays clear of the structure and of itself and `moves` flies the move from `seed` in
+    /// less than `current_s` seconds (the camera pose is the same within the IK tolerance); else
+    /// `reached`.
+    pub fn reseeded(
+        &self,
+        reached: Reached,
+        seed: Option<&JointValues>,
+        moves: &dyn MoveTime,
+        current_s: f64,
+    ) -> Reached {
         let Some(q) = seed else { return reached };
-        let travel = TravelCost::of(&self.arm, 1.0);
-        match self.arm.reach(&reached.camera_to_base, Some(q)) {
-            Some(r)
-                if reached_is_clear(&r, &self.arm, &self.occluder, &self.rules)
-                    && travel.seconds(q, &r.joints) < travel.seconds(q, &reached.joints) =>
-            {
-                r
-            }
-            _ => reached,
-        }
+        // the straight move bounds the routed one from below: the cheap tests first
+        let straight = TravelCost::of(&self.arm, 1.0);
+        let quicker = |r: &Reached| {
+            straight.seconds(q, &r.joints) < current_s
+                && reached_is_clear(r, &self.arm, &self.occluder, &self.rules)
+                && moves
+                    .move_seconds(q, &r.joints)
+                    .is_some_and(|t| t < current_s)
+        };
+        self.arm
+            .reach_where(&reached.camera_to_base, Some(q), &quicker)
+            .unwrap_or(reached)
     }
 
     /// A random feasible view: a uniformly drawn inspectable surfel seen from a random distance
     /// and direction in the working range (up to 100 tries).
+    ///
+    /// With `seed` (the arm's current joints) and `moves`, a view whose move from `seed` finds no
+    /// clear route is drawn again, as NBV passes over one.
     pub fn random_view(
         &self,
         rng: &mut SplitMix64,
         seed: Option<&JointValues>,
+        moves: Option<&dyn MoveTime>,
     ) -> Option<Candidate> {
         let ids: Vec<usize> = (0..self.inspectable.len())
             .filter(|&i| self.inspectable[i])
@@ -452,7 +469,13 @@ impl InspectWorld {
                 },
             );
             if let Some(c) = poses.first().and_then(|p| self.feasible(p, seed)) {
-                return Some(c);
+                let flown = match (seed, moves) {
+                    (Some(q), Some(m)) => m.move_seconds(q, &c.reached.joints).is_some(),
+                    _ => true,
+                };
+                if flown {
+                    return Some(c);
+                }
             }
         }
         None
@@ -507,7 +530,7 @@ impl InspectWorld {
     ) -> Result<()> {
         let mut rng = SplitMix64::new(options.seed ^ 0x0b5e_7e11);
         for f in 0..frames {
-            let Some(c) = self.random_view(&mut rng, None) else {
+            let Some(c) = self.random_view(&mut rng, None, None) else {
                 return Err(Error::InvalidInput("no feasible view found".into()));
             };
             let mut map = SurfelMap::new(options.map, self.scene.class_names().to_vec())?;
@@ -582,6 +605,15 @@ impl InspectWorld {
             explore_fraction: options.explore_fraction,
             confident: options.confident,
         };
+        // NBV and random views are only taken where the move to them is flown clear
+        let route_options = self.route_options(options.seed);
+        let moves = route::RoutedMoves {
+            arm: &self.arm,
+            occluder: &self.occluder,
+            limits: self.arm.chain().limits(),
+            travel: &travel,
+            options: &route_options,
+        };
         let mut out = Vec::new();
         let mut flown: Vec<Isometry3<f64>> = Vec::new();
         for step in 0..options.views {
@@ -592,7 +624,8 @@ impl InspectWorld {
                     }
                     (self.sweep[step % self.sweep.len()].clone(), None)
                 }
-                Policy::Random => match self.random_view(&mut rng, previous.as_ref()) {
+                Policy::Random => match self.random_view(&mut rng, previous.as_ref(), Some(&moves))
+                {
                     Some(c) => (c.reached, None),
                     None => break,
                 },
@@ -636,7 +669,7 @@ impl InspectWorld {
                         .into_iter()
                         .chain(fresh.into_iter().filter(|c| new(c)))
                         .collect();
-                    let sel = select_greedy(
+                    let sel = select_greedy_with(
                         &cands,
                         &planning.surfels,
                         model,
@@ -647,6 +680,7 @@ impl InspectWorld {
                             gain: options.gain,
                             ..Default::default()
                         },
+                        &moves,
                     );
                     match sel.first() {
                         Some(s) => {
@@ -654,7 +688,8 @@ impl InspectWorld {
                             if s.candidate < ready {
                                 // A library view's IK was solved without a seed: solve it again
                                 // from the current joints and keep that if it moves the arm less.
-                                reached = self.reseeded(reached, previous.as_ref());
+                                reached =
+                                    self.reseeded(reached, previous.as_ref(), &moves, s.travel_s);
                             }
                             (reached, Some(s.expected_gain_bits))
                         }
@@ -733,6 +768,17 @@ struct RoutedMove {
 }
 
 impl InspectWorld {
+    /// How the loop routes its moves: the camera body's radius, the arm's clearances, `seed`.
+    fn route_options(&self, seed: u64) -> RouteOptions {
+        RouteOptions {
+            clearance_m: self.rules.camera_radius_m,
+            arm_clearance_m: self.rules.arm_clearance_m,
+            self_clearance_m: self.rules.self_clearance_m,
+            seed,
+            ..RouteOptions::default()
+        }
+    }
+
     /// The move `from → to` through [`route::route`] with the camera body's radius and the
     /// arm's clearance as the clearances: its time is the sum of its legs' ([`TravelCost::seconds`]).
     fn routed_move(
@@ -749,20 +795,9 @@ impl InspectWorld {
             &self.occluder,
             self.arm.chain().limits(),
             travel,
-            &RouteOptions {
-                clearance_m: self.rules.camera_radius_m,
-                arm_clearance_m: self.rules.arm_clearance_m,
-                self_clearance_m: self.rules.self_clearance_m,
-                seed,
-                ..RouteOptions::default()
-            },
+            &self.route_options(seed),
         );
-        let mut at = from;
-        let mut travel_s = 0.0;
-        for w in &r.waypoints {
-            travel_s += travel.seconds(at, &w.joints);
-            at = &w.joints;
-        }
+        let travel_s = r.seconds(Some(from), travel);
         RoutedMove {
             travel_rad: from.travel_to(to),
             travel_s,

@@ -4,18 +4,20 @@
 //! ray-cast visibility), add the ready feasible views of a [`CandidateLibrary`] (e.g. the
 //! coverage sweep's pass views, which also steer the proposals towards surfels known to be
 //! reachable and not yet confident), choose N greedily by expected information gain with
-//! diminishing returns and a joint-travel cost, and report them as [`PlannedView`]s whose camera
+//! diminishing returns and a joint-travel cost (the moves routed clear of the structure when
+//! [`PlanOptions::route`] says how, [`super::route::RoutedMoves`]), and report them as [`PlannedView`]s whose camera
 //! pose is the forward kinematics of their joints.
 
 use super::candidates::{
     feasible_candidates, propose_poses, Candidate, CandidateLibrary, CandidateOptions,
     CandidateStats, LibraryProposals,
 };
-use super::greedy::{select_greedy, GreedyOptions};
+use super::greedy::{select_greedy_with, GreedyOptions};
 use super::model::ObservationModel;
 use super::output::{PlannedView, PoseJson};
 use super::reach::ArmReach;
 use super::reach::Reachability;
+use super::route::{RouteOptions, RoutedMoves};
 use super::surfels::PlanningSurfels;
 use super::view::Sensor;
 use super::visibility::{Occluder, VisibilityRules};
@@ -33,6 +35,9 @@ pub struct PlanOptions {
     /// How a non-empty library steers the proposals ([`CandidateLibrary::propose`]); `None`:
     /// plain entropy-weighted proposals ([`propose_poses`]).
     pub aimed: Option<LibraryProposals>,
+    /// How the moves between the views are routed and refused as `plan --mcap` flies them
+    /// ([`super::route`]); `None`: straight joint-space moves, none refused.
+    pub route: Option<RouteOptions>,
 }
 
 /// The planned views and how the candidates fared.
@@ -109,7 +114,19 @@ pub fn plan_views_with(
         views: options.views,
         ..options.greedy.clone()
     };
-    let picks = select_greedy(&cands, &surfels.surfels, model, &greedy);
+    let picks = match &options.route {
+        Some(route) => {
+            let moves = RoutedMoves {
+                arm,
+                occluder,
+                limits: arm.chain().limits(),
+                travel: &greedy.travel,
+                options: route,
+            };
+            select_greedy_with(&cands, &surfels.surfels, model, &greedy, &moves)
+        }
+        None => select_greedy_with(&cands, &surfels.surfels, model, &greedy, &greedy.travel),
+    };
     let views = picks
         .iter()
         .map(|s| {

@@ -15,12 +15,16 @@
 //! reported as blocked. The arm's links are checked along the line too, when the arm has
 //! collision shapes ([`super::arm_body`]): each sample's shapes must keep `arm_clearance_m` from
 //! the structure and `self_clearance_m` from each other ([`super::self_collision`]), and a via
-//! point must keep both itself.
+//! point must keep both itself. Each move's candidates are drawn from `seed` afresh, so a move is
+//! routed the same whichever views come before it: [`RoutedMoves`] times and refuses one move
+//! exactly as [`route`] flies it within a whole route (the next-best-view selection asks it,
+//! [`super::greedy::select_greedy_with`]).
 //! Units: radians (metres for prismatic joints), metres, seconds; the structure in the URDF
 //! root frame.
 
 use nalgebra::Point3;
 
+use super::greedy::MoveTime;
 use super::reach::{JointValues, Reachability};
 use super::travel::TravelCost;
 use super::visibility::Occluder;
@@ -85,6 +89,54 @@ pub struct Route {
     /// Least distance between the arm's own links along the route's moves, metres (∞ with no
     /// move or no checked pair).
     pub least_self_clearance_m: f64,
+}
+
+impl Route {
+    /// Time of the route's moves from `start` (from its first waypoint without one), seconds
+    /// ([`TravelCost::seconds`] of each leg; the views' own time not included).
+    pub fn seconds(&self, start: Option<&JointValues>, travel: &TravelCost) -> f64 {
+        let mut at = start.or(self.waypoints.first().map(|w| &w.joints));
+        let mut total = 0.0;
+        for w in &self.waypoints {
+            if let Some(a) = at {
+                total += travel.seconds(a, &w.joints);
+            }
+            at = Some(&w.joints);
+        }
+        total
+    }
+}
+
+/// One move at a time routed as [`route`] routes it within a whole route: its time through its
+/// via point, if it needs one; `None` when it is blocked.
+pub struct RoutedMoves<'a> {
+    /// The arm.
+    pub arm: &'a dyn Reachability,
+    /// The structure.
+    pub occluder: &'a dyn Occluder,
+    /// Joint limits, the arm's order.
+    pub limits: &'a [(f64, f64)],
+    /// Speed limits of the moves.
+    pub travel: &'a TravelCost,
+    /// Clearances and via-point search.
+    pub options: &'a RouteOptions,
+}
+
+impl MoveTime for RoutedMoves<'_> {
+    fn move_seconds(&self, from: &JointValues, to: &JointValues) -> Option<f64> {
+        let r = route(
+            Some(from),
+            std::slice::from_ref(to),
+            self.arm,
+            self.occluder,
+            self.limits,
+            self.travel,
+            self.options,
+        );
+        r.blocked
+            .is_empty()
+            .then(|| r.seconds(Some(from), self.travel))
+    }
 }
 
 /// The least clearances along a move, metres.
@@ -174,7 +226,6 @@ pub fn route(
     travel: &TravelCost,
     options: &RouteOptions,
 ) -> Route {
-    let mut rng = SplitMix64::new(options.seed);
     let clear = |a: &JointValues, b: &JointValues| {
         line_clearance(a, b, arm, occluder, options.max_step_rad)
     };
@@ -194,6 +245,7 @@ pub fn route(
             if direct.is_clear(options) {
                 least = least.min(direct);
             } else {
+                let mut rng = SplitMix64::new(options.seed);
                 match via_point(a, to, arm, occluder, limits, travel, options, &mut rng) {
                     Some((via, legs)) => {
                         least = least.min(legs);
@@ -363,5 +415,63 @@ mod tests {
         );
         assert_eq!((r.vias, r.blocked.clone()), (0, vec![1]));
         assert_eq!(r.least_clearance_m, 0.0);
+    }
+
+    #[test]
+    fn one_move_is_routed_and_timed_as_within_the_whole_route() {
+        let arm = FreeCamera;
+        let limits = vec![
+            (-1.0, 1.0),
+            (-1.0, 1.0),
+            (0.0, 2.0),
+            (0.0, 0.0),
+            (0.0, 0.0),
+            (0.0, 0.0),
+        ];
+        let travel = TravelCost::new(vec![1.0; 6], 1.0);
+        let options = RouteOptions::default();
+        // over the wall and back: the second move's via point is drawn after the first's
+        let views = [at(-0.5, 0.5), at(0.5, 0.5), at(-0.5, 0.4)];
+        let whole = route(None, &views, &arm, &Wall, &limits, &travel, &options);
+        assert_eq!((whole.vias, whole.blocked.len()), (2, 0));
+        let moves = RoutedMoves {
+            arm: &arm,
+            occluder: &Wall,
+            limits: &limits,
+            travel: &travel,
+            options: &options,
+        };
+        let legs = |k: usize| {
+            let via = &whole.waypoints[2 * k - 1].joints;
+            assert_eq!(whole.waypoints[2 * k - 1].view, None);
+            travel.seconds(&views[k - 1], via) + travel.seconds(via, &views[k])
+        };
+        for k in 1..3 {
+            let one = moves.move_seconds(&views[k - 1], &views[k]).unwrap();
+            assert_eq!(one, legs(k), "move {k}");
+            // a via point never makes a move quicker than the straight line (the greedy's bound)
+            assert!(one >= travel.seconds(&views[k - 1], &views[k]));
+        }
+        assert_eq!(whole.seconds(None, &travel), legs(1) + legs(2));
+        // a clear move is the straight one
+        let near = at(-0.6, 0.5);
+        assert_eq!(
+            moves.move_seconds(&views[0], &near),
+            Some(travel.seconds(&views[0], &near))
+        );
+        // with the wall's top out of reach the move is refused
+        let low = vec![
+            (-1.0, 1.0),
+            (-1.0, 1.0),
+            (0.0, 0.9),
+            (0.0, 0.0),
+            (0.0, 0.0),
+            (0.0, 0.0),
+        ];
+        let refused = RoutedMoves {
+            limits: &low,
+            ..moves
+        };
+        assert_eq!(refused.move_seconds(&views[1], &views[2]), None);
     }
 }
