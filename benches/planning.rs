@@ -1,13 +1,18 @@
 //! Planning benchmark: candidate feasibility (ray-cast visibility of every surfel) and greedy
 //! selection over 500 candidate views of the bundled structure (maps/bridge_channel.json), with
-//! the arm's links checked as `surfmap plan` checks them (and once without, for comparison).
+//! the arm's links checked as `surfmap plan` checks them (and once without, for comparison), and
+//! the step as `surfmap plan` runs it since 2026-12-22: the links also kept 1 cm from each other,
+//! the moves timed at the joints' speed limits and the leaders' moves routed clear.
 #![allow(missing_docs)] // criterion_group! generates an undocumented function
 use criterion::{criterion_group, criterion_main, Criterion};
 use surfmap::plan::arm_body::ArmBody;
 use surfmap::plan::candidates::{feasible_candidates, propose_poses};
-use surfmap::plan::greedy::{select_greedy, GreedyOptions};
+use surfmap::plan::greedy::{select_greedy, select_greedy_with, GreedyOptions};
 use surfmap::plan::prior::{occluder_of, prior_from_scene};
 use surfmap::plan::reach::{ArmReach, FreeCamera};
+use surfmap::plan::route::{RouteOptions, RoutedMoves};
+use surfmap::plan::self_collision::SelfCollision;
+use surfmap::plan::travel::TravelCost;
 use surfmap::plan::{CandidateOptions, Confusion, ObservationModel, Sensor, VisibilityRules};
 use surfmap::robot::mesh::PackageSearch;
 use surfmap::robot::RobotModel;
@@ -64,7 +69,9 @@ fn bench(c: &mut Criterion) {
     let camera_only = ArmReach::new(robot.chain("camera_color_optical_frame").unwrap());
     let body = ArmBody::of(&robot, camera_only.chain(), &PackageSearch::default()).unwrap();
     eprintln!("{} collision shapes on the arm", body.parts().len());
+    let own = SelfCollision::new(&body, camera_only.chain(), &[], rules.self_clearance_m);
     let arm = camera_only.clone().with_body(body);
+    let arm_self = arm.clone().with_self_collision(own);
     let t = std::time::Instant::now();
     let (arm_cands, arm_stats) = feasible_candidates(&poses, surfels, &sensor, &occ, &rules, &arm);
     eprintln!("UR5e IK: {arm_stats:?} in {:?}", t.elapsed());
@@ -112,10 +119,50 @@ fn bench(c: &mut Criterion) {
         greedy_10(&cands, &model)
     };
     let plan_10 = |proposals: &[nalgebra::Isometry3<f64>]| plan_10_with(proposals, &arm);
+    // as `surfmap plan` runs it: links kept apart too, moves timed and the leaders' moves routed
+    let travel = TravelCost::of(&arm_self, 1.0);
+    let route_options = RouteOptions {
+        clearance_m: rules.camera_radius_m,
+        arm_clearance_m: rules.arm_clearance_m,
+        self_clearance_m: rules.self_clearance_m,
+        ..RouteOptions::default()
+    };
+    let plan_10_routed = |proposals: &[nalgebra::Isometry3<f64>]| {
+        let (cands, _) = feasible_candidates(proposals, surfels, &sensor, &occ, &rules, &arm_self);
+        let moves = RoutedMoves {
+            arm: &arm_self,
+            occluder: &occ,
+            limits: arm_self.chain().limits(),
+            travel: &travel,
+            options: &route_options,
+        };
+        let options = GreedyOptions {
+            views: 10,
+            travel: travel.clone(),
+            ..Default::default()
+        };
+        let picks = select_greedy_with(&cands, surfels, &model, &options, &moves);
+        (cands.len(), picks)
+    };
+    {
+        let t = std::time::Instant::now();
+        let (n, picks) = plan_10_routed(&ws_poses);
+        eprintln!(
+            "routed step: {n} feasible, {} views, {} passed over (move not clear), moves {:.2} s, in {:?}",
+            picks.len(),
+            picks.iter().map(|p| p.moves_refused).sum::<usize>(),
+            picks.iter().map(|p| p.travel_s).sum::<f64>(),
+            t.elapsed()
+        );
+    }
     let mut g = c.benchmark_group("planning");
     g.bench_function("plan_500_workspace_candidates_ur5e_ik_and_greedy_10", |b| {
         b.iter(|| plan_10(&ws_poses))
     });
+    g.bench_function(
+        "plan_500_workspace_candidates_ur5e_self_checked_routed_greedy_10",
+        |b| b.iter(|| plan_10_routed(&ws_poses)),
+    );
     g.bench_function(
         "plan_500_workspace_candidates_ur5e_ik_and_greedy_10_camera_only",
         |b| b.iter(|| plan_10_with(&ws_poses, &camera_only)),
