@@ -509,18 +509,23 @@ mod tests {
         assert!(candidate_gain(&c[0], &[hidden], &ev, &m) > 0.5);
     }
 
-    #[test]
-    fn lazy_selection_picks_what_the_plain_greedy_picks() {
-        // 60 random views of 80 surfels at random joints; the plain greedy re-sums every
-        // candidate's gain through `candidate_gain` after each pick.
-        let mut rng = crate::rng::SplitMix64::new(7);
-        let s = surfels(80);
-        let cands: Vec<Candidate> = (0..60)
+    /// 60 views of 80 surfels, each seeing about 15 % of them, at random joints in [−3, 3].
+    fn random_candidates(seed: u64) -> Vec<Candidate> {
+        let mut rng = crate::rng::SplitMix64::new(seed);
+        (0..60)
             .map(|_| {
                 let ids: Vec<usize> = (0..80).filter(|_| rng.uniform() < 0.15).collect();
                 cand(&ids, rng.range(-3.0, 3.0))
             })
-            .collect();
+            .collect()
+    }
+
+    #[test]
+    fn lazy_selection_picks_what_the_plain_greedy_picks() {
+        // 60 random views of 80 surfels at random joints; the plain greedy re-sums every
+        // candidate's gain through `candidate_gain` after each pick.
+        let s = surfels(80);
+        let cands = random_candidates(7);
         let m = model(0.8);
         let opts = GreedyOptions {
             views: 12,
@@ -581,14 +586,8 @@ mod tests {
 
     #[test]
     fn routed_selection_picks_what_the_plain_greedy_picks_with_every_move_routed() {
-        let mut rng = crate::rng::SplitMix64::new(11);
         let s = surfels(80);
-        let cands: Vec<Candidate> = (0..60)
-            .map(|_| {
-                let ids: Vec<usize> = (0..80).filter(|_| rng.uniform() < 0.15).collect();
-                cand(&ids, rng.range(-3.0, 3.0))
-            })
-            .collect();
+        let cands = random_candidates(11);
         let m = model(0.8);
         let opts = GreedyOptions {
             views: 15,

@@ -344,6 +344,18 @@ mod tests {
         }
     }
 
+    /// The free camera's joint limits: x and y within ±1 m, z within [0, `z_max`], no rotation.
+    fn free_limits(z_max: f64) -> Vec<(f64, f64)> {
+        vec![
+            (-1.0, 1.0),
+            (-1.0, 1.0),
+            (0.0, z_max),
+            (0.0, 0.0),
+            (0.0, 0.0),
+            (0.0, 0.0),
+        ]
+    }
+
     /// A free camera at (x, 0, z) with no rotation.
     fn at(x: f64, z: f64) -> JointValues {
         JointValues(vec![x, 0.0, z, 0.0, 0.0, 0.0])
@@ -366,14 +378,7 @@ mod tests {
     #[test]
     fn a_blocked_move_gets_a_clear_via_point_over_the_wall() {
         let arm = FreeCamera;
-        let limits = vec![
-            (-1.0, 1.0),
-            (-1.0, 1.0),
-            (0.0, 2.0),
-            (0.0, 0.0),
-            (0.0, 0.0),
-            (0.0, 0.0),
-        ];
+        let limits = free_limits(2.0);
         let travel = TravelCost::new(vec![1.0; 6], 1.0);
         let views = [at(-0.5, 0.5), at(0.5, 0.5), at(0.6, 0.5)];
         let r = route(
@@ -396,14 +401,7 @@ mod tests {
         assert!(line_clearance(via, &views[1], &arm, &Wall, 0.01).camera_m >= 0.06);
         assert!(r.least_clearance_m >= 0.06);
         // with the top out of reach (z ≤ 0.9) no via point exists: the move is blocked
-        let low = vec![
-            (-1.0, 1.0),
-            (-1.0, 1.0),
-            (0.0, 0.9),
-            (0.0, 0.0),
-            (0.0, 0.0),
-            (0.0, 0.0),
-        ];
+        let low = free_limits(0.9);
         let r = route(
             None,
             &views,
@@ -420,14 +418,7 @@ mod tests {
     #[test]
     fn one_move_is_routed_and_timed_as_within_the_whole_route() {
         let arm = FreeCamera;
-        let limits = vec![
-            (-1.0, 1.0),
-            (-1.0, 1.0),
-            (0.0, 2.0),
-            (0.0, 0.0),
-            (0.0, 0.0),
-            (0.0, 0.0),
-        ];
+        let limits = free_limits(2.0);
         let travel = TravelCost::new(vec![1.0; 6], 1.0);
         let options = RouteOptions::default();
         // over the wall and back: the second move's via point is drawn after the first's
@@ -460,14 +451,7 @@ mod tests {
             Some(travel.seconds(&views[0], &near))
         );
         // with the wall's top out of reach the move is refused
-        let low = vec![
-            (-1.0, 1.0),
-            (-1.0, 1.0),
-            (0.0, 0.9),
-            (0.0, 0.0),
-            (0.0, 0.0),
-            (0.0, 0.0),
-        ];
+        let low = free_limits(0.9);
         let refused = RoutedMoves {
             limits: &low,
             ..moves
