@@ -127,6 +127,44 @@ fn trajectory_visits_the_views_within_speed_limits_and_clear_of_the_structure() 
         prev = (p.positions.clone(), tp);
     }
 
+    // the move time `plan` prints per view ("move T s at the speed limits") is the flown route's:
+    // its legs through any via point, each max_j |Δq_j| / v_j at the URDF's velocity limits
+    let printed: Vec<f64> = stdout
+        .lines()
+        .filter(|l| l.starts_with("view "))
+        .map(|l| {
+            let (_, rest) = l.split_once(", move ").expect(l);
+            rest.split_whitespace().next().unwrap().parse().unwrap()
+        })
+        .collect();
+    assert_eq!(printed.len(), views.len(), "{stdout}");
+    let mut flown = Vec::new();
+    let mut at = chain
+        .variable_vector(&JointPositions::parse(START).unwrap())
+        .unwrap();
+    let mut leg_sum = 0.0;
+    for p in &traj.points {
+        leg_sum += at
+            .iter()
+            .zip(&p.positions)
+            .zip(limits)
+            .map(|((a, b), v)| (b - a).abs() / v)
+            .fold(0.0, f64::max);
+        at = p.positions.clone();
+        if flown.len() < dwells.len() && p.positions == dwells[flown.len()] {
+            flown.push(leg_sum);
+            leg_sum = 0.0;
+        }
+    }
+    assert_eq!(flown.len(), views.len());
+    for (k, (p, f)) in printed.iter().zip(&flown).enumerate() {
+        assert!(
+            (p - f).abs() <= 0.005 + 1e-9,
+            "view {}: printed {p} s, flown {f} s",
+            k + 1
+        );
+    }
+
     // clearance along every move's joint-space line, from the start through every waypoint
     let scene = Scene::load(&root().join("maps/bridge_channel.json")).unwrap();
     let mut least = f64::INFINITY;

@@ -264,17 +264,28 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         s.proposed, s.kept, s.collision, s.unreachable, s.sees_nothing, s.library
     );
     let view_joints = trajectory::view_joints(&plan.views, &arm.joint_names())?;
-    for (i, (v, q)) in plan.views.iter().zip(&view_joints).enumerate() {
+    for (i, ((v, q), m)) in plan
+        .views
+        .iter()
+        .zip(&view_joints)
+        .zip(&plan.moves)
+        .enumerate()
+    {
         let links = arm.body_clearance(q, occluder.as_ref());
         let own = arm.self_collision().map(|s| s.clearance(arm.chain(), &q.0));
         println!(
-            "view {:2}: expected gain {:8.1} bits, {:5} surfels, camera at ({:.3}, {:.3}, {:.3}) m{}{}",
+            "view {:2}: expected gain {:8.1} bits, {:5} surfels, camera at ({:.3}, {:.3}, {:.3}) m{}{}{}",
             i + 1,
             v.expected_gain,
             v.visible_surfels,
             v.camera_pose.position[0],
             v.camera_pose.position[1],
             v.camera_pose.position[2],
+            if i > 0 || start.is_some() {
+                format!(", move {:.2} s at the speed limits", m.travel_s)
+            } else {
+                String::new()
+            },
             if links.is_finite() {
                 format!(", arm links {links:.4} m clear")
             } else {
@@ -294,6 +305,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 );
             }
         }
+    }
+    let refused: usize = plan.moves.iter().map(|m| m.refused).sum();
+    if refused > 0 {
+        eprintln!(
+            "note: {refused} better-scoring views passed over: no move reaches them with the camera {:.3} m and the links {:.3} m clear of the structure and {:.3} m apart",
+            route_options.clearance_m,
+            route_options.arm_clearance_m,
+            route_options.self_clearance_m
+        );
     }
     if plan.views.len() < args.views {
         eprintln!(

@@ -40,11 +40,23 @@ pub struct PlanOptions {
     pub route: Option<RouteOptions>,
 }
 
+/// How the arm gets to one planned view.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ViewMove {
+    /// Time of the move from the previous view (or the start; 0 for a first view without one)
+    /// as it will be flown, seconds ([`super::greedy::Selection::travel_s`]).
+    pub travel_s: f64,
+    /// Views that scored higher but were passed over because no clear move reached them.
+    pub refused: usize,
+}
+
 /// The planned views and how the candidates fared.
 #[derive(Debug, Clone)]
 pub struct Plan {
     /// The views in visiting order.
     pub views: Vec<PlannedView>,
+    /// The move to each view, in the same order.
+    pub moves: Vec<ViewMove>,
     /// What happened to the proposed candidates.
     pub stats: CandidateStats,
 }
@@ -144,5 +156,16 @@ pub fn plan_views_with(
             }
         })
         .collect();
-    Ok(Plan { views, stats })
+    let moves = picks
+        .iter()
+        .map(|s| ViewMove {
+            travel_s: s.travel_s,
+            refused: s.moves_refused,
+        })
+        .collect();
+    Ok(Plan {
+        views,
+        moves,
+        stats,
+    })
 }
