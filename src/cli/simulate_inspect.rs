@@ -190,11 +190,11 @@ fn write_table(
     let json = serde_json::json!({ "summary": summary, "steps": steps });
     surfmap::atomic::write_json(&out.join("inspect.json"), &json)?;
     let mut csv = String::from(
-        "policy,view,accuracy,confident_coverage,mean_entropy_bits,observed,expected_gain_bits,travel_rad,camera_x,camera_y,camera_z,travel_s,travel_straight_s,via_points,move_blocked,arm_clearance_m,move_arm_clearance_m,self_clearance_m,move_self_clearance_m\n",
+        "policy,view,accuracy,confident_coverage,mean_entropy_bits,observed,expected_gain_bits,travel_rad,camera_x,camera_y,camera_z,travel_s,travel_straight_s,via_points,move_blocked,arm_clearance_m,move_arm_clearance_m,self_clearance_m,move_self_clearance_m,moves_refused\n",
     );
     for s in steps {
         csv.push_str(&format!(
-            "{},{},{:.5},{:.5},{:.5},{:.5},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{},{},{},{},{},{}\n",
+            "{},{},{:.5},{:.5},{:.5},{:.5},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{},{},{},{},{},{},{}\n",
             s.policy.name(),
             s.view,
             s.accuracy,
@@ -218,7 +218,8 @@ fn write_table(
             s.self_clearance_m
                 .map_or(String::new(), |d| format!("{d:.4}")),
             s.move_self_clearance_m
-                .map_or(String::new(), |d| format!("{d:.4}"))
+                .map_or(String::new(), |d| format!("{d:.4}")),
+            s.moves_refused.map_or(String::new(), |n| n.to_string())
         ));
     }
     surfmap::atomic::write_bytes(&out.join("inspect.csv"), csv.as_bytes())?;
@@ -257,6 +258,7 @@ fn chart(runs: &[(Policy, Vec<StepResult>)], views: usize, target: f64, log_k: f
                         self_clearance_m: None,
                         self_nearest_links: None,
                         move_self_clearance_m: None,
+                        moves_refused: None,
                     }),
                 ))
                 .filter(|(_, y)| y.is_finite())

@@ -195,8 +195,9 @@ pub struct StepResult {
     /// route `plan --mcap` would fly ([`super::route`]), with its via point when the straight
     /// joint-space move takes the camera into the structure.
     pub travel_s: f64,
-    /// Time of the straight joint-space move from the previous view, seconds (what the planner
-    /// ranks by; equal to `travel_s` when the move needs no via point).
+    /// Time of the straight joint-space move from the previous view, seconds (the lower bound
+    /// NBV's race starts from before it routes a leader; equal to `travel_s` when the move needs
+    /// no via point).
     pub travel_straight_s: f64,
     /// Via points on the move from the previous view (0 or 1).
     pub via_points: usize,
@@ -219,6 +220,9 @@ pub struct StepResult {
     /// The same along the routed move from the previous view (`None` for the first view, or
     /// no checked pair).
     pub move_self_clearance_m: Option<f64>,
+    /// Views NBV's race ranked above this one but passed over because no clear move from the
+    /// previous view reached them ([`super::greedy::Selection::moves_refused`]; NBV only).
+    pub moves_refused: Option<usize>,
 }
 
 /// The loop's state after a view (see [`InspectWorld::run_with`]).
@@ -617,6 +621,7 @@ impl InspectWorld {
         let mut out = Vec::new();
         let mut flown: Vec<Isometry3<f64>> = Vec::new();
         for step in 0..options.views {
+            let mut refused = None;
             let (chosen, gain) = match policy {
                 Policy::Sweep => {
                     if self.sweep.is_empty() {
@@ -691,6 +696,7 @@ impl InspectWorld {
                                 reached =
                                     self.reseeded(reached, previous.as_ref(), &moves, s.travel_s);
                             }
+                            refused = Some(s.moves_refused);
                             (reached, Some(s.expected_gain_bits))
                         }
                         None => break,
@@ -740,6 +746,7 @@ impl InspectWorld {
                     .as_ref()
                     .map(|m| m.self_clearance_m)
                     .filter(|d| d.is_finite()),
+                moves_refused: refused,
             };
             progress(
                 &r,
