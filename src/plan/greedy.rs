@@ -23,11 +23,12 @@
 //! The moves are timed as they will be flown ([`MoveTime`]; in the closed loop and in `surfmap
 //! plan`, routed clear of the structure by [`super::route`]). The straight joint-space move's
 //! time is a lower bound of any route's (the time is a weighted maximum norm of the joint
-//! change, so a via point never shortens a move), so the score with the straight time is an upper bound, and
-//! the leader of the race is routed only once its gain is current; its score with the routed time
-//! goes back into the race, and a leader whose move cannot be flown clear (no via point found)
-//! is passed over for this pick. This picks what the plain greedy would pick with every
-//! candidate's move routed, routing one or a few candidates per pick instead of all.
+//! change, so a via point never shortens a move), so the score with the straight time is an
+//! upper bound, and the leader of the race is routed only once its gain is current; its score
+//! with the routed time goes back into the race, and a leader whose move cannot be flown clear
+//! (no via point found) is passed over for this pick. This picks what the plain greedy would
+//! pick with every candidate's move routed, routing one or a few candidates per pick instead of
+//! all.
 
 use rayon::prelude::*;
 

@@ -5,8 +5,8 @@
 //! coverage sweep's pass views, which also steer the proposals towards surfels known to be
 //! reachable and not yet confident), choose N greedily by expected information gain with
 //! diminishing returns and a joint-travel cost (the moves routed clear of the structure when
-//! [`PlanOptions::route`] says how, [`super::route::RoutedMoves`]), and report them as [`PlannedView`]s whose camera
-//! pose is the forward kinematics of their joints.
+//! [`PlanOptions::route`] says how, [`super::route::RoutedMoves`]), and report them as
+//! [`PlannedView`]s whose camera pose is the forward kinematics of their joints.
 
 use super::candidates::{
     feasible_candidates, propose_poses, Candidate, CandidateLibrary, CandidateOptions,
