@@ -521,6 +521,57 @@ mod tests {
             .collect()
     }
 
+    /// The plain greedy over one-joint candidates from `start`: every candidate's gain summed
+    /// again through `candidate_gain` after each pick, its move timed by `time(from, to)` (`None`:
+    /// refused) at 1 rad/s and 1 s per view, so the score is g / (1 + t). Per pick: the candidate,
+    /// its move time, and how many refused candidates the straight move would have ranked above it.
+    fn plain_greedy(
+        cands: &[Candidate],
+        s: &[PlanSurfel],
+        m: &ObservationModel,
+        opts: &GreedyOptions,
+        time: &dyn Fn(f64, f64) -> Option<f64>,
+    ) -> Vec<(usize, f64, usize)> {
+        let mut planned = vec![PlannedOutcomes::none(); s.len()];
+        let mut used = vec![false; cands.len()];
+        let mut at = opts.start.as_ref().unwrap().0[0];
+        let mut plain = Vec::new();
+        for _ in 0..opts.views {
+            let scored: Vec<(usize, f64, f64)> = (0..cands.len())
+                .filter(|&i| !used[i])
+                .filter_map(|i| {
+                    let g = candidate_gain(&cands[i], s, &planned, m);
+                    if g <= opts.min_gain_bits {
+                        return None;
+                    }
+                    time(at, cands[i].reached.joints.0[0]).map(|t| (i, g / (1.0 + t), t))
+                })
+                .collect();
+            let Some(&(i, score, t)) = scored
+                .iter()
+                .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)))
+            else {
+                break;
+            };
+            // refused candidates the straight move would have ranked above the pick
+            let refused = (0..cands.len())
+                .filter(|&j| !used[j])
+                .filter(|&j| {
+                    let q = cands[j].reached.joints.0[0];
+                    let g = candidate_gain(&cands[j], s, &planned, m);
+                    time(at, q).is_none() && g / (1.0 + (q - at).abs()) > score
+                })
+                .count();
+            used[i] = true;
+            plain.push((i, t, refused));
+            for v in &cands[i].seen {
+                planned[v.surfel].add(&s[v.surfel].belief, m.bin(0));
+            }
+            at = cands[i].reached.joints.0[0];
+        }
+        plain
+    }
+
     #[test]
     fn lazy_selection_picks_what_the_plain_greedy_picks() {
         // 60 random views of 80 surfels at random joints; the plain greedy re-sums every
@@ -539,28 +590,10 @@ mod tests {
             .iter()
             .map(|x| x.candidate)
             .collect();
-        let mut planned = vec![PlannedOutcomes::none(); s.len()];
-        let mut used = vec![false; cands.len()];
-        let mut at = 0.0;
-        let mut plain = Vec::new();
-        for _ in 0..opts.views {
-            let best = (0..cands.len())
-                .filter(|&i| !used[i])
-                .map(|i| {
-                    let g = candidate_gain(&cands[i], &s, &planned, &m);
-                    let t = (cands[i].reached.joints.0[0] - at).abs();
-                    (i, g / (1.0 + t), g)
-                })
-                .filter(|x| x.2 > opts.min_gain_bits)
-                .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)));
-            let Some((i, _, _)) = best else { break };
-            used[i] = true;
-            plain.push(i);
-            for v in &cands[i].seen {
-                planned[v.surfel].add(&s[v.surfel].belief, m.bin(0));
-            }
-            at = cands[i].reached.joints.0[0];
-        }
+        let plain: Vec<usize> = plain_greedy(&cands, &s, &m, &opts, &|a, b| Some((b - a).abs()))
+            .iter()
+            .map(|p| p.0)
+            .collect();
         assert_eq!(lazy, plain);
     }
 
@@ -598,45 +631,8 @@ mod tests {
         };
         let moves = WallMoves(std::cell::Cell::new(0));
         let lazy = select_greedy_with(&cands, &s, &m, &opts, &moves);
-        let mut planned = vec![PlannedOutcomes::none(); s.len()];
-        let mut used = vec![false; cands.len()];
-        let mut at = -0.5;
-        let mut plain = Vec::new();
-        let mut refused_total = 0;
-        for _ in 0..opts.views {
-            let mut refused = 0;
-            let scored: Vec<(usize, f64, f64)> = (0..cands.len())
-                .filter(|&i| !used[i])
-                .filter_map(|i| {
-                    let g = candidate_gain(&cands[i], &s, &planned, &m);
-                    if g <= opts.min_gain_bits {
-                        return None;
-                    }
-                    WallMoves::time(at, cands[i].reached.joints.0[0]).map(|t| (i, g / (1.0 + t), t))
-                })
-                .collect();
-            let Some(&(i, score, t)) = scored
-                .iter()
-                .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)))
-            else {
-                break;
-            };
-            // refused candidates the straight move would have ranked above the pick
-            for j in (0..cands.len()).filter(|&j| !used[j]) {
-                let q = cands[j].reached.joints.0[0];
-                let g = candidate_gain(&cands[j], &s, &planned, &m);
-                if WallMoves::time(at, q).is_none() && g / (1.0 + (q - at).abs()) > score {
-                    refused += 1;
-                }
-            }
-            used[i] = true;
-            plain.push((i, t, refused));
-            refused_total += refused;
-            for v in &cands[i].seen {
-                planned[v.surfel].add(&s[v.surfel].belief, m.bin(0));
-            }
-            at = cands[i].reached.joints.0[0];
-        }
+        let plain = plain_greedy(&cands, &s, &m, &opts, &WallMoves::time);
+        let refused_total: usize = plain.iter().map(|p| p.2).sum();
         let got: Vec<(usize, f64, usize)> = lazy
             .iter()
             .map(|x| (x.candidate, x.travel_s, x.moves_refused))
