@@ -220,8 +220,10 @@ pub struct StepResult {
     /// The same along the routed move from the previous view (`None` for the first view, or
     /// no checked pair).
     pub move_self_clearance_m: Option<f64>,
-    /// Views NBV's race ranked above this one but passed over because no clear move from the
-    /// previous view reached them ([`super::greedy::Selection::moves_refused`]; NBV only).
+    /// Views passed over because no clear move from the previous view reached them: for NBV
+    /// those its race ranked above this one ([`super::greedy::Selection::moves_refused`]), for
+    /// random views the feasible draws before this one ([`InspectWorld::random_view`]); `None`
+    /// for the sweep, which flies its views in order.
     pub moves_refused: Option<usize>,
 }
 
@@ -449,16 +451,18 @@ impl InspectWorld {
     /// and direction in the working range (up to 100 tries).
     ///
     /// With `seed` (the arm's current joints) and `moves`, a view whose move from `seed` finds no
-    /// clear route is drawn again, as NBV passes over one.
+    /// clear route is drawn again, as NBV passes over one; the second value counts those
+    /// feasible views passed over.
     pub fn random_view(
         &self,
         rng: &mut SplitMix64,
         seed: Option<&JointValues>,
         moves: Option<&dyn MoveTime>,
-    ) -> Option<Candidate> {
+    ) -> Option<(Candidate, usize)> {
         let ids: Vec<usize> = (0..self.inspectable.len())
             .filter(|&i| self.inspectable[i])
             .collect();
+        let mut refused = 0;
         for _ in 0..100 {
             let i = ids[rng.below(ids.len())];
             let one = std::slice::from_ref(&self.prior.surfels.surfels[i]);
@@ -478,8 +482,9 @@ impl InspectWorld {
                     _ => true,
                 };
                 if flown {
-                    return Some(c);
+                    return Some((c, refused));
                 }
+                refused += 1;
             }
         }
         None
@@ -534,7 +539,7 @@ impl InspectWorld {
     ) -> Result<()> {
         let mut rng = SplitMix64::new(options.seed ^ 0x0b5e_7e11);
         for f in 0..frames {
-            let Some(c) = self.random_view(&mut rng, None, None) else {
+            let Some((c, _)) = self.random_view(&mut rng, None, None) else {
                 return Err(Error::InvalidInput("no feasible view found".into()));
             };
             let mut map = SurfelMap::new(options.map, self.scene.class_names().to_vec())?;
@@ -631,7 +636,10 @@ impl InspectWorld {
                 }
                 Policy::Random => match self.random_view(&mut rng, previous.as_ref(), Some(&moves))
                 {
-                    Some(c) => (c.reached, None),
+                    Some((c, passed)) => {
+                        refused = Some(passed);
+                        (c.reached, None)
+                    }
                     None => break,
                 },
                 Policy::Nbv => {
