@@ -77,6 +77,22 @@ fn two_views_per_policy_are_scored_and_tabled() {
     // NBV's views carry their expected gain, the sweep's do not.
     assert!(rows[0][6].parse::<f64>().unwrap() > 0.0, "{csv}");
     assert!(rows[2][6].is_empty(), "{csv}");
+    // The last column counts the views passed over for want of a clear move: a count for NBV,
+    // empty for the sweep, which flies its views in order.
+    let last = rows[0].len() - 1;
+    assert!(
+        csv.lines().next().unwrap().ends_with(",moves_refused"),
+        "{csv}"
+    );
+    for row in &rows[..2] {
+        row[last]
+            .parse::<usize>()
+            .unwrap_or_else(|_| panic!("{csv}"));
+    }
+    assert!(
+        rows[2][last].is_empty() && rows[3][last].is_empty(),
+        "{csv}"
+    );
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("inspect.json")).unwrap()).unwrap();
     assert_eq!(json["steps"].as_array().unwrap().len(), 4);
