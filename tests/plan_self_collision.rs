@@ -8,7 +8,10 @@
 //! configuration, since the housing turns about its own axis): each cylinder placed by FK of
 //! its link's own chain, points sampled on its surface every ≤ 1 mm, and their exact distance
 //! from the other solid cylinder. The least of these bounds a pair's distance from above, and
-//! less the samples' spacing (≤ 0.71 mm) from below. (The camera's box is checked by the
+//! less the samples' spacing (≤ 0.71 mm) from below. Five pairs keep one distance at every
+//! configuration (coaxial housings, [`CONSTANT`]) and are not checked by the planner: they count
+//! in the lower bound (every pair keeps 1 cm), not in the upper bound the printed least is
+//! compared with. (The camera's box is checked by the
 //! planner too, not here: the printed clearance may be less than the cylinders' but never
 //! more.)
 
@@ -35,7 +38,7 @@ fn root() -> PathBuf {
 
 fn plan(dir: &Path, extra: &[&str]) -> std::process::Output {
     // seed 3: unchecked, one of its 8 views brings the forearm within 6 mm of wrist 3 (at seed
-    // 1 all 8 keep 11.6 mm with the fitted cylinders)
+    // 1 none of the 8 comes within 1 cm with the fitted cylinders)
     let mut args = vec!["--candidates", "300", "--seed", "3"];
     if !extra.contains(&"--views") {
         args.extend(["--views", "8"]);
@@ -141,15 +144,36 @@ fn cylinders(robot: &RobotModel, q: &JointPositions) -> Vec<Placed> {
         .collect()
 }
 
-/// Lower and upper bounds of the least distance between the cylinder pairs that can meet, and
-/// the pair of the upper bound. A pair's distance is that of some point of one surface from
+/// A cylinder of the bundled URDF: its link and its length, metres.
+type Cylinder = (&'static str, f64);
+
+/// The cylinder pairs that keep one distance at every configuration:
+/// each joint between the two turns one of them about its own axis (coaxial housings), so the
+/// planner does not check them (`src/plan/self_collision.rs`). Their distance is measured here
+/// all the same, in the lower bound of [`self_distance`].
+const CONSTANT: [(Cylinder, Cylinder); 5] = [
+    // the base's foot and the upper arm's shoulder-lift housing: shoulder pan and lift
+    (("base_link_inertia", 0.036), ("upper_arm_link", 0.138)),
+    // the shoulder's and the forearm's housings of the shoulder lift and the elbow
+    (("shoulder_link", 0.077), ("forearm_link", 0.112)),
+    // the upper arm's elbow housing and wrist 1's own: elbow, wrist 1
+    (("upper_arm_link", 0.152), ("wrist_1_link", 0.114)),
+    // the forearm's wrist-1 housing and wrist 2's own: wrist 1, wrist 2
+    (("forearm_link", 0.113), ("wrist_2_link", 0.088)),
+    // wrist 1's wrist-2 housing and the flange: wrist 2, wrist 3
+    (("wrist_1_link", 0.113), ("wrist_3_link", 0.049)),
+];
+
+/// Lower and upper bounds of the least distance between the cylinder pairs that can meet (the
+/// lower bound over all of them, the upper one over those whose distance changes, less
+/// [`CONSTANT`]), and the pair of the upper bound. A pair's distance is that of some point of one surface from
 /// the other solid: at most the least over the samples, and, the distance being 1-Lipschitz, at
 /// least that less the samples' spacing bound `delta`.
 fn self_distance(robot: &RobotModel, q: &JointPositions) -> (f64, f64, String) {
     let cyl = cylinders(robot, q);
     assert_eq!(cyl.len(), 19, "the bundled URDF's arm cylinders");
     let (mut lower, mut upper) = (f64::INFINITY, f64::INFINITY);
-    let mut pairs = 0;
+    let (mut pairs, mut constants) = (0, 0);
     let mut nearest = String::new();
     for (i, a) in cyl.iter().enumerate() {
         for b in &cyl[i + 1..] {
@@ -166,12 +190,16 @@ fn self_distance(robot: &RobotModel, q: &JointPositions) -> (f64, f64, String) {
                 continue;
             }
             pairs += 1;
+            let constant = CONSTANT.iter().any(|&((l1, n1), (l2, n2))| {
+                (is(a, l1, n1) && is(b, l2, n2)) || (is(b, l1, n1) && is(a, l2, n2))
+            });
+            constants += usize::from(constant);
             let d = a
                 .surface
                 .iter()
                 .map(|p| b.distance(p))
                 .fold(f64::INFINITY, f64::min);
-            if d < upper {
+            if d < upper && !constant {
                 upper = d;
                 nearest = format!("{} ({} m) – {} ({} m)", a.link, a.length, b.link, b.length);
             }
@@ -181,7 +209,7 @@ fn self_distance(robot: &RobotModel, q: &JointPositions) -> (f64, f64, String) {
     // at least two joints apart (cylinders per link: base 2, shoulder 2, upper arm 5, forearm 5,
     // wrists 2, 2, 1): the base's with 15, the shoulder's with 10, the upper arm's with 5, the
     // forearm's with 3, wrist 1's with 1 (92), less the 1 within 1 cm at 0
-    assert_eq!(pairs, 91);
+    assert_eq!((pairs, constants), (91, CONSTANT.len()));
     (lower.max(0.0), upper, nearest)
 }
 

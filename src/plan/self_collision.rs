@@ -7,8 +7,15 @@
 //! within the required clearance, and at least [`REFERENCE_MARGIN_M`], at the reference
 //! configuration (every joint at 0, clamped into its limits; MoveIt's "Default" reason: modelled
 //! shapes that overlap where the arm is known to be fine; the floor keeps the exemptions the
-//! same when the clearance is only measured, at 0). Every exempted pair is listed with its reason ([`SelfCollision::exempt`]) for the
-//! caller to say so. Distances are between the shapes placed by forward kinematics in the
+//! same when the clearance is only measured, at 0), or when their distance is the same at every
+//! configuration ([`ExemptReason::Constant`]: every moving joint between them turns one of the
+//! two shapes about its own axis of symmetry — by the product of exponentials, the pose of the
+//! far shape relative to the near one is `e^{ξ_1 Δ_1} ⋯ e^{ξ_n Δ_n}` times its reference pose,
+//! with the joints' twists `ξ_k` at the reference configuration, so a leading run of rotations
+//! about the near shape's axis and a trailing run about the far shape's leave the distance as it
+//! is; e.g. the UR wrist 1 link's wrist-2 housing and the flange: such a pair never comes nearer,
+//! and would only ever be reported as the nearest pair at its one distance). Every exempted pair
+//! is listed with its reason ([`SelfCollision::exempt`]) for the caller to say so. Distances are between the shapes placed by forward kinematics in the
 //! chain's base frame (a self distance does not depend on where the arm is placed): for two
 //! convex shapes a certified lower bound from parry3d's GJK (`separation_lower_bound`; parry3d's
 //! own distance overstated it by up to 9.8 mm on the bundled cylinders), else parry3d's
@@ -16,12 +23,12 @@
 //! both radii bounds a pair's distance from below) measures the nearest pair first and skips
 //! pairs that cannot be nearer. Metres.
 
-use nalgebra::Isometry3;
+use nalgebra::{Isometry3, Point3, Unit, Vector3};
 
 use super::arm_body::{ArmBody, BodyPart};
 use super::visibility::parry_pose;
 use crate::robot::srdf::DisabledPair;
-use crate::robot::{Chain, JointRole};
+use crate::robot::{Chain, JointKind, JointRole};
 
 /// Pairs of shapes closer than this at the reference configuration are never checked, whatever
 /// clearance is asked (metres).
@@ -38,6 +45,9 @@ pub enum ExemptReason {
     Srdf(String),
     /// Within the required clearance at the reference configuration: this distance, metres.
     AtReference(f64),
+    /// At this distance (metres) at every configuration: the joints between them only turn
+    /// each shape about its own axis (module doc).
+    Constant(f64),
 }
 
 impl std::fmt::Display for ExemptReason {
@@ -50,6 +60,7 @@ impl std::fmt::Display for ExemptReason {
             ExemptReason::AtReference(d) => {
                 write!(f, "{d:.3} m apart at the reference configuration")
             }
+            ExemptReason::Constant(d) => write!(f, "{d:.4} m apart at every configuration"),
         }
     }
 }
@@ -105,6 +116,101 @@ fn reference(chain: &Chain) -> Vec<f64> {
         .iter()
         .map(|&(lo, hi)| 0.0f64.clamp(lo, hi.max(lo)))
         .collect()
+}
+
+/// Lines closer than this in direction (radians) and position (metres) are the same line.
+const SAME_LINE_TOLERANCE: f64 = 1e-6;
+
+/// The lines a shape turns about unchanged, placed in the base frame.
+#[derive(Debug, Clone, Copy)]
+enum Symmetry {
+    /// None (boxes, convex hulls of meshes).
+    None,
+    /// One line (cylinders, cones, capsules): a point on it and its unit direction.
+    Axis(Point3<f64>, Unit<Vector3<f64>>),
+    /// Every line through a point (balls).
+    Centre(Point3<f64>),
+}
+
+impl Symmetry {
+    /// The symmetry of `part` placed at `shape_to_base` (parry3d's cylinders and cones have
+    /// their axis along their frame's y).
+    fn of(part: &BodyPart, shape_to_base: &Isometry3<f64>) -> Symmetry {
+        let shape = part.shape();
+        let y_axis = || {
+            Symmetry::Axis(
+                shape_to_base * Point3::origin(),
+                shape_to_base * Vector3::y_axis(),
+            )
+        };
+        if shape.as_ball().is_some() {
+            Symmetry::Centre(shape_to_base * Point3::origin())
+        } else if shape.as_cylinder().is_some() || shape.as_cone().is_some() {
+            y_axis()
+        } else if let Some(c) = shape.as_capsule() {
+            let (a, b) = (c.segment.a, c.segment.b);
+            let a = shape_to_base * Point3::new(a.x as f64, a.y as f64, a.z as f64);
+            let b = shape_to_base * Point3::new(b.x as f64, b.y as f64, b.z as f64);
+            match Unit::try_new(b - a, SAME_LINE_TOLERANCE) {
+                Some(d) => Symmetry::Axis(a, d),
+                None => Symmetry::Centre(a),
+            }
+        } else {
+            Symmetry::None
+        }
+    }
+
+    /// True if a rotation about the line through `p` along `d` leaves the shape as it is.
+    fn about(&self, p: &Point3<f64>, d: &Unit<Vector3<f64>>) -> bool {
+        let off_line = |x: &Point3<f64>| (x - p).cross(d).norm() <= SAME_LINE_TOLERANCE;
+        match self {
+            Symmetry::None => false,
+            Symmetry::Centre(c) => off_line(c),
+            Symmetry::Axis(o, e) => e.cross(d).norm() <= SAME_LINE_TOLERANCE && off_line(o),
+        }
+    }
+}
+
+/// True if the distance between `parts[i]` and `parts[j]` is the same at every configuration
+/// (module doc): `links` and `placed` are the link and shape poses at the reference
+/// configuration.
+fn distance_is_constant(
+    chain: &Chain,
+    parts: &[BodyPart],
+    links: &[Isometry3<f64>],
+    placed: &[Isometry3<f64>],
+    (i, j): (usize, usize),
+) -> bool {
+    let (near, far) = if parts[i].anchor() <= parts[j].anchor() {
+        (i, j)
+    } else {
+        (j, i)
+    };
+    // the moving joints between them, from the near shape's link to the far one's: the axis
+    // line of joint k (link k → k + 1) passes through its child link's origin
+    let mut lines = Vec::new();
+    for k in parts[near].anchor()..parts[far].anchor() {
+        let cj = &chain.joints()[k];
+        if matches!(cj.role, JointRole::Fixed) {
+            continue;
+        }
+        if !matches!(cj.joint.kind, JointKind::Revolute | JointKind::Continuous) {
+            return false;
+        }
+        let child = &links[k + 1];
+        lines.push((child * Point3::origin(), child * cj.joint.axis));
+    }
+    let (a, b) = (
+        Symmetry::of(&parts[near], &placed[near]),
+        Symmetry::of(&parts[far], &placed[far]),
+    );
+    let leading = lines.iter().take_while(|(p, d)| a.about(p, d)).count();
+    let trailing = lines
+        .iter()
+        .rev()
+        .take_while(|(p, d)| b.about(p, d))
+        .count();
+    leading + trailing >= lines.len()
 }
 
 /// Each part's `shape_to_base` with the chain at `q`.
@@ -199,23 +305,29 @@ impl SelfCollision {
                     Some(ExemptReason::Srdf(d.reason.clone()))
                 } else {
                     let d = distance(a, &at_ref[i], b, &at_ref[j]);
-                    (d < clearance_m.max(REFERENCE_MARGIN_M))
-                        .then_some(ExemptReason::AtReference(d))
+                    if d < clearance_m.max(REFERENCE_MARGIN_M) {
+                        Some(ExemptReason::AtReference(d))
+                    } else {
+                        distance_is_constant(chain, &parts, &links, &at_ref, (i, j))
+                            .then_some(ExemptReason::Constant(d))
+                    }
                 };
                 match reason {
                     None => pairs.push((i, j)),
                     Some(reason) => {
-                        // a link with several shapes is listed once per link pair
+                        // a link with several shapes is listed once per link pair and reason
                         let listed = exempt.iter_mut().find(|e| {
-                            (e.link1 == a.link && e.link2 == b.link)
-                                || (e.link1 == b.link && e.link2 == a.link)
+                            ((e.link1 == a.link && e.link2 == b.link)
+                                || (e.link1 == b.link && e.link2 == a.link))
+                                && std::mem::discriminant(&e.reason)
+                                    == std::mem::discriminant(&reason)
                         });
                         match listed {
                             Some(e) => {
                                 e.shape_pairs += 1;
                                 if let (
-                                    ExemptReason::AtReference(old),
-                                    ExemptReason::AtReference(new),
+                                    ExemptReason::AtReference(old) | ExemptReason::Constant(old),
+                                    ExemptReason::AtReference(new) | ExemptReason::Constant(new),
                                 ) = (&mut e.reason, &reason)
                                 {
                                     *old = old.min(*new);
@@ -396,6 +508,138 @@ mod tests {
         let d = sc.clearance(&chain, &[0.0, f, f]);
         assert_eq!(d.distance_m, 0.0, "{d:?}");
         assert_eq!(sc.clearance_exhaustive(&chain, &[0.0, f, f]), 0.0);
+    }
+
+    /// A wrist: `a` holds a housing coaxial with j2 (z through x = 0.3); `c`, turned by j3 about
+    /// its own x axis, holds a cylinder on that axis from 0.5 to 0.7 m out and a ball off it.
+    const WRIST: &str = r#"<robot name="wrist">
+      <link name="base"/>
+      <link name="a"><collision><origin xyz="0.3 0 0"/>
+        <geometry><cylinder radius="0.05" length="0.1"/></geometry></collision></link>
+      <link name="b"/>
+      <link name="c">
+        <collision><origin xyz="0.1 0 0" rpy="0 1.5707963267948966 0"/>
+          <geometry><cylinder radius="0.03" length="0.2"/></geometry></collision>
+        <collision><origin xyz="0.1 0.1 0"/><geometry><sphere radius="0.02"/></geometry></collision>
+      </link>
+      <joint name="j1" type="revolute"><parent link="base"/><child link="a"/>
+        <axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+      <joint name="j2" type="revolute"><parent link="a"/><child link="b"/>
+        <origin xyz="0.3 0 0"/><axis xyz="0 0 1"/>
+        <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+      <joint name="j3" type="continuous"><parent link="b"/><child link="c"/>
+        <origin xyz="0.2 0 0"/><axis xyz="1 0 0"/></joint>
+    </robot>"#;
+
+    /// How far [`distance`] on curved shapes may lie below the truth, metres (the bound's 99th
+    /// percentile against a dense sampling, test above: 0.19 mm).
+    const MEASURE_M: f64 = 2e-4;
+
+    /// Each shape pair's distance at `q` ([`place`], [`distance`]).
+    fn pair_distances(body: &ArmBody, chain: &Chain, q: &[f64]) -> Vec<((usize, usize), f64)> {
+        let parts = body.parts();
+        let placed = place(parts, chain, q, &mut Vec::new());
+        let mut out = Vec::new();
+        for i in 0..parts.len() {
+            for j in i + 1..parts.len() {
+                let d = distance(&parts[i], &placed[i], &parts[j], &placed[j]);
+                out.push(((i, j), d));
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn a_pair_each_turned_about_its_own_axis_keeps_its_distance_and_is_not_checked() {
+        let robot = RobotModel::from_urdf_str(WRIST).unwrap();
+        let chain = robot.chain("c").unwrap();
+        let body = ArmBody::of(&robot, &chain, &PackageSearch::default()).unwrap();
+        let sc = SelfCollision::new(&body, &chain, &[], 0.01);
+        // a's housing and c's cylinder: j2 turns c about the housing's axis, j3 about c's own;
+        // c's cylinder starts 0.2 m from the housing's axis: 0.2 − 0.05 apart whatever the joints
+        let constant: Vec<&ExemptPair> = sc
+            .exempt()
+            .iter()
+            .filter(|e| matches!(e.reason, ExemptReason::Constant(_)))
+            .collect();
+        assert_eq!(constant.len(), 1, "{:?}", sc.exempt());
+        let e = constant[0];
+        assert_eq!((e.link1.as_str(), e.link2.as_str()), ("a", "c"));
+        assert_eq!((e.shape_pairs, e.of_shape_pairs), (1, 2));
+        assert!(matches!(e.reason, ExemptReason::Constant(d) if (d - 0.15).abs() < MEASURE_M));
+        // the ball off c's axis is checked, and its distance does change
+        assert_eq!(sc.checked_pairs(), 1);
+        let mut rng = crate::rng::SplitMix64::new(3);
+        let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+        for _ in 0..200 {
+            let q: Vec<f64> = (0..3).map(|_| rng.range(-3.0, 3.0)).collect();
+            for ((i, j), d) in pair_distances(&body, &chain, &q) {
+                if (i, j) == (0, 1) {
+                    // the measure's own accuracy on cylinders (f32 GJK bound, test above)
+                    assert!((d - 0.15).abs() < MEASURE_M, "{q:?}: {d}");
+                } else if (i, j) == (0, 2) {
+                    (lo, hi) = (lo.min(d), hi.max(d));
+                    assert_eq!(sc.clearance(&chain, &q).distance_m, d);
+                }
+            }
+        }
+        assert!(hi - lo > 0.01, "{lo}–{hi}");
+    }
+
+    #[test]
+    fn the_pairs_found_constant_on_the_bundled_arm_are_and_the_checked_ones_are_not() {
+        let robot = RobotModel::from_file(std::path::Path::new("robots/ur5e_camera.urdf")).unwrap();
+        let chain = robot.chain("camera_color_optical_frame").unwrap();
+        let body = ArmBody::of(&robot, &chain, &PackageSearch::default()).unwrap();
+        let sc = SelfCollision::new(&body, &chain, &[], 0.01);
+        let constant: usize = sc
+            .exempt()
+            .iter()
+            .filter(|e| matches!(e.reason, ExemptReason::Constant(_)))
+            .map(|e| e.shape_pairs)
+            .sum();
+        // e.g. the wrist 1 link's wrist-2 housing and the flange, 11.6 mm apart
+        assert!(sc.exempt().iter().any(|e| e.link1 == "wrist_1_link"
+            && e.link2 == "wrist_3_link"
+            && matches!(e.reason, ExemptReason::Constant(d) if (d - 0.0116).abs() < 1e-4)
+            && (e.shape_pairs, e.of_shape_pairs) == (1, 2)));
+        let rigid = rigid_bodies(&chain);
+        let parts = body.parts();
+        let mut links = Vec::new();
+        let at_ref = place(parts, &chain, &reference(&chain), &mut links);
+        let mut rng = crate::rng::SplitMix64::new(9);
+        let samples: Vec<Vec<((usize, usize), f64)>> = (0..300)
+            .map(|_| {
+                let q: Vec<f64> = (0..6).map(|_| rng.range(-3.2, 3.2)).collect();
+                pair_distances(&body, &chain, &q)
+            })
+            .collect();
+        let mut found = 0;
+        for (k, &((i, j), _)) in samples[0].iter().enumerate() {
+            let (ba, bb) = (rigid[parts[i].anchor()], rigid[parts[j].anchor()]);
+            if ba.abs_diff(bb) <= 1 {
+                continue; // one body or adjacent
+            }
+            let d: Vec<f64> = samples.iter().map(|s| s[k].1).collect();
+            let spread = d.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
+                - d.iter().cloned().fold(f64::INFINITY, f64::min);
+            if sc.pairs.contains(&(i, j)) {
+                // no checked pair keeps its distance
+                assert!(spread > 1e-3, "{i}–{j} checked, spread {spread}");
+            } else if d[0] >= REFERENCE_MARGIN_M
+                && distance_is_constant(&chain, parts, &links, &at_ref, (i, j))
+            {
+                // (the shoulder-lift housing, 1 mm from the base's column, is exempt first as
+                // within 1 cm at the reference; the f32 bound is unsteady that close)
+                assert!(
+                    spread < 2.0 * MEASURE_M,
+                    "{i}–{j} constant, spread {spread}"
+                );
+                found += 1;
+            }
+        }
+        assert_eq!(found, constant, "{:?}", sc.exempt());
+        assert!(constant >= 1);
     }
 
     #[test]
