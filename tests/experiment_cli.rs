@@ -24,17 +24,23 @@ fn read_json(path: &Path) -> serde_json::Value {
 fn kd_is_at_least_95_percent_on_every_experiment1_sample() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("results");
+    // `--out results/` as the README writes it: the trailing slash must not double in the message
     let o = bin()
         .arg("experiment")
         .arg("--maps")
         .arg(maps())
         .arg("--out")
-        .arg(&out)
+        .arg(format!("{}/", out.display()))
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(stdout.contains("Table I analogue"), "{stdout}");
+    let wrote = format!(
+        "wrote {}, experiment.md",
+        out.join("experiment.json").display()
+    );
+    assert!(stdout.contains(&wrote), "{wrote:?} not in {stdout}");
     assert!(std::fs::read_to_string(out.join("experiment.md"))
         .unwrap()
         .contains("| **Mean of test samples** |"));

@@ -100,8 +100,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .collect();
         surfmap::atomic::write_json(&out.join("observation_model.json"), &observation)?;
         println!(
-            "wrote {}/experiment.json, experiment.md, observation_model.json",
-            out.display()
+            "wrote {}, experiment.md, observation_model.json",
+            out.join("experiment.json").display()
         );
     }
     println!("experiment took {:.1} s", t0.elapsed().as_secs_f64());
