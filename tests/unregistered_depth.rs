@@ -274,8 +274,20 @@ fn registered_depth_is_the_colour_cameras_depth() {
 /// with a depth camera info (same intrinsics as colour) and with the static colour → depth
 /// transform (15 mm along x) when asked.
 fn write_log(path: &Path, n: usize, depth_frame: &str, depth_info: bool, tf: bool) {
+    write_log_on(path, &Topics::default(), n, depth_frame, depth_info, tf)
+}
+
+/// [`write_log`] on `topics` (e.g. a robot's namespaced tf).
+fn write_log_on(
+    path: &Path,
+    topics: &Topics,
+    n: usize,
+    depth_frame: &str,
+    depth_info: bool,
+    tf: bool,
+) {
     let (w, h) = (32, 24);
-    let mut wr = LogWriter::create(path, &Topics::default()).unwrap();
+    let mut wr = LogWriter::create(path, topics).unwrap();
     let cam = CameraIntrinsics::centred(w as u32, h as u32, 0.8 * w as f64);
     if tf {
         wr.write_tf(
@@ -337,7 +349,7 @@ fn depth_without_camera_info_or_tf_is_dropped_with_one_clear_line() {
             true,
             false,
             "transform",
-            "tf ('/tf', '/tf_static') has no transform between them to register depth to colour",
+            "tf ('/tf', '/tf_static') has no transform between them (--tf-topic, --tf-static-topic) to register depth to colour",
         ),
     ] {
         let log = dir.path().join(name);
@@ -421,4 +433,63 @@ fn assume_registered_fuses_as_before_registration() {
         assert_eq!(a.surfels()[i].key, b.surfels()[j].key);
         assert_eq!(a.log_belief(i), b.log_belief(j), "surfel {i}");
     }
+}
+
+#[test]
+fn tf_on_other_topics_is_read_with_the_tf_topic_options() {
+    // A robot's namespaced tf (`/robot1/tf_static`): `fuse` and `log info` find the depth
+    // camera's transform only when told the topic, as they find every other topic.
+    let dir = tempfile::tempdir().unwrap();
+    let (model, light) = model_and_light(dir.path());
+    let (model, light) = (model.to_str().unwrap(), light.to_str().unwrap());
+    let topics = Topics {
+        tf: "/robot1/tf".into(),
+        tf_static: "/robot1/tf_static".into(),
+        ..Topics::default()
+    };
+    let log = dir.path().join("ns.mcap");
+    write_log_on(&log, &topics, 3, DEPTH_FRAME, true, true);
+    let out = dir.path().join("out.surfmap");
+    let (code, err) = run_surfmap(&fuse_args(
+        log.to_str().unwrap(),
+        model,
+        light,
+        out.to_str().unwrap(),
+    ));
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("tf ('/tf', '/tf_static') has no transform between them")
+            && err.contains("--tf-static-topic"),
+        "{err}"
+    );
+    assert!(!out.exists(), "no map may be written");
+    let flags = [
+        "--tf-topic",
+        "/robot1/tf",
+        "--tf-static-topic",
+        "/robot1/tf_static",
+    ];
+    let info = log_info_json(&log, &flags);
+    assert_eq!(info["registered_depth_frames"], 3, "{info}");
+    let mut args = fuse_args(log.to_str().unwrap(), model, light, out.to_str().unwrap());
+    args.extend(flags);
+    args.extend(["--run-name", "run"]);
+    let said = surfmap_1(&args);
+    assert!(said.contains("depth registered to colour"), "{said}");
+    let map = SurfelMap::read(&out).unwrap();
+    assert_eq!(map.frames().len(), 3);
+    // the same images with tf on the default topics fuse to the same map
+    let plain = dir.path().join("plain.mcap");
+    write_log(&plain, 3, DEPTH_FRAME, true, true);
+    let plain_out = dir.path().join("plain.surfmap");
+    let mut args = fuse_args(
+        plain.to_str().unwrap(),
+        model,
+        light,
+        plain_out.to_str().unwrap(),
+    );
+    args.extend(["--run-name", "run"]);
+    surfmap_1(&args);
+    assert!(!map.is_empty());
+    common::assert_same_map(&map, &SurfelMap::read(&plain_out).unwrap(), "namespaced tf");
 }

@@ -98,6 +98,13 @@ pub struct Args {
     /// Joint state topic.
     #[arg(long, default_value_t = Topics::default().joint_states)]
     joint_states_topic: String,
+    /// Dynamic transform topic (the robot base's pose with --world-frame, the depth camera's
+    /// pose for depth in another frame than colour).
+    #[arg(long, default_value_t = Topics::default().tf)]
+    tf_topic: String,
+    /// Static transform topic.
+    #[arg(long, default_value_t = Topics::default().tf_static)]
+    tf_static_topic: String,
     /// Label image topic (ground truth of simulated logs, for the single-view accuracy).
     #[arg(long, default_value_t = Topics::default().labels)]
     labels_topic: String,
@@ -244,8 +251,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             camera_info: args.camera_info_topic.clone(),
             depth_camera_info: args.depth_camera_info_topic.clone(),
             joint_states: args.joint_states_topic.clone(),
+            tf: args.tf_topic.clone(),
+            tf_static: args.tf_static_topic.clone(),
             labels: args.labels_topic.clone(),
-            ..Topics::default()
         },
         sync: SyncOptions {
             depth_tolerance_ns: (args.depth_tolerance_ms * 1e6) as i64,

@@ -302,7 +302,7 @@ impl SyncPlan {
                 topics.depth_camera_info
             ),
             RegistrationMissing::Transform => format!(
-                "tf ('{}', '{}') has no transform between them",
+                "tf ('{}', '{}') has no transform between them (--tf-topic, --tf-static-topic)",
                 topics.tf, topics.tf_static
             ),
         };
