@@ -79,7 +79,7 @@ fn trajectory_visits_the_views_within_speed_limits_and_clear_of_the_structure() 
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    assert!(stdout.contains("via points"), "{stdout}");
+    assert!(stdout.contains("via point"), "{stdout}");
     let views = read_views(&dir.path().join("views.json")).unwrap();
     assert_eq!(views.len(), 6);
     let (traj, poses) = messages(&mcap_path);

@@ -344,10 +344,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some((path, (trajectory, poses, route, from_start))) = ros {
         let seconds = trajectory::write_log(path, &trajectory, &poses)?;
         println!(
-            "wrote {}: {} waypoints ({} via points) on {} ({:.1} s at {:.0} % of the joint speed limits), {} camera poses on {}; the camera keeps {:.3} m from the structure along the moves, {}{}",
+            "wrote {}: {} waypoints ({} via point{}) on {} ({:.1} s at {:.0} % of the joint speed limits), {} camera poses on {}; the camera keeps {:.3} m from the structure along the moves, {}{}",
             path.display(),
             trajectory.points.len(),
             route.vias,
+            if route.vias == 1 { "" } else { "s" },
             trajectory::TRAJECTORY_TOPIC,
             seconds,
             100.0 * args.speed_scale,

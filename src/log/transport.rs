@@ -193,7 +193,7 @@ impl ImageSource {
             s.push_str(
                 "; JPEG is lossy (quantised, chroma-subsampled) while K_d assumes the camera's \
                  linear response: expect lower accuracy than from raw or PNG images \
-                 (README: Robot kinematics and ROS 2 logs)",
+                 (README: \"Compressed image topics\", what it costs)",
             );
         }
         s
