@@ -113,6 +113,21 @@ fn folders_that_are_not_mcap_bags_are_named() {
         "{err}"
     );
 
+    // a sqlite3 bag without its metadata.yaml, and one of its files given as the log
+    let bare = dir.path().join("bare");
+    std::fs::create_dir(&bare).unwrap();
+    std::fs::write(bare.join("bare_0.db3"), b"SQLite format 3\0pages").unwrap();
+    let err = fails(&bare);
+    assert!(
+        err.contains("rosbag2 sqlite3 files (bare_0.db3)") && err.contains("ros2 bag convert"),
+        "{err}"
+    );
+    let err = fails(&bare.join("bare_0.db3"));
+    assert!(
+        err.contains("bare_0.db3: an SQLite database, not an MCAP file"),
+        "{err}"
+    );
+
     let missing = dir.path().join("gone");
     split(&one, &missing, 1000, true);
     std::fs::remove_file(missing.join("gone_0.mcap")).unwrap();

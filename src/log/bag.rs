@@ -181,6 +181,20 @@ fn folder_mcap_files(dir: &Path) -> Result<Vec<String>> {
         return Err(e);
     }
     if names.is_empty() {
+        let mut db3: Vec<&String> = others.iter().filter(|n| n.ends_with(".db3")).collect();
+        db3.sort();
+        if let Some(first) = db3.first() {
+            return Err(Error::invalid_file(
+                dir,
+                format!(
+                    "is a folder with no metadata.yaml and no .mcap file but rosbag2 sqlite3 \
+                     files ({first}{}): surfmap reads MCAP bags (`ros2 bag reindex` writes the \
+                     bag's metadata.yaml, then convert it with `ros2 bag convert`, output \
+                     storage_id mcap)",
+                    if db3.len() > 1 { ", ..." } else { "" }
+                ),
+            ));
+        }
         return Err(Error::invalid_file(
             dir,
             "is a folder with no metadata.yaml and no .mcap file (not a rosbag2 MCAP bag)",
@@ -373,10 +387,25 @@ impl Iterator for LogMessages {
     }
 }
 
+/// Whether the file at `path` starts with SQLite's header string (rosbag2's sqlite3 storage).
+fn is_sqlite(path: &Path) -> bool {
+    use std::io::Read;
+    let mut head = [0u8; 16];
+    std::fs::File::open(path)
+        .and_then(|mut f| f.read_exact(&mut head))
+        .is_ok()
+        && &head == b"SQLite format 3\0"
+}
+
 /// The error for a failure of the MCAP stream of `path` after `n` of its messages (other than
 /// its end inside a record, [`LogMessages`]).
 pub(crate) fn mcap_error(path: &Path, n: u64, e: mcap::McapError) -> Error {
     let what = match &e {
+        mcap::McapError::BadMagic if n == 0 && is_sqlite(path) => {
+            "an SQLite database, not an MCAP file (a rosbag2 sqlite3 bag file? surfmap reads MCAP \
+             bags: convert the bag with `ros2 bag convert`, output storage_id mcap)"
+                .to_string()
+        }
         mcap::McapError::BadMagic if n == 0 => "not an MCAP file (bad magic)".to_string(),
         mcap::McapError::UnexpectedEoc => {
             format!("corrupt MCAP after {n} messages: a chunk ends inside one of its records")
@@ -440,6 +469,28 @@ mod tests {
             "{e}"
         );
         assert!(e.contains("file-compressed splits are not read"), "{e}");
+    }
+
+    #[test]
+    fn an_sqlite_file_is_named_as_such() {
+        let dir = tempfile::tempdir().unwrap();
+        let (db, text) = (dir.path().join("run_0.db3"), dir.path().join("notes.txt"));
+        std::fs::write(&db, b"SQLite format 3\0and then pages").unwrap();
+        std::fs::write(&text, b"neither SQLite nor MCAP").unwrap();
+        let e = mcap_error(&db, 0, mcap::McapError::BadMagic).to_string();
+        assert!(
+            e.contains("run_0.db3")
+                && e.contains("an SQLite database")
+                && e.contains("ros2 bag convert"),
+            "{e}"
+        );
+        let e = mcap_error(&text, 0, mcap::McapError::BadMagic).to_string();
+        assert!(e.contains("not an MCAP file (bad magic)"), "{e}");
+        let e = folder_mcap_files(dir.path()).unwrap_err().to_string();
+        assert!(
+            e.contains("rosbag2 sqlite3 files (run_0.db3)") && e.contains("ros2 bag reindex"),
+            "{e}"
+        );
     }
 
     #[test]
