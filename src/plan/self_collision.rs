@@ -465,11 +465,21 @@ mod tests {
         <origin xyz="0.5 0 0"/></joint>
     </robot>"#;
 
-    fn arm() -> (Chain, ArmBody) {
-        let robot = RobotModel::from_urdf_str(ARM).unwrap();
-        let chain = robot.chain("tip").unwrap();
-        let body = ArmBody::of(&robot, &chain, &PackageSearch::default()).unwrap();
+    /// The chain of `robot` up to `tip` and its collision shapes.
+    fn chain_and_body(robot: &RobotModel, tip: &str) -> (Chain, ArmBody) {
+        let chain = robot.chain(tip).unwrap();
+        let body = ArmBody::of(robot, &chain, &PackageSearch::default()).unwrap();
         (chain, body)
+    }
+
+    fn arm() -> (Chain, ArmBody) {
+        chain_and_body(&RobotModel::from_urdf_str(ARM).unwrap(), "tip")
+    }
+
+    /// The bundled UR5e up to its camera.
+    fn bundled() -> (Chain, ArmBody) {
+        let robot = RobotModel::from_file(std::path::Path::new("robots/ur5e_camera.urdf")).unwrap();
+        chain_and_body(&robot, "camera_color_optical_frame")
     }
 
     #[test]
@@ -551,9 +561,7 @@ mod tests {
 
     #[test]
     fn a_pair_each_turned_about_its_own_axis_keeps_its_distance_and_is_not_checked() {
-        let robot = RobotModel::from_urdf_str(WRIST).unwrap();
-        let chain = robot.chain("c").unwrap();
-        let body = ArmBody::of(&robot, &chain, &PackageSearch::default()).unwrap();
+        let (chain, body) = chain_and_body(&RobotModel::from_urdf_str(WRIST).unwrap(), "c");
         let sc = SelfCollision::new(&body, &chain, &[], 0.01);
         // a's housing and c's cylinder: j2 turns c about the housing's axis, j3 about c's own;
         // c's cylinder starts 0.2 m from the housing's axis: 0.2 − 0.05 apart whatever the joints
@@ -588,9 +596,7 @@ mod tests {
 
     #[test]
     fn the_pairs_found_constant_on_the_bundled_arm_are_and_the_checked_ones_are_not() {
-        let robot = RobotModel::from_file(std::path::Path::new("robots/ur5e_camera.urdf")).unwrap();
-        let chain = robot.chain("camera_color_optical_frame").unwrap();
-        let body = ArmBody::of(&robot, &chain, &PackageSearch::default()).unwrap();
+        let (chain, body) = bundled();
         let sc = SelfCollision::new(&body, &chain, &[], 0.01);
         let constant: usize = sc
             .exempt()
@@ -751,9 +757,7 @@ mod tests {
 
     #[test]
     fn the_bounded_self_clearance_is_the_least_of_every_pair_of_the_bundled_arm() {
-        let robot = RobotModel::from_file(std::path::Path::new("robots/ur5e_camera.urdf")).unwrap();
-        let chain = robot.chain("camera_color_optical_frame").unwrap();
-        let body = ArmBody::of(&robot, &chain, &PackageSearch::default()).unwrap();
+        let (chain, body) = bundled();
         let sc = SelfCollision::new(&body, &chain, &[], 0.01);
         assert!(sc.checked_pairs() > 0);
         // the upper arm's shoulder-lift housing is 1 mm from the base's column at every
