@@ -121,6 +121,33 @@ fn log_without_a_usable_frame_is_one_line_error_and_writes_no_map() {
     let (code, err) = run_surfmap(&args);
     assert_eq!(code, 0, "{err}");
     assert_eq!(SurfelMap::read(&ok_map).unwrap().frames().len(), 3);
+
+    // 3. Joint states are 20 ms apart: not bridged when at most 10 ms may be, so no image has
+    // a pose; a negative gap is refused before anything is read.
+    let gap_map = dir.path().join("gap.map");
+    let mut args = fuse_args(
+        moving.to_str().unwrap(),
+        model,
+        light,
+        gap_map.to_str().unwrap(),
+    );
+    args.extend(["--max-joint-speed", "1.0", "--max-joint-gap-ms", "10"]);
+    let (code, err) = run_surfmap(&args);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains(moving.to_str().unwrap()) && err.contains("no usable frame"),
+        "{err}"
+    );
+    assert!(err.contains("joint_gap 3"), "the reason and count: {err}");
+    assert!(!gap_map.exists(), "no map may be written");
+    args.truncate(args.len() - 2);
+    args.push("--max-joint-gap-ms=-1");
+    let (code, err) = run_surfmap(&args);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("--max-joint-gap-ms") && err.trim().lines().count() == 1,
+        "{err}"
+    );
 }
 
 #[test]

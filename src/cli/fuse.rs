@@ -114,6 +114,10 @@ pub struct Args {
     /// Fastest joint speed at which an image is fused, rad/s.
     #[arg(long, default_value_t = SyncOptions::default().max_joint_speed)]
     max_joint_speed: f64,
+    /// Largest interval between joint state samples that is interpolated across, ms: an image
+    /// inside a longer gap has no pose and is dropped (`joint_gap`), as `log info` counts it.
+    #[arg(long, default_value_t = SyncOptions::default().max_joint_gap_ns as f64 * 1e-6)]
+    max_joint_gap_ms: f64,
     /// Fuse in this tf frame (the structure's) instead of the URDF root, using the base's pose
     /// from /tf; the URDF root link must be in tf.
     #[arg(long)]
@@ -154,6 +158,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         bail!(
             "--max-joint-speed {} must be ≥ 0 (rad/s)",
             args.max_joint_speed
+        );
+    }
+    if !(args.max_joint_gap_ms.is_finite() && args.max_joint_gap_ms >= 0.0) {
+        bail!(
+            "--max-joint-gap-ms {} must be ≥ 0 (ms)",
+            args.max_joint_gap_ms
         );
     }
     if args.follow {
@@ -258,6 +268,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         sync: SyncOptions {
             depth_tolerance_ns: (args.depth_tolerance_ms * 1e6) as i64,
             max_joint_speed: args.max_joint_speed,
+            max_joint_gap_ns: (args.max_joint_gap_ms * 1e6).round() as i64,
             world_frame: args.world_frame.clone().unwrap_or_else(|| "world".into()),
             base_frame: args.world_frame.as_ref().and(root),
             require_base_pose: args.world_frame.is_some(),

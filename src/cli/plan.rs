@@ -66,8 +66,9 @@ pub struct Args {
     /// move is then timed like the others.
     #[arg(long, allow_hyphen_values = true, requires = "mcap")]
     pub start_joints: Option<String>,
-    /// Write the --mcap trajectory even when no move keeping the camera clear of the structure
-    /// was found for some view (with a warning naming it).
+    /// Write the --mcap trajectory even when no move keeping the camera and the arm's links
+    /// clear of the structure (and the links --self-clearance from each other) was found for
+    /// some view (with a warning naming it).
     #[arg(long, requires = "mcap")]
     pub allow_blocked_moves: bool,
     /// Without --start-joints: seconds the controller is given to reach the first view from
