@@ -89,6 +89,10 @@ pub struct InspectArgs {
     /// the same bin that were of each class: no more certain than one view's measured outcomes).
     #[arg(long, default_value = "map")]
     pub single_frame_belief: String,
+    /// NBV solves every ready library view's IK again from the arm's current joints before
+    /// ranking them (the quicker clear solution; otherwise only the chosen view is reseeded).
+    #[arg(long)]
+    pub reseed_library: bool,
     /// Diagnose the tail after these views (comma separated): per policy and view, print which
     /// inspectable surfels are not confident and correct and why, and write the per-surfel dump
     /// OUT/tail_POLICY_VIEW.csv (`surfmap::plan::tail`).
@@ -499,6 +503,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         explore_fraction: planner.explore_fraction,
         gain,
         calibrated_single_frame,
+        reseed_library: args.reseed_library,
         ..Default::default()
     };
     if policies.contains(&Policy::Nbv) && args.measure_model.is_none() {

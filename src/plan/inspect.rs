@@ -150,6 +150,10 @@ pub struct InspectOptions {
     /// NBV plans with the observation model's calibrated belief for surfels the map fused from
     /// one frame only ([`update_from_map_calibrated`]) instead of the map's posterior.
     pub calibrated_single_frame: bool,
+    /// NBV solves every library view's IK again from the arm's current joints before ranking
+    /// (keeping the quicker clear solution, [`InspectWorld::reseeded_straight`]), instead of
+    /// ranking it by the joints it was first solved with and reseeding only the pick.
+    pub reseed_library: bool,
     /// Map settings.
     pub map: MapConfig,
 }
@@ -167,6 +171,7 @@ impl Default for InspectOptions {
             explore_fraction: LibraryProposals::default().explore_fraction,
             gain: GainKind::Entropy,
             calibrated_single_frame: false,
+            reseed_library: false,
             map: MapConfig::default(),
         }
     }
@@ -447,6 +452,20 @@ impl InspectWorld {
             .unwrap_or(reached)
     }
 
+    /// `reached` solved again by IK from `seed` if that stays clear of the structure and of
+    /// itself and its straight move from `seed` is quicker; else `reached`.
+    pub fn reseeded_straight(&self, reached: Reached, seed: &JointValues) -> Reached {
+        let straight = TravelCost::of(&self.arm, 1.0);
+        let current_s = straight.seconds(seed, &reached.joints);
+        let quicker = |r: &Reached| {
+            straight.seconds(seed, &r.joints) < current_s
+                && reached_is_clear(r, &self.arm, &self.occluder, &self.rules)
+        };
+        self.arm
+            .reach_where(&reached.camera_to_base, Some(seed), &quicker)
+            .unwrap_or(reached)
+    }
+
     /// A random feasible view: a uniformly drawn inspectable surfel seen from a random distance
     /// and direction in the working range (up to 100 tries).
     ///
@@ -675,8 +694,21 @@ impl InspectWorld {
                             .iter()
                             .any(|f| same_view(f, &c.reached.camera_to_base))
                     };
-                    let library_views: Vec<Candidate> =
-                        library.views.iter().filter(|c| new(c)).cloned().collect();
+                    let library_views: Vec<Candidate> = match previous.as_ref() {
+                        Some(q) if options.reseed_library => {
+                            use rayon::prelude::*;
+                            library
+                                .views
+                                .par_iter()
+                                .filter(|c| new(c))
+                                .map(|c| Candidate {
+                                    reached: self.reseeded_straight(c.reached.clone(), q),
+                                    ..c.clone()
+                                })
+                                .collect()
+                        }
+                        _ => library.views.iter().filter(|c| new(c)).cloned().collect(),
+                    };
                     let ready = library_views.len();
                     let cands: Vec<Candidate> = library_views
                         .into_iter()
