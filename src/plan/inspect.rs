@@ -438,28 +438,36 @@ impl InspectWorld {
         current_s: f64,
     ) -> Reached {
         let Some(q) = seed else { return reached };
-        // the straight move bounds the routed one from below: the cheap tests first
-        let straight = TravelCost::of(&self.arm, 1.0);
-        let quicker = |r: &Reached| {
-            straight.seconds(q, &r.joints) < current_s
-                && reached_is_clear(r, &self.arm, &self.occluder, &self.rules)
-                && moves
-                    .move_seconds(q, &r.joints)
-                    .is_some_and(|t| t < current_s)
-        };
-        self.arm
-            .reach_where(&reached.camera_to_base, Some(q), &quicker)
-            .unwrap_or(reached)
+        self.reseed_where(reached, q, current_s, &|r| {
+            moves
+                .move_seconds(q, &r.joints)
+                .is_some_and(|t| t < current_s)
+        })
     }
 
     /// `reached` solved again by IK from `seed` if that stays clear of the structure and of
     /// itself and its straight move from `seed` is quicker; else `reached`.
     pub fn reseeded_straight(&self, reached: Reached, seed: &JointValues) -> Reached {
+        let current_s = TravelCost::of(&self.arm, 1.0).seconds(seed, &reached.joints);
+        self.reseed_where(reached, seed, current_s, &|_| true)
+    }
+
+    /// The arm's IK solution of `reached`'s pose nearest `seed` (the next one if one is
+    /// refused) whose straight move from `seed` takes less than `current_s`, that is clear of the
+    /// structure and of itself and that `also` admits; else `reached`.
+    fn reseed_where(
+        &self,
+        reached: Reached,
+        seed: &JointValues,
+        current_s: f64,
+        also: &dyn Fn(&Reached) -> bool,
+    ) -> Reached {
+        // the straight move bounds the routed one from below: the cheap tests first
         let straight = TravelCost::of(&self.arm, 1.0);
-        let current_s = straight.seconds(seed, &reached.joints);
         let quicker = |r: &Reached| {
             straight.seconds(seed, &r.joints) < current_s
                 && reached_is_clear(r, &self.arm, &self.occluder, &self.rules)
+                && also(r)
         };
         self.arm
             .reach_where(&reached.camera_to_base, Some(seed), &quicker)
