@@ -143,6 +143,7 @@ fn bench(c: &mut Criterion) {
         sync: SyncOptions::default(),
         run_name: None,
         truncated: Default::default(),
+        frames_in_order: false,
     };
     let fuse = || {
         let mut map = SurfelMap::new(MapConfig::default(), classes.clone()).unwrap();

@@ -1,7 +1,8 @@
 //! `map::fuse::fuse_log` analyses several frames of a log at once; the map it gives is the same
 //! on one thread and on several: surfels, frame records and contributions bit for bit (records
 //! are added in log order), beliefs within the classifier's lookup-grid bound (the grid's cache
-//! fills in another order).
+//! fills in another order). With `frames_in_order` (`fuse --reproducible`) the beliefs too are
+//! the same bit for bit, on any number of threads.
 
 mod common;
 
@@ -64,15 +65,15 @@ fn fused_map_does_not_depend_on_the_thread_count() {
     let robot = RobotModel::from_file(Path::new("robots/ur5e_camera.urdf")).unwrap();
     let model = SurfaceModel::read(&model).unwrap();
     let classes = model.classes.clone();
-    let classifier = Classifier::new(model);
+    let classifier = Classifier::new(model.clone());
     let light = LightSource::read(&light).unwrap();
-    let inputs = FuseInputs {
-        robot: &robot,
-        camera_frame: "camera_color_optical_frame",
-        classifier: &classifier,
-        light: &light,
-    };
-    let fuse_on = |threads: usize| {
+    let fuse_with = |threads: usize, options: &FuseOptions, classifier: &Classifier| {
+        let inputs = FuseInputs {
+            robot: &robot,
+            camera_frame: "camera_color_optical_frame",
+            classifier,
+            light: &light,
+        };
         rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
@@ -80,19 +81,19 @@ fn fused_map_does_not_depend_on_the_thread_count() {
             .install(|| {
                 let mut map = SurfelMap::new(MapConfig::default(), classes.clone()).unwrap();
                 let mut seen = 0;
-                let report = fuse_log(&mut map, &log, &inputs, &FuseOptions::default(), |_, _| {
-                    seen += 1
-                })
-                .unwrap();
+                let report = fuse_log(&mut map, &log, &inputs, options, |_, _| seen += 1).unwrap();
                 assert_eq!(seen, 5, "every synchronised frame is reported");
                 assert!(report.frames_used > 0);
                 map
             })
     };
-    let one = fuse_on(1);
+    // one classifier for these runs: its lookup grid's cache persists from run to run
+    let fuse_on = |threads: usize, options: &FuseOptions| fuse_with(threads, options, &classifier);
+    let default = FuseOptions::default();
+    let one = fuse_on(1, &default);
     assert!(one.len() > 100, "{} surfels", one.len());
     for threads in [2, 4] {
-        let many = fuse_on(threads);
+        let many = fuse_on(threads, &default);
         // Geometry, weights, samples: bit for bit.
         assert_eq!(many.surfels(), one.surfels(), "{threads} threads");
         for (a, b) in many.frames().iter().zip(one.frames()) {
@@ -111,5 +112,24 @@ fn fused_map_does_not_depend_on_the_thread_count() {
         }
         eprintln!("{threads} threads: largest fused posterior difference {worst:.2e}");
         assert!(worst <= 1e-3, "{threads} threads: {worst}");
+    }
+    // Frames in order: the grid's cache fills in log order, so two runs of a fresh classifier
+    // (as two `fuse --reproducible` processes) give the same beliefs bit for bit on the same
+    // number of threads (each frame is still parallel per pixel, in chunks of the pool's size).
+    let in_order = FuseOptions {
+        frames_in_order: true,
+        ..FuseOptions::default()
+    };
+    let fresh = |threads: usize| fuse_with(threads, &in_order, &Classifier::new(model.clone()));
+    for threads in [1, 2, 4] {
+        let (reference, again) = (fresh(threads), fresh(threads));
+        assert_eq!(again.surfels(), reference.surfels(), "{threads} threads");
+        for i in 0..reference.len() {
+            assert_eq!(
+                again.posterior_vec(i),
+                reference.posterior_vec(i),
+                "surfel {i}, {threads} threads"
+            );
+        }
     }
 }

@@ -114,6 +114,12 @@ pub struct Args {
     /// Fastest joint speed at which an image is fused, rad/s.
     #[arg(long, default_value_t = SyncOptions::default().max_joint_speed)]
     max_joint_speed: f64,
+    /// Analyse the frames one after another (each still parallel per pixel) instead of a few at
+    /// once, so that fusing the same log again gives the same beliefs bit for bit (a few at
+    /// once, the classifier's lookup grid fills its cache in another order each run: beliefs
+    /// within its bound, about 3e-5 in probability on the demo).
+    #[arg(long)]
+    reproducible: bool,
     /// Largest interval between joint state samples that is interpolated across, ms: an image
     /// inside a longer gap has no pose and is dropped (`joint_gap`), as `log info` counts it.
     #[arg(long, default_value_t = SyncOptions::default().max_joint_gap_ns as f64 * 1e-6)]
@@ -278,6 +284,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         },
         run_name: args.run_name.clone(),
         truncated: super::log_info::truncated_policy(args.allow_truncated),
+        frames_in_order: args.reproducible,
     };
     let inputs = FuseInputs {
         robot: &robot,

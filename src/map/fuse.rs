@@ -47,6 +47,11 @@ pub struct FuseOptions {
     pub run_name: Option<String>,
     /// What to do with a log whose last file was cut before it was closed.
     pub truncated: TruncatedLog,
+    /// Analyse the frames one after another (each still parallel per pixel) instead of a few at
+    /// once: the classifier's lookup grid ([`crate::classify::grid`]) then fills its cache in
+    /// log order, so two runs give the same beliefs bit for bit (a few at once, they agree
+    /// within the grid's bound, the order of the fills varying).
+    pub frames_in_order: bool,
 }
 
 /// Statistics of one fused frame.
@@ -137,6 +142,8 @@ pub struct FuseRun {
     /// The frame the map is in: `options.sync.world_frame` when the base pose is looked up in
     /// tf, else the URDF root.
     pub map_frame: String,
+    /// [`FuseOptions::frames_in_order`].
+    pub frames_in_order: bool,
 }
 
 impl FuseRun {
@@ -149,6 +156,7 @@ impl FuseRun {
         FuseRun {
             name: run_name(path, options),
             map_frame,
+            frames_in_order: options.frames_in_order,
         }
     }
 }
@@ -458,25 +466,35 @@ fn prepare_plan(
         Ok((record, report, tally))
     };
     // Frames are decoded on this thread and analysed a few at a time (rayon: the frames and
-    // the pixels inside each share the pool); the records are added in log order afterwards,
-    // so the map is the one a frame-by-frame run gives, bit for bit.
+    // the pixels inside each share the pool), or one after another with `frames_in_order`; the
+    // records are added in log order afterwards, so the surfels, records and contributions are
+    // those of a frame-by-frame run, bit for bit, and the beliefs too with `frames_in_order`
+    // (otherwise within the lookup grid's bound: its cache fills in the order frames reach it).
     let in_flight = rayon::current_num_threads().max(1) + 1;
     let on_frame = Mutex::new(&mut on_frame);
     let (read_error, mut done) = std::thread::scope(|scope| -> Result<_> {
         let (tx, rx) = std::sync::mpsc::sync_channel::<SyncedFrame>(in_flight);
         let workers = scope.spawn(|| {
-            rx.into_iter()
-                .par_bridge()
-                .map_init(buffers, |buffers, synced| {
-                    let index = synced.index;
-                    let out = process(buffers, synced);
-                    if let Ok((_, report, _)) = &out {
-                        let mut f = on_frame.lock().unwrap_or_else(|e| e.into_inner());
-                        (*f)(report, total);
-                    }
-                    (index, out)
-                })
-                .collect::<Vec<_>>()
+            let one = |buffers: &mut _, synced: SyncedFrame| {
+                let index = synced.index;
+                let out = process(buffers, synced);
+                if let Ok((_, report, _)) = &out {
+                    let mut f = on_frame.lock().unwrap_or_else(|e| e.into_inner());
+                    (*f)(report, total);
+                }
+                (index, out)
+            };
+            if run.frames_in_order {
+                let mut scratch = buffers();
+                rx.into_iter()
+                    .map(|synced| one(&mut scratch, synced))
+                    .collect::<Vec<_>>()
+            } else {
+                rx.into_iter()
+                    .par_bridge()
+                    .map_init(buffers, one)
+                    .collect::<Vec<_>>()
+            }
         });
         let mut read_error = None;
         for synced in log.frames(plan)? {
