@@ -238,6 +238,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             &s(&map),
             "--stats",
             &s(&out.join("fuse.json")),
+            "--reproducible",
         ]),
         fuse::run,
     )?;
