@@ -115,9 +115,9 @@ pub struct Args {
     #[arg(long, default_value_t = SyncOptions::default().max_joint_speed)]
     max_joint_speed: f64,
     /// Analyse the frames one after another (each still parallel per pixel) instead of a few at
-    /// once, so that fusing the same log again gives the same beliefs bit for bit (a few at
-    /// once, the classifier's lookup grid fills its cache in another order each run: beliefs
-    /// within its bound, about 3e-5 in probability on the demo).
+    /// once, so that fusing the same log again on the same number of threads gives the same
+    /// beliefs bit for bit (a few at once, the classifier's lookup grid fills its cache in
+    /// another order each run: beliefs within its bound, about 3e-5 in probability on the demo).
     #[arg(long)]
     reproducible: bool,
     /// Largest interval between joint state samples that is interpolated across, ms: an image

@@ -49,7 +49,8 @@ pub struct FuseOptions {
     pub truncated: TruncatedLog,
     /// Analyse the frames one after another (each still parallel per pixel) instead of a few at
     /// once: the classifier's lookup grid ([`crate::classify::grid`]) then fills its cache in
-    /// log order, so two runs give the same beliefs bit for bit (a few at once, they agree
+    /// log order, so two runs on the same number of threads give the same beliefs bit for bit
+    /// (a frame's pixels are split by the pool's size; a few frames at once, the beliefs agree
     /// within the grid's bound, the order of the fills varying).
     pub frames_in_order: bool,
 }
